@@ -1,0 +1,1 @@
+"""Engine: state, compiled kernels and the simulate() wrapper."""

@@ -1,0 +1,1 @@
+"""Sub-models: motion, exchange and estimator kernels."""

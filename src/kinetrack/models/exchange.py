@@ -1,0 +1,132 @@
+"""Sensing and exchange protocols (MODEL.md section 3).
+
+A robot's estimate is a row of ``estimate`` (N, 4): held target position x, y [m] and
+observed target velocity vx, vy [m/s]; ``stamp`` (N,) int64 is the step index at which
+that information was sensed, ``-1`` when the robot holds no estimate.
+
+Every protocol is synchronous: a robot's choice is made from the estimates as they stood
+after sensing, through ``source`` (N,) int64, the robot whose estimate it adopts (itself
+when it keeps its own), and :func:`adopt` then copies all choices at once. Ties in stamp
+keep the robot's own estimate; among other robots the lowest index wins.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+PROTOCOL_CODES = {"pairwise": 0, "flood": 1, "none": 2, "oracle": 3}
+
+
+@njit(cache=True)
+def sense(pos, target_x, target_y, target_vx, target_vy, sense_radius, step, estimate, stamp,
+          noise_row, obs_noise, side):
+    """Robots within ``sense_radius`` of the target observe it now (stamp = ``step``).
+
+    ``noise_row`` (N, 2) holds standard normals, used when ``obs_noise > 0`` [m]; a noisy
+    fix is clipped to the arena.
+    """
+    r2 = sense_radius * sense_radius
+    for i in range(pos.shape[0]):
+        dx = pos[i, 0] - target_x
+        dy = pos[i, 1] - target_y
+        if dx * dx + dy * dy <= r2:
+            ex, ey = target_x, target_y
+            if obs_noise > 0.0:
+                ex = min(max(ex + obs_noise * noise_row[i, 0], 0.0), side)
+                ey = min(max(ey + obs_noise * noise_row[i, 1], 0.0), side)
+            estimate[i, 0] = ex
+            estimate[i, 1] = ey
+            estimate[i, 2] = target_vx
+            estimate[i, 3] = target_vy
+            stamp[i] = step
+
+
+@njit(cache=True, inline="always")
+def offer(receiver, giver, stamp, source, best):
+    """Pairwise rule: ``receiver`` considers ``giver``'s estimate (one hop)."""
+    s = stamp[giver]
+    if s > best[receiver]:
+        best[receiver] = s
+        source[receiver] = giver
+    elif s == best[receiver] and source[receiver] != receiver and giver < source[receiver]:
+        source[receiver] = giver
+
+
+@njit(cache=True)
+def reset_sources(stamp, source, best):
+    """Every robot starts out keeping its own estimate."""
+    for i in range(stamp.shape[0]):
+        source[i] = i
+        best[i] = stamp[i]
+
+
+@njit(cache=True, inline="always")
+def find_root(parent, i):
+    """Union-find root with path halving."""
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@njit(cache=True, inline="always")
+def union(parent, i, j):
+    """Join the components of robots ``i`` and ``j`` (smaller root index wins)."""
+    a = find_root(parent, i)
+    b = find_root(parent, j)
+    if a < b:
+        parent[b] = a
+    elif b < a:
+        parent[a] = b
+
+
+@njit(cache=True)
+def choose_in_groups(group, stamp, source, best_stamp, best_robot):
+    """Each robot takes the freshest estimate of its group (flood: component; oracle: all).
+
+    ``group`` (N,) gives a group label in ``0..N-1``; ``best_stamp``/``best_robot`` are
+    (N,) work arrays. Ties keep the robot's own; else the lowest index with that stamp.
+    """
+    n = stamp.shape[0]
+    for g in range(n):
+        best_stamp[g] = -2
+        best_robot[g] = -1
+    for i in range(n):
+        g = group[i]
+        if stamp[i] > best_stamp[g]:
+            best_stamp[g] = stamp[i]
+            best_robot[g] = i
+    for i in range(n):
+        g = group[i]
+        source[i] = i if stamp[i] >= best_stamp[g] else best_robot[g]
+
+
+@njit(cache=True)
+def adopt(source, estimate, stamp, gathered, gathered_stamp, changed):
+    """Apply all choices at once: robot ``i`` copies robot ``source[i]``'s estimate.
+
+    Gathers first, then scatters, so that nobody relays what it received this step.
+    ``gathered`` (N, 4), ``gathered_stamp`` (N,) and ``changed`` (N,) are work arrays.
+    Returns the number of robots whose estimate changed.
+    """
+    count = 0
+    for i in range(source.shape[0]):
+        j = source[i]
+        if j != i:
+            changed[count] = i
+            gathered_stamp[count] = stamp[j]
+            for c in range(4):
+                gathered[count, c] = estimate[j, c]
+            count += 1
+    for u in range(count):
+        i = changed[u]
+        stamp[i] = gathered_stamp[u]
+        for c in range(4):
+            estimate[i, c] = gathered[u, c]
+    return count
+
+
+def empty_noise(n_robots: int) -> np.ndarray:
+    """A (1, N, 2) zero array standing in for observation noise when it is off."""
+    return np.zeros((1, n_robots, 2))

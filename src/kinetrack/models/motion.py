@@ -1,0 +1,151 @@
+"""Motion models (MODEL.md sections 1 and 2): reflection, CRW, lawnmower, target paths.
+
+Pure numba kernels over arrays and scalars. Positions in metres, headings in radians,
+speeds in m/s, time step ``dt`` in seconds.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+TARGET_MOTIONS = ("crw", "billiard", "waypoint")
+
+
+@njit(cache=True, inline="always")
+def reflect_heading(x, y, heading, side):
+    """Mirror a point back into ``[0, side]^2``; flip the heading's normal component.
+
+    Returns ``(x, y, heading)``. Crossing a vertical wall maps heading ``h -> pi - h``
+    (``v_x`` flips), a horizontal wall ``h -> -h`` (``v_y`` flips).
+    """
+    if x < 0.0:
+        x = -x
+        heading = math.pi - heading
+    elif x > side:
+        x = 2.0 * side - x
+        heading = math.pi - heading
+    if y < 0.0:
+        y = -y
+        heading = -heading
+    elif y > side:
+        y = 2.0 * side - y
+        heading = -heading
+    return x, y, heading
+
+
+@njit(cache=True)
+def crw_step(pos, heading, turn_noise_row, speed, turn_noise, dt, side):
+    """Advance correlated random walkers one step in place.
+
+    Parameters
+    ----------
+    pos : (N, 2) float64, metres; heading : (N,) float64, radians
+    turn_noise_row : (N,) float64, standard normal draws for this step
+    """
+    kick = turn_noise * math.sqrt(dt)
+    step = speed * dt
+    for i in range(pos.shape[0]):
+        h = heading[i] + kick * turn_noise_row[i]
+        x = pos[i, 0] + step * math.cos(h)
+        y = pos[i, 1] + step * math.sin(h)
+        x, y, h = reflect_heading(x, y, h, side)
+        pos[i, 0] = x
+        pos[i, 1] = y
+        heading[i] = h
+
+
+@njit(cache=True, inline="always")
+def lawnmower_point(arc, axis, offset, forward, n_lanes, side, spacing):
+    """Position at arc length ``arc`` along a robot's closed boustrophedon cycle.
+
+    The forward polyline runs lane 0 (perpendicular coordinate ``offset``) wall to wall,
+    steps ``spacing`` along the wall to the next lane, runs it the other way, and so on
+    for ``n_lanes`` lanes; the cycle then retraces it back, so its length is ``2 P`` with
+    ``P = n_lanes * side + (n_lanes - 1) * spacing``. ``forward`` is +1 when lane 0 runs
+    towards increasing coordinate. ``axis`` 0: lanes parallel to x; 1: parallel to y.
+    """
+    polyline = n_lanes * side + (n_lanes - 1) * spacing
+    s = arc % (2.0 * polyline)
+    if s > polyline:
+        s = 2.0 * polyline - s
+    period = side + spacing
+    lane = min(int(s // period), n_lanes - 1)
+    rest = s - lane * period
+    up = forward if lane % 2 == 0 else -forward
+    if rest <= side:
+        along = rest if up > 0 else side - rest
+        across = offset + lane * spacing
+    else:
+        along = side if up > 0 else 0.0
+        across = offset + lane * spacing + (rest - side)
+    if axis == 0:
+        return along, across
+    return across, along
+
+
+@njit(cache=True)
+def lawnmower_positions(pos, t, axis, offset, forward, n_lanes, phase, speed, side, spacing):
+    """Set ``pos`` (N, 2) to every lawnmower robot's position at time ``t`` [s]."""
+    for i in range(pos.shape[0]):
+        x, y = lawnmower_point(
+            phase[i] + speed * t, axis[i], offset[i], forward[i], n_lanes[i], side, spacing
+        )
+        pos[i, 0] = x
+        pos[i, 1] = y
+
+
+def lawnmower_cycle_length(n_lanes: np.ndarray, side: float, spacing: float) -> np.ndarray:
+    """Length ``2 P`` of each robot's closed lawnmower cycle [m]."""
+    return 2.0 * (n_lanes * side + (n_lanes - 1) * spacing)
+
+
+@njit(cache=True)
+def target_path(kind, start, heading0, turn_noise_draws, waypoints, speed, turn_noise, dt, side):
+    """The target's positions and velocities at every step ``k = 0 .. steps``.
+
+    Parameters
+    ----------
+    kind : int, 0 crw, 1 billiard (straight line, reflecting), 2 random waypoint
+    start : (2,) initial position [m]; heading0 : initial heading [rad]
+    turn_noise_draws : (steps,) standard normals (crw only)
+    waypoints : (steps + 1, 2) candidate waypoints [m] (waypoint only; else (0, 2))
+
+    Returns
+    -------
+    pos, vel : (steps + 1, 2) float64, metres and m/s
+    """
+    steps = turn_noise_draws.shape[0]
+    pos = np.empty((steps + 1, 2))
+    vel = np.empty((steps + 1, 2))
+    x, y, h = start[0], start[1], heading0
+    pos[0, 0], pos[0, 1] = x, y
+    goal = 0
+    if kind == 2:
+        h = math.atan2(waypoints[0, 1] - y, waypoints[0, 0] - x)
+    vel[0, 0], vel[0, 1] = speed * math.cos(h), speed * math.sin(h)
+    kick = turn_noise * math.sqrt(dt)
+    step = speed * dt
+    for k in range(1, steps + 1):
+        if kind == 2:
+            gx, gy = waypoints[goal, 0], waypoints[goal, 1]
+            dist = math.hypot(gx - x, gy - y)
+            if dist <= step:
+                x, y = gx, gy
+                goal += 1
+                h = math.atan2(waypoints[goal, 1] - y, waypoints[goal, 0] - x)
+            else:
+                h = math.atan2(gy - y, gx - x)
+                x += step * math.cos(h)
+                y += step * math.sin(h)
+        else:
+            if kind == 0:
+                h += kick * turn_noise_draws[k - 1]
+            x += step * math.cos(h)
+            y += step * math.sin(h)
+            x, y, h = reflect_heading(x, y, h, side)
+        pos[k, 0], pos[k, 1] = x, y
+        vel[k, 0], vel[k, 1] = speed * math.cos(h), speed * math.sin(h)
+    return pos, vel
