@@ -104,7 +104,7 @@ def target_path(sc: Scenario, rng: np.random.Generator):
 def freshest(stamp: np.ndarray, candidates: np.ndarray) -> np.ndarray:
     """Source each robot adopts given a boolean (N, N) matrix of whom it may copy."""
     n = len(stamp)
-    offered = np.where(candidates, stamp[None, :], -10**9)
+    offered = np.where(candidates, stamp[None, :], -(10**9))
     best = offered.argmax(axis=1)  # first (lowest) index among the freshest
     take = offered[np.arange(n), best] > stamp
     return np.where(take, best, np.arange(n))
@@ -148,8 +148,9 @@ def run(sc: Scenario, seed=2026, condition=0, replicate=0, series=False):
         if sc.robot_motion == "crw":
             pos, heading = crw(pos, heading, turns[k - 1], sc.robot_speed, sc)
         else:
-            pos = np.array([lawnmower_at(verts[i], phase[i], sc.robot_speed * k * sc.dt)
-                            for i in range(n)])
+            pos = np.array(
+                [lawnmower_at(verts[i], phase[i], sc.robot_speed * k * sc.dt) for i in range(n)]
+            )
         t = tpos[k]
         seen = np.linalg.norm(pos - t, axis=1) <= sc.sense_radius
         fix = np.broadcast_to(t, (n, 2)).copy()
@@ -177,10 +178,19 @@ def run(sc: Scenario, seed=2026, condition=0, replicate=0, series=False):
         e = np.where(held, np.linalg.norm(guess - t, axis=1) / sc.d_max, sc.uninformed_error)
         onsets = int(np.triu(close & ~prev_close).sum())
         if k >= first:
-            rows.append(dict(
-                error=e.mean(), err_held=e[held].sum(), held=held.sum(), age=age.sum(),
-                age_held=age[held].sum(), informed=(stamp > 0).sum(),
-                fresh=(age <= fresh_steps).sum(), pairs=np.triu(close).sum(), onsets=onsets))
+            rows.append(
+                dict(
+                    error=e.mean(),
+                    err_held=e[held].sum(),
+                    held=held.sum(),
+                    age=age.sum(),
+                    age_held=age[held].sum(),
+                    informed=(stamp > 0).sum(),
+                    fresh=(age <= fresh_steps).sum(),
+                    pairs=np.triu(close).sum(),
+                    onsets=onsets,
+                )
+            )
         out.append((age.mean() * sc.dt, e.mean(), (stamp > 0).mean()))
         prev_close = close
     return _summary(sc, rows), (np.array(out) if series else None)

@@ -111,7 +111,9 @@ class Scenario(BaseModel):
     @property
     def fresh_threshold(self) -> float:
         """tau_fresh [s], defaulting to r_s / v_t."""
-        return self.tau_fresh if self.tau_fresh is not None else self.sense_radius / self.target_speed
+        return (
+            self.tau_fresh if self.tau_fresh is not None else self.sense_radius / self.target_speed
+        )
 
     def replace(self, **changes: Any) -> Scenario:
         """A validated copy with some fields changed."""
@@ -136,30 +138,50 @@ def describe_validation_error(
     kind = err["type"]
     ctx = err.get("ctx") or {}
     got = err.get("input")
-    ops = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}
+    ops = {
+        "greater_than": ">",
+        "greater_than_equal": ">=",
+        "less_than": "<",
+        "less_than_equal": "<=",
+    }
+    shown = _show(got)
     if kind == "extra_forbidden":
-        return f"unknown field '{name}'{_nearest(loc.split('.')[-1], choices)}"
+        return f"{where}unknown field '{loc}'{_nearest(loc.split('.')[-1], choices)}"
     if kind in ops:
         bound = next(iter(ctx.values()))
-        return f"{name} must be {ops[kind]} {bound} (got {got!r})"
+        return f"{name} must be {ops[kind]} {bound:g} (got {shown})"
     if kind == "literal_error":
         allowed = ctx.get("expected", "")
-        return f"{name} must be one of {allowed} (got {got!r}){_nearest(got, _literal_options(allowed))}"
+        options = _literal_options(allowed)
+        return f"{name} must be one of {allowed} (got {shown}){_nearest(got, options)}"
     if kind == "value_error":
         msg = str(ctx.get("error", err["msg"]))
         return f"{where}{msg}" if where else msg
     if kind in ("int_parsing", "int_from_float", "int_type"):
-        return f"{name} must be a whole number (got {got!r})"
+        return f"{name} must be a whole number (got {shown})"
     if kind in ("float_parsing", "float_type", "finite_number"):
-        return f"{name} must be a finite number (got {got!r})"
-    return f"{name}: {err['msg']} (got {got!r})"
+        return f"{name} must be a finite number (got {shown})"
+    return f"{name}: {err['msg']} (got {shown})"
+
+
+def _show(value: Any) -> str:
+    """A given value as the user typed it: numbers bare, other text quoted."""
+    if isinstance(value, str):
+        try:
+            float(value)
+        except ValueError:
+            return repr(value)
+        return value
+    return repr(value)
 
 
 def _literal_options(expected: str) -> list[str]:
     return [part.strip(" '\"") for part in expected.replace(" or ", ",").split(",") if part.strip()]
 
 
-def make_scenario(values: dict[str, Any] | None = None, *, where: str = "", **kwargs: Any) -> Scenario:
+def make_scenario(
+    values: dict[str, Any] | None = None, *, where: str = "", **kwargs: Any
+) -> Scenario:
     """Build a :class:`Scenario`, raising one :class:`ConfigError` on bad input.
 
     Parameters
@@ -198,15 +220,21 @@ def read_mapping(path: str | Path) -> dict[str, Any]:
         elif suffix == ".json":
             data = json.loads(text)
         else:
-            raise ConfigError(f"{path}: file type must be one of .toml, .yaml, .yml, .json (got {suffix!r})")
+            raise ConfigError(
+                f"{path}: file type must be one of .toml, .yaml, .yml, .json (got {suffix!r})"
+            )
     except ConfigError:
         raise
     except Exception as exc:  # parser errors differ by format; report them alike
-        raise ConfigError(f"{path}: cannot parse {suffix[1:].upper()}: {exc}".replace("\n", " ")) from None
+        raise ConfigError(
+            f"{path}: cannot parse {suffix[1:].upper()}: {exc}".replace("\n", " ")
+        ) from None
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ConfigError(f"{path}: must hold a table of scenario fields (got {type(data).__name__})")
+        raise ConfigError(
+            f"{path}: must hold a table of scenario fields (got {type(data).__name__})"
+        )
     return data
 
 

@@ -41,15 +41,30 @@ METRIC_NAMES: tuple[str, ...] = (
 SERIES_NAMES: tuple[str, ...] = ("aoi", "error", "informed_fraction")
 
 
-@njit(cache=True)
-def measure_step(step, estimate, stamp, target_x, target_y, estimator, side, d_max,
-                 uninformed_error, dt, fresh_steps, acc, series, in_window):
+@njit(cache=True, error_model="numpy")
+def measure_step(
+    step,
+    estimate,
+    stamp,
+    target_x,
+    target_y,
+    estimator,
+    side,
+    d_max,
+    uninformed_error,
+    dt,
+    fresh_steps,
+    acc,
+    series,
+    in_window,
+):
     """Measure the team at the end of step ``step`` (time ``step * dt``).
 
     Adds to ``acc`` when ``in_window``; writes ``series[step - 1]`` (team AoI [s], error
     [d_max], informed fraction) when ``series`` has rows.
     """
     n = stamp.shape[0]
+    inv_d_max = 1.0 / d_max
     err_sum = 0.0
     err_holding = 0.0
     holding = 0
@@ -64,8 +79,10 @@ def measure_step(step, estimate, stamp, target_x, target_y, estimator, side, d_m
         if age <= fresh_steps:
             fresh += 1
         if s >= 0:
-            x, y = predicted_position(estimate[i], age * dt, estimator, side)
-            e = math.sqrt((x - target_x) ** 2 + (y - target_y) ** 2) / d_max
+            x, y = predicted_position(estimate, i, age * dt, estimator, side)
+            dx = x - target_x
+            dy = y - target_y
+            e = math.sqrt(dx * dx + dy * dy) * inv_d_max
             err_sum += e
             err_holding += e
             holding += 1
@@ -94,8 +111,9 @@ def fresh_steps(tau_fresh: float, dt: float) -> int:
     return int(math.floor(tau_fresh / dt + 1e-9))
 
 
-def summarize(acc: np.ndarray, n_robots: int, dt: float, target_speed: float, d_max: float,
-              coverage: float) -> dict[str, float]:
+def summarize(
+    acc: np.ndarray, n_robots: int, dt: float, target_speed: float, d_max: float, coverage: float
+) -> dict[str, float]:
     """Run metrics from the window sums ``acc`` (MODEL.md section 4 names).
 
     ``coverage`` is Lambda = N pi r_c^2 / A and ``staleness`` is X = v_t * aoi / d_max.

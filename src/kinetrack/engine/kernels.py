@@ -2,7 +2,8 @@
 
 Neighbour search uses a uniform grid (cell list) of ``cells_per_side^2`` cells of side
 ``>= r_c``, rebuilt each step by a counting sort, so a step costs O(N) for bounded density.
-Each pair within ``r_c`` is visited once through a half stencil of neighbouring cells.
+Each pair within ``r_c`` is visited once through a half stencil of neighbouring cells,
+scanning positions copied into cell order so that the inner loop reads contiguous memory.
 
 The kernels are free of I/O and configuration. Trouble is reported through the returned
 status code (``STATUS_*``), which the Python wrapper turns into an exception.
@@ -13,7 +14,15 @@ from __future__ import annotations
 from numba import njit
 
 from kinetrack.metrics import ACC_ONSETS, ACC_PAIRS, measure_step
-from kinetrack.models.exchange import adopt, choose_in_groups, find_root, offer, reset_sources, sense, union
+from kinetrack.models.exchange import (
+    adopt,
+    choose_in_groups,
+    find_root,
+    offer,
+    reset_sources,
+    sense,
+    union,
+)
 from kinetrack.models.motion import crw_step, lawnmower_positions
 
 STATUS_OK = 0
@@ -22,12 +31,14 @@ STATUS_ESCAPED = 1  # a robot ended a step outside the arena (reflection failed)
 PAIRWISE, FLOOD, NONE, ORACLE = 0, 1, 2, 3
 
 
-@njit(cache=True)
-def build_cells(pos, cell_size, cells_per_side, cell_start, cell_robots):
+@njit(cache=True, error_model="numpy")
+def build_cells(pos, cell_size, cells_per_side, cell_start, cell_robots, sorted_pos, sorted_cell):
     """Counting sort of robots into grid cells.
 
     After the call the robots of cell ``c`` are ``cell_robots[cell_start[c]:cell_start[c+1]]``
-    in increasing index order. Returns ``STATUS_ESCAPED`` if a robot is outside the arena.
+    in increasing index order; ``sorted_pos`` (N, 2) and ``sorted_cell`` (N,) hold their
+    positions and cells in that sorted order. Returns ``STATUS_ESCAPED`` if a robot is
+    outside the arena.
     """
     m = cells_per_side
     n_cells = m * m
@@ -48,83 +59,136 @@ def build_cells(pos, cell_size, cells_per_side, cell_start, cell_robots):
         cell_start[c] = total
     cell_start[n_cells] = total
     for i in range(pos.shape[0] - 1, -1, -1):
-        cx = min(int(pos[i, 0] / cell_size), m - 1)
-        cy = min(int(pos[i, 1] / cell_size), m - 1)
-        c = cy * m + cx
+        x = pos[i, 0]
+        y = pos[i, 1]
+        c = min(int(y / cell_size), m - 1) * m + min(int(x / cell_size), m - 1)
         cell_start[c] -= 1
-        cell_robots[cell_start[c]] = i
+        slot = cell_start[c]
+        cell_robots[slot] = i
+        sorted_pos[slot, 0] = x
+        sorted_pos[slot, 1] = y
+        sorted_cell[slot] = c
     return STATUS_OK
 
 
-@njit(cache=True)
-def visit_pairs(pos, prev_pos, comm_radius, cells_per_side, cell_start, cell_robots, protocol,
-                stamp, source, best, parent, count_onsets):
+@njit(cache=True, error_model="numpy")
+def visit_pairs(
+    prev_pos,
+    comm_radius,
+    cells_per_side,
+    cell_start,
+    cell_robots,
+    sorted_pos,
+    sorted_cell,
+    protocol,
+    stamp,
+    source,
+    best,
+    parent,
+    count_onsets,
+):
     """Visit every pair within ``comm_radius`` once; act for the protocol; count.
 
-    ``pairwise`` offers each robot its neighbour's estimate; ``flood`` joins their
-    components in ``parent``. Returns ``(pairs, onsets)``: pairs within ``r_c`` now, and
-    those of them farther than ``r_c`` apart at the previous step (if ``count_onsets``).
+    Robot ``a`` (in sorted order, cell ``(cx, cy)``) is paired with the later robots of its
+    own cell and of ``(cx+1, cy)``, one contiguous range, and with those of the three cells
+    ``(cx-1..cx+1, cy+1)``, another. ``pairwise`` offers each robot its neighbour's
+    estimate; ``flood`` joins their components in ``parent``. Returns ``(pairs, onsets)``:
+    pairs within ``r_c`` now, and those of them farther than ``r_c`` apart at the previous
+    step (when ``count_onsets``).
     """
     m = cells_per_side
     rc2 = comm_radius * comm_radius
     pairs = 0
     onsets = 0
-    for cy in range(m):
-        for cx in range(m):
-            c = cy * m + cx
-            a0 = cell_start[c]
-            a1 = cell_start[c + 1]
-            if a0 == a1:
-                continue
-            for stencil in range(5):
-                if stencil == 0:
-                    nx, ny = cx, cy
-                elif stencil == 1:
-                    nx, ny = cx + 1, cy
-                elif stencil == 2:
-                    nx, ny = cx - 1, cy + 1
-                elif stencil == 3:
-                    nx, ny = cx, cy + 1
-                else:
-                    nx, ny = cx + 1, cy + 1
-                if nx < 0 or nx >= m or ny >= m:
-                    continue
-                d = ny * m + nx
-                b0 = cell_start[d]
-                b1 = cell_start[d + 1]
-                for ia in range(a0, a1):
-                    i = cell_robots[ia]
-                    xi = pos[i, 0]
-                    yi = pos[i, 1]
-                    start = ia + 1 if stencil == 0 else b0
-                    for jb in range(start, b1):
-                        j = cell_robots[jb]
-                        dx = xi - pos[j, 0]
-                        dy = yi - pos[j, 1]
-                        if dx * dx + dy * dy <= rc2:
-                            pairs += 1
-                            if count_onsets:
-                                px = prev_pos[i, 0] - prev_pos[j, 0]
-                                py = prev_pos[i, 1] - prev_pos[j, 1]
-                                if px * px + py * py > rc2:
-                                    onsets += 1
-                            if protocol == PAIRWISE:
-                                offer(i, j, stamp, source, best)
-                                offer(j, i, stamp, source, best)
-                            elif protocol == FLOOD:
-                                union(parent, i, j)
+    n = sorted_cell.shape[0]
+    for a in range(n):
+        c = sorted_cell[a]
+        cy = c // m
+        cx = c - cy * m
+        xa = sorted_pos[a, 0]
+        ya = sorted_pos[a, 1]
+        row_end = cell_start[c + 2] if cx + 1 < m else cell_start[c + 1]
+        up_begin = 0
+        up_end = 0
+        if cy + 1 < m:
+            up = c + m
+            up_begin = cell_start[up - 1] if cx > 0 else cell_start[up]
+            up_end = cell_start[up + 2] if cx + 1 < m else cell_start[up + 1]
+        for part in range(2):
+            if part == 0:
+                b_first, b_last = a + 1, row_end
+            else:
+                b_first, b_last = up_begin, up_end
+            for b in range(b_first, b_last):
+                dx = xa - sorted_pos[b, 0]
+                dy = ya - sorted_pos[b, 1]
+                if dx * dx + dy * dy <= rc2:
+                    pairs += 1
+                    i = cell_robots[a]
+                    j = cell_robots[b]
+                    if count_onsets:
+                        px = prev_pos[i, 0] - prev_pos[j, 0]
+                        py = prev_pos[i, 1] - prev_pos[j, 1]
+                        if px * px + py * py > rc2:
+                            onsets += 1
+                    if protocol == PAIRWISE:
+                        offer(i, j, stamp, source, best)
+                        offer(j, i, stamp, source, best)
+                    elif protocol == FLOOD:
+                        union(parent, i, j)
     return pairs, onsets
 
 
-@njit(cache=True, nogil=True)
-def run_steps(first_step, last_step, block_start,
-              pos, prev_pos, heading, lm_axis, lm_offset, lm_forward, lm_lanes, lm_phase,
-              robot_motion, robot_speed, turn_noise, turn_draws, obs_draws, obs_noise,
-              target_pos, target_vel, sense_radius, comm_radius, protocol,
-              estimate, stamp, estimator, side, d_max, uninformed_error, dt, fresh_steps,
-              window_first, cell_size, cells_per_side, cell_start, cell_robots,
-              source, best, parent, gathered, gathered_stamp, changed, group_stamp, group_robot,
-              acc, series):
+@njit(cache=True, nogil=True, error_model="numpy")
+def run_steps(
+    first_step,
+    last_step,
+    block_start,
+    pos,
+    prev_pos,
+    heading,
+    lm_axis,
+    lm_offset,
+    lm_forward,
+    lm_lanes,
+    lm_phase,
+    robot_motion,
+    robot_speed,
+    turn_noise,
+    turn_draws,
+    obs_draws,
+    obs_noise,
+    target_pos,
+    target_vel,
+    sense_radius,
+    comm_radius,
+    protocol,
+    estimate,
+    stamp,
+    estimator,
+    side,
+    d_max,
+    uninformed_error,
+    dt,
+    fresh_steps,
+    window_first,
+    cell_size,
+    cells_per_side,
+    cell_start,
+    cell_robots,
+    sorted_pos,
+    sorted_cell,
+    source,
+    best,
+    parent,
+    gathered,
+    gathered_stamp,
+    changed,
+    group_stamp,
+    group_robot,
+    acc,
+    series,
+):
     """Advance the run through steps ``first_step .. last_step`` (inclusive).
 
     Parameters
@@ -156,18 +220,42 @@ def run_steps(first_step, last_step, block_start,
         if robot_motion == 0:
             crw_step(pos, heading, turn_draws[row], robot_speed, turn_noise, dt, side)
         else:
-            lawnmower_positions(pos, k * dt, lm_axis, lm_offset, lm_forward, lm_lanes,
-                                lm_phase, robot_speed, side, spacing)
+            lawnmower_positions(
+                pos,
+                k * dt,
+                lm_axis,
+                lm_offset,
+                lm_forward,
+                lm_lanes,
+                lm_phase,
+                robot_speed,
+                side,
+                spacing,
+            )
         tx = target_pos[k, 0]
         ty = target_pos[k, 1]
         # 2. sense
         obs_row = obs_draws[row if obs_noise > 0.0 else 0]
-        sense(pos, tx, ty, target_vel[k, 0], target_vel[k, 1], sense_radius, k, estimate,
-              stamp, obs_row, obs_noise, side)
+        sense(
+            pos,
+            tx,
+            ty,
+            target_vel[k, 0],
+            target_vel[k, 1],
+            sense_radius,
+            k,
+            estimate,
+            stamp,
+            obs_row,
+            obs_noise,
+            side,
+        )
         # 3. exchange (and neighbour counts, which need the same pair search)
         need_pairs = in_window or protocol == PAIRWISE or protocol == FLOOD
         if need_pairs:
-            status = build_cells(pos, cell_size, cells_per_side, cell_start, cell_robots)
+            status = build_cells(
+                pos, cell_size, cells_per_side, cell_start, cell_robots, sorted_pos, sorted_cell
+            )
             if status != STATUS_OK:
                 return status
             if protocol == PAIRWISE:
@@ -175,9 +263,21 @@ def run_steps(first_step, last_step, block_start,
             elif protocol == FLOOD:
                 for i in range(n):
                     parent[i] = i
-            pairs, onsets = visit_pairs(pos, prev_pos, comm_radius, cells_per_side,
-                                        cell_start, cell_robots, protocol, stamp, source,
-                                        best, parent, in_window)
+            pairs, onsets = visit_pairs(
+                prev_pos,
+                comm_radius,
+                cells_per_side,
+                cell_start,
+                cell_robots,
+                sorted_pos,
+                sorted_cell,
+                protocol,
+                stamp,
+                source,
+                best,
+                parent,
+                in_window,
+            )
             if in_window:
                 acc[ACC_PAIRS] += pairs
                 acc[ACC_ONSETS] += onsets
@@ -195,6 +295,20 @@ def run_steps(first_step, last_step, block_start,
             adopt(source, estimate, stamp, gathered, gathered_stamp, changed)
         # 4. measure
         if in_window or need_series:
-            measure_step(k, estimate, stamp, tx, ty, estimator, side, d_max,
-                         uninformed_error, dt, fresh_steps, acc, series, in_window)
+            measure_step(
+                k,
+                estimate,
+                stamp,
+                tx,
+                ty,
+                estimator,
+                side,
+                d_max,
+                uninformed_error,
+                dt,
+                fresh_steps,
+                acc,
+                series,
+                in_window,
+            )
     return STATUS_OK

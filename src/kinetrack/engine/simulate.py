@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
@@ -60,12 +61,130 @@ def target_trajectory(scenario: Scenario, streams: RunStreams) -> tuple[np.ndarr
         waypoints = rng.uniform(0.0, side, (scenario.n_steps + 1, 2))
     else:
         waypoints = np.zeros((0, 2))
-    return target_path(TARGET_MOTIONS.index(scenario.target_motion), start, heading, turns,
-                       waypoints, scenario.target_speed, scenario.turn_noise, scenario.dt, side)
+    return target_path(
+        TARGET_MOTIONS.index(scenario.target_motion),
+        start,
+        heading,
+        turns,
+        waypoints,
+        scenario.target_speed,
+        scenario.turn_noise,
+        scenario.dt,
+        side,
+    )
 
 
-def simulate_run(scenario: Scenario, seed: int = DEFAULT_SEED, condition: int = 0,
-                 replicate: int = 0, series: bool = False) -> RunResult:
+class Run:
+    """One run's arrays and draws, advanced by the compiled kernel block by block.
+
+    Used by :func:`simulate_run` (whole run) and :func:`iterate_run` (step by step); both
+    consume the draw plan of :mod:`kinetrack.random` identically, so they agree exactly.
+    """
+
+    def __init__(
+        self, scenario: Scenario, seed: int, condition: int, replicate: int, series: bool
+    ) -> None:
+        self.scenario = scenario
+        self.streams = RunStreams.for_run(seed, condition, replicate)
+        self.target_pos, self.target_vel = target_trajectory(scenario, self.streams)
+        self.state = TeamState.initial(
+            scenario, self.streams, self.target_pos[0], self.target_vel[0]
+        )
+        n = scenario.n_robots
+        self.per_side, self.cell_size = grid_shape(scenario)
+        self.acc = np.zeros(ACC_SIZE)
+        self.series = np.zeros((scenario.n_steps if series else 0, len(SERIES_NAMES)))
+        self.prev_pos = self.state.pos.copy()
+        self.step = 0
+        self._crw = scenario.robot_motion == "crw"
+        self._no_turns = np.zeros((1, n))
+        self._no_obs = np.zeros((1, n, 2))
+        ints = lambda: np.empty(n, dtype=np.int64)  # noqa: E731
+        self._work = (
+            np.zeros(self.per_side * self.per_side + 1, dtype=np.int64),
+            ints(),
+            np.empty((n, 2)),
+            ints(),
+            ints(),
+            ints(),
+            ints(),
+            np.empty((n, 4)),
+            ints(),
+            ints(),
+            ints(),
+            ints(),
+        )
+
+    def advance(self, steps: int) -> None:
+        """Run the next ``steps`` steps (drawing their noise first)."""
+        sc = self.scenario
+        st = self.state
+        n = sc.n_robots
+        first = self.step + 1
+        last = min(sc.n_steps, self.step + steps)
+        rows = last - first + 1
+        turns = self.streams.robot_turn.standard_normal((rows, n)) if self._crw else self._no_turns
+        if sc.obs_noise > 0.0:
+            obs = self.streams.observation.standard_normal((rows, n, 2))
+        else:
+            obs = self._no_obs
+        status = run_steps(
+            first,
+            last,
+            first,
+            st.pos,
+            self.prev_pos,
+            st.heading,
+            st.lane_axis,
+            st.lane_offset,
+            st.lane_forward,
+            st.lane_count,
+            st.lane_phase,
+            0 if self._crw else 1,
+            sc.robot_speed,
+            sc.turn_noise,
+            turns,
+            obs,
+            sc.obs_noise,
+            self.target_pos,
+            self.target_vel,
+            sc.sense_radius,
+            sc.comm_radius,
+            PROTOCOL_CODES[sc.protocol],
+            st.estimate,
+            st.stamp,
+            ESTIMATOR_CODES[sc.estimator],
+            sc.arena_side,
+            sc.d_max,
+            sc.uninformed_error,
+            sc.dt,
+            fresh_steps(sc.fresh_threshold, sc.dt),
+            sc.n_steps - sc.window_steps + 1,
+            self.cell_size,
+            self.per_side,
+            *self._work,
+            self.acc,
+            self.series,
+        )
+        if status != STATUS_OK:
+            raise EngineError(
+                f"engine status {status}: a robot left the arena in steps {first}-{last}"
+            )
+        self.step = last
+
+    def metrics(self) -> dict[str, float]:
+        """The run's metrics (MODEL.md section 4) from the window so far."""
+        sc = self.scenario
+        return summarize(self.acc, sc.n_robots, sc.dt, sc.target_speed, sc.d_max, sc.coverage)
+
+
+def simulate_run(
+    scenario: Scenario,
+    seed: int = DEFAULT_SEED,
+    condition: int = 0,
+    replicate: int = 0,
+    series: bool = False,
+) -> RunResult:
     """Simulate one run ``(condition, replicate)`` of a study with seed ``seed``.
 
     Parameters
@@ -74,47 +193,22 @@ def simulate_run(scenario: Scenario, seed: int = DEFAULT_SEED, condition: int = 
     seed, condition, replicate : the run's seed key (MODEL.md section 5)
     series : also return the per-step team AoI, error and informed fraction
     """
-    streams = RunStreams.for_run(seed, condition, replicate)
-    target_pos, target_vel = target_trajectory(scenario, streams)
-    state = TeamState.initial(scenario, streams, target_pos[0], target_vel[0])
-    n = scenario.n_robots
-    steps = scenario.n_steps
-    per_side, cell_size = grid_shape(scenario)
-    ints = lambda: np.empty(n, dtype=np.int64)  # noqa: E731
-    cell_start = np.zeros(per_side * per_side + 1, dtype=np.int64)
-    acc = np.zeros(ACC_SIZE)
-    series_out = np.zeros((steps if series else 0, len(SERIES_NAMES)))
-    crw = scenario.robot_motion == "crw"
-    noisy = scenario.obs_noise > 0.0
-    block = max(1, min(steps, DRAWS_PER_BLOCK // n))
-    no_turns = np.zeros((1, n))
-    no_obs = np.zeros((1, n, 2))
-    prev_pos = np.empty_like(state.pos)
-    window_first = steps - scenario.window_steps + 1
-    for first in range(1, steps + 1, block):
-        last = min(steps, first + block - 1)
-        rows = last - first + 1
-        turns = streams.robot_turn.standard_normal((rows, n)) if crw else no_turns
-        obs = streams.observation.standard_normal((rows, n, 2)) if noisy else no_obs
-        status = run_steps(
-            first, last, first,
-            state.pos, prev_pos, state.heading, state.lane_axis, state.lane_offset,
-            state.lane_forward, state.lane_count, state.lane_phase,
-            0 if crw else 1, scenario.robot_speed, scenario.turn_noise, turns, obs,
-            scenario.obs_noise, target_pos, target_vel, scenario.sense_radius,
-            scenario.comm_radius, PROTOCOL_CODES[scenario.protocol],
-            state.estimate, state.stamp, ESTIMATOR_CODES[scenario.estimator],
-            scenario.arena_side, scenario.d_max, scenario.uninformed_error, scenario.dt,
-            fresh_steps(scenario.fresh_threshold, scenario.dt), window_first,
-            cell_size, per_side, cell_start, ints(),
-            ints(), ints(), ints(), np.empty((n, 4)), ints(), ints(), ints(), ints(),
-            acc, series_out,
-        )
-        if status != STATUS_OK:
-            raise EngineError(f"engine status {status}: a robot left the arena at steps {first}-{last}")
-    metrics = summarize(acc, n, scenario.dt, scenario.target_speed, scenario.d_max,
-                        scenario.coverage)
-    return RunResult(metrics, series_out if series else None)
+    run = Run(scenario, seed, condition, replicate, series)
+    block = max(1, DRAWS_PER_BLOCK // scenario.n_robots)
+    while run.step < scenario.n_steps:
+        run.advance(block)
+    return RunResult(run.metrics(), run.series if series else None)
+
+
+def iterate_run(
+    scenario: Scenario, seed: int = DEFAULT_SEED, condition: int = 0, replicate: int = 0
+) -> Iterator[Run]:
+    """Yield the :class:`Run` after each step (state at ``run.step``); for inspection,
+    animation and tests. Same draws and results as :func:`simulate_run`."""
+    run = Run(scenario, seed, condition, replicate, series=False)
+    while run.step < scenario.n_steps:
+        run.advance(1)
+        yield run
 
 
 def scenario_record(scenario: Scenario) -> dict[str, Any]:
@@ -124,9 +218,15 @@ def scenario_record(scenario: Scenario) -> dict[str, Any]:
     return record
 
 
-def simulate(scenario: Scenario | dict | None = None, replicates: int = 10,
-             seed: int = DEFAULT_SEED, *, condition: int = 0, workers: int | None = None,
-             series: bool = False) -> pd.DataFrame | tuple[pd.DataFrame, pd.DataFrame]:
+def simulate(
+    scenario: Scenario | dict | None = None,
+    replicates: int = 10,
+    seed: int = DEFAULT_SEED,
+    *,
+    condition: int = 0,
+    workers: int | None = None,
+    series: bool = False,
+) -> pd.DataFrame | tuple[pd.DataFrame, pd.DataFrame]:
     """Run ``replicates`` independent runs of one scenario.
 
     Parameters
@@ -161,8 +261,14 @@ def simulate(scenario: Scenario | dict | None = None, replicates: int = 10,
             results += list(pool.map(one, range(1, replicates)))
     params = scenario_record(scenario)
     rows = [
-        {"condition": condition, "replicate": r, "seed": seed,
-         "seed_key": seed_key(seed, condition, r), **params, **res.metrics}
+        {
+            "condition": condition,
+            "replicate": r,
+            "seed": seed,
+            "seed_key": seed_key(seed, condition, r),
+            **params,
+            **res.metrics,
+        }
         for r, res in enumerate(results)
     ]
     records = pd.DataFrame(rows)

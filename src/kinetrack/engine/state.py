@@ -44,8 +44,13 @@ class TeamState:
     stamp: np.ndarray
 
     @classmethod
-    def initial(cls, scenario: Scenario, streams: RunStreams, target_start: np.ndarray,
-                target_velocity: np.ndarray) -> TeamState:
+    def initial(
+        cls,
+        scenario: Scenario,
+        streams: RunStreams,
+        target_start: np.ndarray,
+        target_velocity: np.ndarray,
+    ) -> TeamState:
         """Draw the state at t = 0 (MODEL.md sections 1 to 3; draw order in random.py)."""
         n = scenario.n_robots
         side = scenario.arena_side
@@ -67,8 +72,9 @@ class TeamState:
             count = (np.floor((side - offset) / spacing) + 1).astype(np.int64)
             phase = fraction * lawnmower_cycle_length(count, side, spacing)
             pos = np.empty((n, 2))
-            lawnmower_positions(pos, 0.0, axis, offset, forward, count, phase,
-                                scenario.robot_speed, side, spacing)
+            lawnmower_positions(
+                pos, 0.0, axis, offset, forward, count, phase, scenario.robot_speed, side, spacing
+            )
         estimate = np.zeros((n, 4))
         stamp = np.full(n, -1, dtype=np.int64)
         if scenario.prior == "briefed":

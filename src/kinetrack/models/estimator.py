@@ -11,12 +11,12 @@ from numba import njit
 ESTIMATOR_CODES = {"last": 0, "constant_velocity": 1}
 
 
-@njit(cache=True, inline="always")
-def predicted_position(estimate_row, age_seconds, kind, side):
-    """Estimated target position [m] from one estimate row ``(x, y, vx, vy)``."""
-    x = estimate_row[0]
-    y = estimate_row[1]
+@njit(cache=True, error_model="numpy", inline="always")
+def predicted_position(estimate, i, age_seconds, kind, side):
+    """Robot ``i``'s estimated target position [m] from its row ``(x, y, vx, vy)``."""
+    x = estimate[i, 0]
+    y = estimate[i, 1]
     if kind == 1:
-        x = min(max(x + estimate_row[2] * age_seconds, 0.0), side)
-        y = min(max(y + estimate_row[3] * age_seconds, 0.0), side)
+        x = min(max(x + estimate[i, 2] * age_seconds, 0.0), side)
+        y = min(max(y + estimate[i, 3] * age_seconds, 0.0), side)
     return x, y

@@ -18,9 +18,21 @@ from numba import njit
 PROTOCOL_CODES = {"pairwise": 0, "flood": 1, "none": 2, "oracle": 3}
 
 
-@njit(cache=True)
-def sense(pos, target_x, target_y, target_vx, target_vy, sense_radius, step, estimate, stamp,
-          noise_row, obs_noise, side):
+@njit(cache=True, error_model="numpy")
+def sense(
+    pos,
+    target_x,
+    target_y,
+    target_vx,
+    target_vy,
+    sense_radius,
+    step,
+    estimate,
+    stamp,
+    noise_row,
+    obs_noise,
+    side,
+):
     """Robots within ``sense_radius`` of the target observe it now (stamp = ``step``).
 
     ``noise_row`` (N, 2) holds standard normals, used when ``obs_noise > 0`` [m]; a noisy
@@ -42,7 +54,7 @@ def sense(pos, target_x, target_y, target_vx, target_vy, sense_radius, step, est
             stamp[i] = step
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def offer(receiver, giver, stamp, source, best):
     """Pairwise rule: ``receiver`` considers ``giver``'s estimate (one hop)."""
     s = stamp[giver]
@@ -53,7 +65,7 @@ def offer(receiver, giver, stamp, source, best):
         source[receiver] = giver
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def reset_sources(stamp, source, best):
     """Every robot starts out keeping its own estimate."""
     for i in range(stamp.shape[0]):
@@ -61,7 +73,7 @@ def reset_sources(stamp, source, best):
         best[i] = stamp[i]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def find_root(parent, i):
     """Union-find root with path halving."""
     while parent[i] != i:
@@ -70,7 +82,7 @@ def find_root(parent, i):
     return i
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def union(parent, i, j):
     """Join the components of robots ``i`` and ``j`` (smaller root index wins)."""
     a = find_root(parent, i)
@@ -81,7 +93,7 @@ def union(parent, i, j):
         parent[a] = b
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def choose_in_groups(group, stamp, source, best_stamp, best_robot):
     """Each robot takes the freshest estimate of its group (flood: component; oracle: all).
 
@@ -102,7 +114,7 @@ def choose_in_groups(group, stamp, source, best_stamp, best_robot):
         source[i] = i if stamp[i] >= best_stamp[g] else best_robot[g]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def adopt(source, estimate, stamp, gathered, gathered_stamp, changed):
     """Apply all choices at once: robot ``i`` copies robot ``source[i]``'s estimate.
 

@@ -14,7 +14,7 @@ from numba import njit
 TARGET_MOTIONS = ("crw", "billiard", "waypoint")
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def reflect_heading(x, y, heading, side):
     """Mirror a point back into ``[0, side]^2``; flip the heading's normal component.
 
@@ -36,7 +36,7 @@ def reflect_heading(x, y, heading, side):
     return x, y, heading
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def crw_step(pos, heading, turn_noise_row, speed, turn_noise, dt, side):
     """Advance correlated random walkers one step in place.
 
@@ -57,7 +57,7 @@ def crw_step(pos, heading, turn_noise_row, speed, turn_noise, dt, side):
         heading[i] = h
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def lawnmower_point(arc, axis, offset, forward, n_lanes, side, spacing):
     """Position at arc length ``arc`` along a robot's closed boustrophedon cycle.
 
@@ -86,7 +86,7 @@ def lawnmower_point(arc, axis, offset, forward, n_lanes, side, spacing):
     return across, along
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def lawnmower_positions(pos, t, axis, offset, forward, n_lanes, phase, speed, side, spacing):
     """Set ``pos`` (N, 2) to every lawnmower robot's position at time ``t`` [s]."""
     for i in range(pos.shape[0]):
@@ -102,7 +102,7 @@ def lawnmower_cycle_length(n_lanes: np.ndarray, side: float, spacing: float) -> 
     return 2.0 * (n_lanes * side + (n_lanes - 1) * spacing)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def target_path(kind, start, heading0, turn_noise_draws, waypoints, speed, turn_noise, dt, side):
     """The target's positions and velocities at every step ``k = 0 .. steps``.
 

@@ -1,0 +1,219 @@
+"""The ``kinetrack`` command line.
+
+Bad input anywhere gives one line ``error: ...`` on stderr and exit status 2, no traceback.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import click
+
+from kinetrack.config import FIELD_NAMES, ConfigError, Scenario, load_scenario, make_scenario
+
+FLAG_TYPES = {int: int, float: float}
+
+
+def friendly_errors(func: Callable) -> Callable:
+    """Turn a :class:`ConfigError` into one line on stderr and exit status 2."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except ConfigError as exc:
+            click.echo(f"error: {exc}", err=True)
+            sys.exit(2)
+
+    return wrapper
+
+
+def scenario_options(func: Callable) -> Callable:
+    """Add ``--config FILE`` and one flag per scenario field (``--n-robots`` ...).
+
+    Flags take text and are validated by the Scenario model, so every bad value gets the
+    same message form as a bad file entry.
+    """
+    for name in reversed(FIELD_NAMES):
+        info = Scenario.model_fields[name]
+        default = info.default
+        func = click.option(
+            f"--{name.replace('_', '-')}",
+            name,
+            type=str,
+            default=None,
+            help=f"{info.description} (default {default})",
+        )(func)
+    return click.option(
+        "--config",
+        "config",
+        type=click.Path(dir_okay=False, path_type=Path),
+        default=None,
+        help="scenario file (TOML, YAML or JSON); flags override it",
+    )(func)
+
+
+def scenario_from_flags(options: dict[str, Any]) -> Scenario:
+    """Build the scenario from ``--config`` and the field flags that were given."""
+    given = {name: options.pop(name) for name in FIELD_NAMES}
+    given = {k: v for k, v in given.items() if v is not None}
+    if given.get("tau_fresh", "").lower() in ("none", "default"):
+        given["tau_fresh"] = None
+    config = options.pop("config", None)
+    if config is not None:
+        return load_scenario(config, **given)
+    return make_scenario(given)
+
+
+def _finite_or_none(value: float) -> float | None:
+    return None if value is None or (isinstance(value, float) and math.isnan(value)) else value
+
+
+def metric_summary(records) -> dict[str, dict[str, float | None]]:
+    """Per-metric mean and standard error over replicates (SE is None for one run)."""
+    from kinetrack.metrics import METRIC_NAMES
+
+    out = {}
+    for name in METRIC_NAMES:
+        column = records[name].astype(float)
+        count = int(column.notna().sum())
+        mean = float(column.mean()) if count else math.nan
+        se = float(column.std(ddof=1) / math.sqrt(count)) if count > 1 else math.nan
+        out[name] = {"mean": _finite_or_none(mean), "se": _finite_or_none(se)}
+    return out
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.version_option(package_name="kinetrack")
+def cli() -> None:
+    """kinetrack: encounter-based information propagation in multi-robot tracking."""
+
+
+@cli.command("run")
+@scenario_options
+@click.option("--replicates", type=int, default=10, show_default=True, help="independent runs")
+@click.option("--seed", type=int, default=2026, show_default=True, help="study seed")
+@click.option("--workers", type=int, default=None, help="threads (default: all cores)")
+@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+@click.option(
+    "--series",
+    "series_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="write per-step team AoI, error, informed fraction (CSV)",
+)
+@friendly_errors
+def run_command(
+    replicates: int,
+    seed: int,
+    workers: int | None,
+    as_json: bool,
+    series_path: Path | None,
+    **options: Any,
+) -> None:
+    """Simulate one scenario and print metric means with standard errors."""
+    from kinetrack import __version__
+    from kinetrack.engine.simulate import scenario_record, simulate
+
+    scenario = scenario_from_flags(options)
+    if replicates < 1:
+        raise ConfigError(f"replicates must be >= 1 (got {replicates})")
+    if workers is not None and workers < 1:
+        raise ConfigError(f"workers must be >= 1 (got {workers})")
+    if series_path is not None and series_path.suffix.lower() != ".csv":
+        raise ConfigError(f"series must be a .csv file (got {str(series_path)!r})")
+    result = simulate(scenario, replicates, seed, workers=workers, series=series_path is not None)
+    records, series = result if series_path is not None else (result, None)
+    summary = metric_summary(records)
+    if series is not None:
+        series_path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = series_path.with_name(series_path.name + ".part")
+        series.to_csv(tmp, index=False)
+        tmp.replace(series_path)
+    if as_json:
+        payload = {
+            **scenario_record(scenario),
+            "replicates": replicates,
+            "seed": seed,
+            **summary,
+            "kinetrack_version": __version__,
+        }
+        click.echo(json.dumps(payload, indent=2))
+        return
+    _print_run_table(scenario, replicates, seed, summary, series_path)
+
+
+def _print_run_table(
+    scenario: Scenario, replicates: int, seed: int, summary: dict, series_path: Path | None
+) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from kinetrack.metrics import METRIC_NAMES
+
+    console = Console()
+    table = Table(title=f"kinetrack run: {replicates} replicates, seed {seed}")
+    table.add_column("metric")
+    table.add_column("mean", justify="right")
+    table.add_column("std. error", justify="right")
+    units = {
+        "aoi": "s",
+        "aoi_informed": "s",
+        "neighbors": "robots",
+        "encounter_rate": "1/s",
+        "pair_encounter_rate": "1/s",
+        "error": "d_max",
+        "error_informed": "d_max",
+    }
+    for name in METRIC_NAMES:
+        mean, se = summary[name]["mean"], summary[name]["se"]
+        label = f"{name} [{units[name]}]" if name in units else name
+        table.add_row(label, _fmt(mean), _fmt(se))
+    console.print(table)
+    lam = summary["coverage"]["mean"]
+    x = summary["staleness"]["mean"]
+    console.print(
+        f"regime coordinates: coverage Lambda = {lam:.4g}, staleness X = {_fmt(x)} "
+        f"(N={scenario.n_robots}, L={scenario.arena_side:g} m, r_c={scenario.comm_radius:g} m, "
+        f"v_t={scenario.target_speed:g} m/s, protocol={scenario.protocol})"
+    )
+    if series_path is not None:
+        console.print(f"series written to {series_path}")
+
+
+def _fmt(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.4g}"
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry point: click's usage errors also become one line, exit 2."""
+    try:
+        code = cli.main(args=argv, prog_name="kinetrack", standalone_mode=False)
+    except click.UsageError as exc:
+        message = exc.format_message().replace("\n", " ")
+        click.echo(f"error: {message} (see 'kinetrack {_command_of(exc)}--help')", err=True)
+        sys.exit(2)
+    except click.ClickException as exc:
+        click.echo(f"error: {exc.format_message()}", err=True)
+        sys.exit(exc.exit_code)
+    except click.Abort:
+        click.echo("aborted", err=True)
+        sys.exit(130)
+    sys.exit(code if isinstance(code, int) else 0)
+
+
+def _command_of(exc: click.UsageError) -> str:
+    ctx = exc.ctx
+    if ctx is None or ctx.parent is None:
+        return ""
+    return ctx.command_path.split(" ", 1)[1] + " " if " " in ctx.command_path else ""
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Studies: definitions (catalog), runner, executors and the results store."""

@@ -1,0 +1,110 @@
+"""The command line: exit statuses, one-line errors, JSON and series output."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pandas as pd
+import pytest
+
+from kinetrack.cli import main
+
+
+def run_cli(capsys, *args):
+    with pytest.raises(SystemExit) as info:
+        main(list(args))
+    out, err = capsys.readouterr()
+    return info.value.code, out, err
+
+
+def test_run_json_has_every_parameter_and_metric(capsys):
+    code, out, _ = run_cli(
+        capsys,
+        "run",
+        "--json",
+        "--replicates",
+        "3",
+        "--duration",
+        "20",
+        "--n-robots",
+        "25",
+        "--seed",
+        "5",
+    )
+    assert code == 0
+    payload = json.loads(out)
+    assert payload["n_robots"] == 25 and payload["comm_radius"] == 10.0
+    assert payload["replicates"] == 3 and payload["seed"] == 5
+    for name in (
+        "error",
+        "aoi",
+        "informed_fraction",
+        "fresh_fraction",
+        "neighbors",
+        "encounter_rate",
+        "pair_encounter_rate",
+        "coverage",
+        "staleness",
+        "error_informed",
+        "aoi_informed",
+    ):
+        assert set(payload[name]) == {"mean", "se"}
+    assert payload["coverage"]["mean"] == pytest.approx(25 * math.pi * 100 / 1e4)
+
+
+def test_run_table_and_series(capsys, tmp_path):
+    path = tmp_path / "series.csv"
+    code, out, _ = run_cli(
+        capsys, "run", "--replicates", "2", "--duration", "10", "--series", str(path)
+    )
+    assert code == 0
+    assert "error" in out and "Lambda" in out
+    series = pd.read_csv(path)
+    assert list(series.columns) == ["replicate", "step", "t", "aoi", "error", "informed_fraction"]
+    assert len(series) == 2 * 100
+
+
+def test_config_file_and_flag_override(capsys, tmp_path):
+    cfg = tmp_path / "s.yaml"
+    cfg.write_text("n_robots: 12\nprotocol: flood\nduration: 10\n")
+    code, out, _ = run_cli(
+        capsys, "run", "--config", str(cfg), "--n-robots", "14", "--json", "--replicates", "1"
+    )
+    payload = json.loads(out)
+    assert code == 0 and payload["n_robots"] == 14 and payload["protocol"] == "flood"
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--comm-radius", "-1"], "comm_radius must be > 0 (got -1)"),
+        (["--n-robots", "0"], "n_robots must be >= 1 (got 0)"),
+        (["--duration", "10.05"], "duration must be a whole number"),
+        (["--steady-fraction", "1.5"], "steady_fraction must be <= 1 (got 1.5)"),
+        (["--protocol", "pairwse"], "did you mean 'pairwise'?"),
+        (["--comm-radiu", "3"], "--comm-radius"),
+        (["--replicates", "0"], "replicates must be >= 1 (got 0)"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(capsys, args, needle):
+    code, out, err = run_cli(capsys, "run", *args)
+    assert code == 2
+    assert needle in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_bad_config_file(capsys, tmp_path):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("comm_radiuss = 4\n")
+    code, _, err = run_cli(capsys, "run", "--config", str(cfg))
+    assert (
+        code == 2 and "bad.toml: unknown field 'comm_radiuss'; did you mean 'comm_radius'?" in err
+    )
+
+
+def test_bad_series_path_writes_nothing(capsys, tmp_path):
+    target = tmp_path / "keep.csv"
+    target.write_text("precious\n")
+    code, _, err = run_cli(capsys, "run", "--series", str(target), "--n-robots", "-3")
+    assert code == 2 and target.read_text() == "precious\n"

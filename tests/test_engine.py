@@ -1,0 +1,225 @@
+"""Engine physics and invariants: against theory, against the numpy reference, and
+deterministic under seeds, workers and block sizes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import kinetrack.engine.simulate as engine
+import naive
+from kinetrack import make_scenario, simulate, simulate_run
+from kinetrack.engine.simulate import iterate_run
+from kinetrack.models.motion import crw_step, lawnmower_point
+from kinetrack.theory import GEOMETRY_ERROR, finite_box_factor, pair_encounter_rate
+
+SHORT = {"duration": 20.0}
+
+
+# ---------------------------------------------------------------- invariants (hypothesis)
+@settings(max_examples=60, deadline=None)
+@given(
+    side=st.floats(1.0, 500.0),
+    speed_fraction=st.floats(0.0, 0.99),
+    turn=st.floats(0.0, 5.0),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_crw_positions_stay_in_arena(side, speed_fraction, turn, seed):
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0, side, (16, 2))
+    heading = rng.uniform(0, 2 * math.pi, 16)
+    dt = 0.1
+    speed = speed_fraction * side / dt
+    for _ in range(20):
+        crw_step(pos, heading, rng.standard_normal(16), speed, turn, dt, side)
+        assert np.all((pos >= 0) & (pos <= side))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    side=st.floats(5.0, 300.0),
+    spacing=st.floats(0.5, 50.0),
+    offset_fraction=st.floats(0.0, 0.999),
+    axis=st.integers(0, 1),
+    forward=st.sampled_from([-1, 1]),
+    arc=st.floats(0.0, 1e5),
+)
+def test_lawnmower_path_is_inside_and_continuous(
+    side, spacing, offset_fraction, axis, forward, arc
+):
+    offset = offset_fraction * min(spacing, side)
+    lanes = int(math.floor((side - offset) / spacing)) + 1
+    p = lawnmower_point(arc, axis, offset, forward, lanes, side, spacing)
+    q = lawnmower_point(arc + 0.37, axis, offset, forward, lanes, side, spacing)
+    assert all(-1e-9 <= c <= side + 1e-9 for c in p + q)
+    assert math.dist(p, q) <= 0.37 + 1e-7  # moving 0.37 m of arc moves at most 0.37 m
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    n=st.integers(1, 30),
+    side=st.floats(20.0, 200.0),
+    rc=st.floats(1.0, 40.0),
+    protocol=st.sampled_from(["pairwise", "flood", "none", "oracle"]),
+    motion=st.sampled_from(["crw", "lawnmower"]),
+    prior=st.sampled_from(["uninformed", "briefed", "uniform"]),
+    seed=st.integers(0, 10**6),
+)
+def test_run_invariants(n, side, rc, protocol, motion, prior, seed):
+    """Positions in the arena, 0 <= AoI <= t for every robot, stamps never decrease."""
+    sc = make_scenario(
+        n_robots=n,
+        arena_side=side,
+        comm_radius=rc,
+        protocol=protocol,
+        robot_motion=motion,
+        prior=prior,
+        duration=15.0,
+        sense_radius=8.0,
+    )
+    previous = None
+    for run in iterate_run(sc, seed):
+        pos, stamp = run.state.pos, run.state.stamp
+        assert np.all((pos >= 0) & (pos <= side))
+        age = run.step - np.maximum(stamp, 0)
+        assert np.all(age >= 0) and np.all(age <= run.step)
+        if previous is not None:
+            assert np.all(stamp >= previous)
+        previous = stamp.copy()
+    metrics = run.metrics()
+    assert 0 <= metrics["aoi"] <= sc.duration
+    assert 0 <= metrics["informed_fraction"] <= 1 and 0 <= metrics["fresh_fraction"] <= 1
+
+
+def test_series_bounds_and_window_agree(seed):
+    sc = make_scenario(duration=60.0)
+    records, series = simulate(sc, replicates=2, seed=seed, series=True)
+    assert len(series) == 2 * sc.n_steps
+    assert np.all(series["aoi"] >= 0) and np.all(series["aoi"] <= series["t"] + 1e-9)
+    assert series["informed_fraction"].between(0, 1).all()
+    window = series[series["step"] > sc.n_steps - sc.window_steps]
+    means = window.groupby("replicate")[["aoi", "error", "informed_fraction"]].mean()
+    for name in ("aoi", "error", "informed_fraction"):
+        np.testing.assert_allclose(means[name].to_numpy(), records[name].to_numpy(), rtol=1e-9)
+
+
+# ------------------------------------------------------------------------ theory checks
+def test_protocol_ordering_on_base_scenario(seed):
+    """Error: oracle < pairwise < none, on the base scenario over 20 seeds."""
+    means = {}
+    for protocol in ("oracle", "pairwise", "none"):
+        df = simulate(make_scenario(protocol=protocol), replicates=20, seed=seed)
+        means[protocol] = (df["error"].mean(), df["error"].std() / math.sqrt(20))
+    (o, so), (p, sp), (z, sz) = means["oracle"], means["pairwise"], means["none"]
+    assert o + 2 * math.hypot(so, sp) < p
+    assert p + 2 * math.hypot(sp, sz) < z
+
+
+def test_encounter_lemma_on_sparse_arena(seed):
+    """Measured pair encounter rate matches c * 8 v_r r_c / (pi A) within 10%.
+
+    Large sparse arena (L = 1000 m, r_c = 10 m, Lambda ~ 0.06), whole run as the window.
+    """
+    sc = make_scenario(n_robots=200, arena_side=1000.0, comm_radius=10.0, steady_fraction=1.0)
+    df = simulate(sc, replicates=6, seed=seed)
+    measured = df["pair_encounter_rate"].mean()
+    predicted = pair_encounter_rate(sc.robot_speed, sc.comm_radius, sc.arena_side)
+    assert finite_box_factor(10.0, 1000.0) == pytest.approx(1 - 4 * 0.01 / math.pi + 1e-4 / math.pi)
+    assert measured == pytest.approx(predicted, rel=0.10)
+    # The per-robot rate is the pair rate times N - 1, by definition of both metrics.
+    assert df["encounter_rate"].mean() == pytest.approx(measured * (sc.n_robots - 1), rel=1e-9)
+
+
+def test_encounter_rate_with_finite_box_at_base(seed):
+    """At the base condition the finite-box factor (0.87) is needed to explain the rate."""
+    df = simulate(make_scenario(steady_fraction=1.0), replicates=20, seed=seed)
+    measured = df["pair_encounter_rate"].mean()
+    assert measured == pytest.approx(pair_encounter_rate(2.0, 10.0, 100.0), rel=0.08)
+    assert measured < 0.95 * pair_encounter_rate(2.0, 10.0, 100.0, finite_box=False)
+
+
+def test_geometry_reference(seed):
+    """No sharing, uniform prior, target far faster than robots: error -> e_inf."""
+    assert GEOMETRY_ERROR == pytest.approx(0.36869, abs=1e-5)
+    sc = make_scenario(protocol="none", prior="uniform", target_speed=50.0)
+    df = simulate(sc, replicates=10, seed=seed)
+    assert df["error"].mean() == pytest.approx(GEOMETRY_ERROR, abs=0.02)
+
+
+def test_regime_coordinates(seed):
+    sc = make_scenario(
+        n_robots=20, arena_side=150.0, comm_radius=15.0, target_speed=4.0, duration=40.0
+    )
+    df = simulate(sc, replicates=2, seed=seed)
+    assert np.allclose(df["coverage"], 20 * math.pi * 15.0**2 / 150.0**2)
+    assert np.allclose(df["staleness"], 4.0 * df["aoi"] / (150.0 * math.sqrt(2)))
+
+
+# ------------------------------------------------------------ against the numpy reference
+REFERENCE_CASES = [
+    {},
+    {"protocol": "flood"},
+    {"protocol": "oracle"},
+    {"protocol": "none"},
+    {"robot_motion": "lawnmower"},
+    {"robot_motion": "lawnmower", "protocol": "flood", "sense_radius": 12.0},
+    {"prior": "briefed", "estimator": "constant_velocity"},
+    {"prior": "uniform", "obs_noise": 1.5, "target_motion": "waypoint"},
+    {"target_motion": "billiard", "n_robots": 15, "steady_fraction": 0.3},
+    {"n_robots": 1},
+    {"n_robots": 120, "arena_side": 60.0, "comm_radius": 4.0, "tau_fresh": 1.0},
+    {"n_robots": 30, "arena_side": 500.0, "comm_radius": 60.0, "turn_noise": 2.0},
+    {"duration": 0.1},
+]
+
+
+@pytest.mark.parametrize(
+    "case", REFERENCE_CASES, ids=lambda c: ",".join(map(str, c.values())) or "base"
+)
+def test_engine_matches_numpy_reference(case, seed):
+    sc = make_scenario({**SHORT, **case})
+    fast = simulate_run(sc, seed, 3, 1).metrics
+    slow, _ = naive.run(sc, seed, 3, 1)
+    for name, value in slow.items():
+        assert fast[name] == pytest.approx(value, rel=1e-9, abs=1e-12, nan_ok=True), name
+
+
+def test_engine_matches_reference_full_length_series(seed):
+    sc = make_scenario()
+    fast = simulate_run(sc, seed, 0, 0, series=True)
+    slow, series = naive.run(sc, seed, 0, 0, series=True)
+    np.testing.assert_allclose(fast.series, series, rtol=1e-9, atol=1e-12)
+    assert fast.metrics["error"] == pytest.approx(slow["error"], rel=1e-9)
+
+
+# ------------------------------------------------------------------------- determinism
+def test_same_seed_same_output_any_workers(seed):
+    sc = make_scenario(duration=30.0)
+    one = simulate(sc, replicates=4, seed=seed, workers=1)
+    two = simulate(sc, replicates=4, seed=seed, workers=2)
+    again = simulate(sc, replicates=4, seed=seed, workers=2)
+    pd.testing.assert_frame_equal(one, two)
+    pd.testing.assert_frame_equal(two, again)
+    other = simulate(sc, replicates=4, seed=seed + 1, workers=1)
+    assert not np.allclose(one["error"], other["error"])
+
+
+def test_block_size_does_not_change_results(monkeypatch, seed):
+    sc = make_scenario(duration=30.0, obs_noise=0.5)
+    whole = simulate_run(sc, seed).metrics
+    monkeypatch.setattr(engine, "DRAWS_PER_BLOCK", 7 * sc.n_robots)
+    blocked = simulate_run(sc, seed).metrics
+    assert whole == blocked
+
+
+def test_protocols_share_trajectories(seed):
+    """The exchange draws nothing: runs differing only in protocol see the same motion."""
+    base = make_scenario(duration=10.0)
+    a = list(iterate_run(base, seed))[-1].state.pos.copy()
+    b = list(iterate_run(base.replace(protocol="none"), seed))[-1].state.pos.copy()
+    np.testing.assert_array_equal(a, b)
