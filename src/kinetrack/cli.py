@@ -9,6 +9,7 @@ import functools
 import json
 import math
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -185,6 +186,91 @@ def _print_run_table(
     )
     if series_path is not None:
         console.print(f"series written to {series_path}")
+
+
+@cli.group("study")
+def study_group() -> None:
+    """List, inspect and run studies (the paper's, or your own study files)."""
+
+
+@study_group.command("list")
+@friendly_errors
+def study_list() -> None:
+    """The bundled studies with their sizes."""
+    from kinetrack.studies.catalog import list_studies
+
+    for study in list_studies():
+        conditions = len(study.condition_overrides())
+        click.echo(
+            f"{study.name:<20} {conditions:>4} conditions x {len(study.protocols)} "
+            f"protocols x {study.replicates} replicates = {study.n_runs:>5} runs   "
+            f"{study.description}"
+        )
+
+
+@study_group.command("show")
+@click.argument("study")
+@click.option("--replicates", type=int, default=None, help="override the replicate count")
+@click.option("--workers", type=int, default=None, help="cores for the time estimate")
+@friendly_errors
+def study_show(study: str, replicates: int | None, workers: int | None) -> None:
+    """Conditions, runs and estimated time of STUDY (a bundled name or a file)."""
+    from kinetrack.studies.executors import default_workers
+    from kinetrack.studies.runner import estimate_seconds, resolve_study
+
+    spec = resolve_study(study, replicates)
+    cores = workers or default_workers()
+    conditions = spec.expand()
+    click.echo(f"study {spec.name}: {spec.description}")
+    click.echo(
+        f"seed {spec.seed}, protocols {', '.join(spec.protocols)}, {spec.replicates} replicates"
+    )
+    click.echo(
+        f"{len(conditions)} conditions, {spec.n_runs} runs; estimated "
+        f"{estimate_seconds(spec, cores):.0f} s on {cores} cores"
+    )
+    varied = sorted({k for _, fields in spec.condition_overrides() for k in fields})
+    click.echo(f"{'#':>4} {'group':<22}" + "".join(f" {k:>13}" for k in varied) + f" {'Lambda':>8}")
+    for cond in conditions:
+        values = "".join(f" {getattr(cond.scenario, k)!s:>13}" for k in varied)
+        click.echo(f"{cond.index:>4} {cond.group:<22}{values} {cond.scenario.coverage:>8.3f}")
+
+
+@study_group.command("run")
+@click.argument("study")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="store directory (re-run the same command to resume)",
+)
+@click.option("--workers", type=int, default=None, help="worker processes (default all cores)")
+@click.option(
+    "--executor", type=click.Choice(["local", "dask"]), default="local", show_default=True
+)
+@click.option("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
+@click.option("--replicates", type=int, default=None, help="override the replicate count")
+@click.option("--quiet", is_flag=True, help="no progress output")
+@friendly_errors
+def study_run(
+    study: str,
+    out: Path,
+    workers: int | None,
+    executor: str,
+    scheduler: str | None,
+    replicates: int | None,
+    quiet: bool,
+) -> None:
+    """Run STUDY (a bundled name or a file) into the store --out, resuming if present."""
+    from kinetrack.studies.runner import resolve_study, run_study
+
+    spec = resolve_study(study, replicates)
+    start = time.monotonic()
+    table = run_study(spec, out, executor, workers=workers, scheduler=scheduler, progress=not quiet)
+    click.echo(
+        f"{spec.name}: {len(table)} runs in {out} ({time.monotonic() - start:.1f} s this session)"
+    )
 
 
 def _fmt(value: float | None) -> str:

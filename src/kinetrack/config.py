@@ -221,19 +221,19 @@ def read_mapping(path: str | Path) -> dict[str, Any]:
             data = json.loads(text)
         else:
             raise ConfigError(
-                f"{path}: file type must be one of .toml, .yaml, .yml, .json (got {suffix!r})"
+                f"{path.name}: file type must be one of .toml, .yaml, .yml, .json (got {suffix!r})"
             )
     except ConfigError:
         raise
     except Exception as exc:  # parser errors differ by format; report them alike
         raise ConfigError(
-            f"{path}: cannot parse {suffix[1:].upper()}: {exc}".replace("\n", " ")
+            f"{path.name}: cannot parse {suffix[1:].upper()}: {exc}".replace("\n", " ")
         ) from None
     if data is None:
         data = {}
     if not isinstance(data, dict):
         raise ConfigError(
-            f"{path}: must hold a table of scenario fields (got {type(data).__name__})"
+            f"{path.name}: must hold a table of scenario fields (got {type(data).__name__})"
         )
     return data
 

@@ -1,20 +1,42 @@
-"""The paper's studies (MODEL.md section 7)."""
+"""The paper's studies (MODEL.md section 7), shipped as study files in ``bundled/``."""
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Iterator
+from importlib import resources
+from pathlib import Path
 
-FACTORIAL_LEVELS: dict[str, tuple[float, ...]] = {
-    "n_robots": (10, 20, 40, 80),
-    "arena_side": (50.0, 100.0, 150.0, 200.0),
-    "comm_radius": (5.0, 10.0, 15.0, 20.0),
-    "target_speed": (0.5, 1.0, 2.0, 4.0),
-}
+from kinetrack.config import ConfigError, _nearest
+from kinetrack.studies.spec import Study, load_study
+
+BUNDLED = ("base-sweeps", "coverage-sweep", "factorial", "factorial-lawnmower", "geometry")
+
+
+def bundled_path(name: str) -> Path:
+    """Path of a bundled study file."""
+    return Path(str(resources.files("kinetrack.studies") / "bundled" / f"{name}.toml"))
+
+
+def list_studies() -> list[Study]:
+    """Every bundled study, in catalog order."""
+    return [load_study(bundled_path(name)) for name in BUNDLED]
+
+
+def get_study(name_or_path: str | Path) -> Study:
+    """A bundled study by name, or a study file by path."""
+    text = str(name_or_path)
+    if text in BUNDLED:
+        return load_study(bundled_path(text))
+    path = Path(text)
+    if path.suffix.lower() in (".toml", ".yaml", ".yml", ".json") or path.exists():
+        return load_study(path)
+    names = ", ".join(BUNDLED)
+    raise ConfigError(
+        f"study must be one of {names} or a study file (got {text!r}){_nearest(text, BUNDLED)}"
+    )
 
 
 def factorial_levels() -> Iterator[dict[str, float]]:
-    """The factorial's 256 conditions, N slowest and v_t fastest."""
-    names = list(FACTORIAL_LEVELS)
-    for combo in itertools.product(*FACTORIAL_LEVELS.values()):
-        yield dict(zip(names, combo, strict=True))
+    """The factorial's 256 conditions as field dicts, in condition order."""
+    for _, fields in get_study("factorial").condition_overrides():
+        yield fields

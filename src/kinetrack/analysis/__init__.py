@@ -1,0 +1,1 @@
+"""Analyses: small verbs over tidy run tables (MODEL.md section 8)."""

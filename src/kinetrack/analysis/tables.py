@@ -1,0 +1,34 @@
+"""Tidy-table helpers shared by the analyses."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+from kinetrack.config import FIELD_NAMES
+from kinetrack.metrics import METRIC_NAMES
+
+
+def condition_means(
+    table: pd.DataFrame,
+    by: Sequence[str] = ("condition", "protocol"),
+    metrics: Sequence[str] = METRIC_NAMES,
+) -> pd.DataFrame:
+    """One row per group of ``by``: parameters, metric means, ``<metric>_se`` and ``runs``.
+
+    Parameters are taken from the group's first row (constant within a condition);
+    ``<metric>_se`` is the standard error of the mean over the group's runs.
+    """
+    by = [c for c in by if c in table]
+    keep = [c for c in ("study", "group", *FIELD_NAMES) if c in table and c not in by]
+    grouped = table.groupby(by, sort=True)
+    out = grouped[keep].first()
+    present = [m for m in metrics if m in table]
+    means = grouped[present].mean()
+    counts = grouped[present].count()
+    ses = grouped[present].std(ddof=1) / np.sqrt(counts)
+    out = out.join(means).join(ses.add_suffix("_se"))
+    out["runs"] = grouped.size()
+    return out.reset_index()

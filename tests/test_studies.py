@@ -1,0 +1,226 @@
+"""Studies: bundled definitions, bad files, the store, resume, executors."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pandas as pd
+import pytest
+
+from kinetrack.config import ConfigError
+from kinetrack.studies.catalog import BUNDLED, get_study, list_studies
+from kinetrack.studies.executors import DaskExecutor
+from kinetrack.studies.runner import run_study
+from kinetrack.studies.spec import load_study, make_study
+from kinetrack.studies.store import RESULTS_FILE, load_results
+
+SMALL = textwrap.dedent("""
+    name = "small"
+    seed = {seed}
+    replicates = 3
+    protocols = ["none", "pairwise"]
+    [base]
+    duration = {duration}
+    [grid]
+    n_robots = [20, 60]
+    comm_radius = [5.0, 10.0, 15.0]
+    [sweeps]
+    target_speed = [1.0, 4.0]
+""")
+
+
+@pytest.fixture
+def small_study(tmp_path, seed):
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL.format(seed=seed, duration=60.0))
+    return path
+
+
+@pytest.fixture
+def reference_table(small_study, tmp_path):
+    return run_study(small_study, tmp_path / "reference", workers=1, progress=False)
+
+
+def test_bundled_studies_parse_with_right_sizes():
+    studies = {s.name: s for s in list_studies()}
+    assert set(studies) == set(BUNDLED)
+    factorial = studies["factorial"]
+    conditions = factorial.expand()
+    assert len(conditions) == 256 and factorial.n_runs == 2560 and factorial.replicates == 10
+    values = {
+        (
+            c.scenario.n_robots,
+            c.scenario.arena_side,
+            c.scenario.comm_radius,
+            c.scenario.target_speed,
+        )
+        for c in conditions
+    }
+    assert len(values) == 256
+    assert {c.scenario.robot_speed for c in conditions} == {2.0}
+    lawn = studies["factorial-lawnmower"].expand()
+    assert len(lawn) == 256 and {c.scenario.robot_motion for c in lawn} == {"lawnmower"}
+    sweeps = studies["base-sweeps"]
+    assert set(sweeps.protocols) == {"none", "pairwise", "oracle"}
+    assert {g for g, _ in sweeps.condition_overrides()} == {
+        "sweep:n_robots",
+        "sweep:arena_side",
+        "sweep:comm_radius",
+        "sweep:target_speed",
+    }
+    coverage = [c.scenario.coverage for c in studies["coverage-sweep"].expand()]
+    assert min(coverage) < 0.1 and max(coverage) >= 3.0
+    speeds = [c.scenario.target_speed for c in studies["geometry"].expand()]
+    assert max(speeds) >= 10 * 2.0
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        (
+            'name = "x"\nreplicate = 3\n',
+            "unknown study key 'replicate'; did you mean 'replicates'?",
+        ),
+        ("replicates = 0\n", "replicates must be >= 1 (got 0)"),
+        ('protocols = ["none", "pairwse"]\n', "(got 'pairwse'); did you mean 'pairwise'?"),
+        ("[base]\ncomm_radiuss = 3\n", "base: unknown scenario field 'comm_radiuss'"),
+        ("[grid]\nn_robots = 10\n", "grid.n_robots must be a non-empty list"),
+        (
+            "[sweeps]\ncomm_radius = [5, -1]\n",
+            "sweep.comm_radius: comm_radius must be > 0 (got -1)",
+        ),
+        ("[[conditions]]\nprotocol = 'x'\n", "protocol must be one of"),
+        ("seed = = 1\n", "cannot parse TOML"),
+    ],
+)
+def test_bad_study_files(tmp_path, text, needle):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        load_study(path)
+    assert needle in str(info.value) and str(info.value).startswith("bad.toml: ")
+
+
+def test_unknown_study_name_suggests():
+    with pytest.raises(ConfigError, match="did you mean 'factorial'"):
+        get_study("factoral")
+
+
+def test_store_table_has_every_field(reference_table, small_study):
+    study = load_study(small_study)
+    assert len(reference_table) == study.n_runs == 8 * 2 * 3
+    assert reference_table["run_id"].is_unique
+    for column in (
+        "condition",
+        "replicate",
+        "seed_key",
+        "protocol",
+        "n_robots",
+        "error",
+        "aoi",
+        "coverage",
+        "staleness",
+        "kinetrack_version",
+        "group",
+    ):
+        assert column in reference_table
+    # protocols share the seed key of their condition and replicate
+    keys = reference_table.groupby(["condition", "replicate"])["seed_key"].nunique()
+    assert (keys == 1).all()
+
+
+def test_workers_do_not_change_the_table(reference_table, small_study, tmp_path):
+    two = run_study(small_study, tmp_path / "two", workers=2, progress=False)
+    pd.testing.assert_frame_equal(reference_table, two)
+
+
+def test_rerun_resumes_without_duplicates(reference_table, small_study, tmp_path):
+    again = run_study(small_study, tmp_path / "reference", workers=1, progress=False)
+    pd.testing.assert_frame_equal(reference_table, again)
+
+
+def test_mismatched_directory_is_refused(reference_table, tmp_path, small_study):
+    other = make_study({**load_study(small_study).canonical(), "seed": 99})
+    before = sorted(p.name for p in (tmp_path / "reference").rglob("*"))
+    with pytest.raises(ConfigError, match="holds study 'small' with another definition"):
+        run_study(other, tmp_path / "reference", workers=1, progress=False)
+    assert sorted(p.name for p in (tmp_path / "reference").rglob("*")) == before
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    with pytest.raises(ConfigError, match="not empty and holds no kinetrack study"):
+        run_study(other, foreign, workers=1, progress=False)
+
+
+def test_resume_after_kill_gives_identical_table(reference_table, small_study, tmp_path):
+    """Kill a study at a random point (SIGKILL), resume, and compare with no kill."""
+    rng = random.Random(os.environ.get("KINETRACK_TEST_SEED", "2026"))
+    for attempt in range(4):
+        out = tmp_path / f"killed{attempt}"
+        code = (
+            f"from kinetrack.studies.runner import run_study\n"
+            f"run_study({str(small_study)!r}, {str(out)!r}, workers=1, batch_size=1,"
+            f" flush_seconds=0, progress=False)\n"
+        )
+        proc = subprocess.Popen([sys.executable, "-c", code])
+        wanted = rng.randint(1, 5)  # parts to wait for; the study writes 8
+        deadline = time.monotonic() + 60
+        while (
+            len(list((out / "parts").glob("part-*.parquet"))) < wanted
+            and time.monotonic() < deadline
+            and proc.poll() is None
+        ):
+            time.sleep(0.002)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        if (out / RESULTS_FILE).exists():
+            continue  # finished before the kill; try again
+        partial = load_results(out)
+        if len(partial) == len(reference_table):
+            continue
+        assert 0 < len(partial) < len(reference_table)
+        (out / "parts" / "part-999999.parquet.tmp").write_bytes(b"half-written")
+        resumed = run_study(small_study, out, workers=1, progress=False)
+        pd.testing.assert_frame_equal(reference_table, resumed)
+        return
+    pytest.fail("the study always finished before it could be killed")
+
+
+class KillingDaskExecutor(DaskExecutor):
+    """Kills one worker process as soon as the first task has come back."""
+
+    killed = False
+
+    def map_unordered(self, func, tasks):
+        from distributed import Client
+
+        for result in super().map_unordered(func, tasks):
+            if not self.killed:
+                with Client(self.scheduler, timeout="10s") as client:
+                    pids = client.run(os.getpid)
+                os.kill(sorted(pids.values())[0], signal.SIGKILL)
+                self.killed = True
+            yield result
+
+
+def test_dask_matches_local_and_survives_a_killed_worker(reference_table, small_study, tmp_path):
+    from distributed import LocalCluster
+
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        executor = KillingDaskExecutor(scheduler=cluster.scheduler_address)
+        table = run_study(small_study, tmp_path / "dask", executor, progress=False)
+    assert executor.killed
+    pd.testing.assert_frame_equal(reference_table, table)
+
+
+def test_dask_local_cluster_started_when_no_address(reference_table, small_study, tmp_path):
+    table = run_study(small_study, tmp_path / "dask2", "dask", workers=2, progress=False)
+    pd.testing.assert_frame_equal(reference_table, table)
