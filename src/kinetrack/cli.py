@@ -273,6 +273,85 @@ def study_run(
     )
 
 
+@cli.command("analyze")
+@click.argument("dirs", nargs=-1, required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="report directory",
+)
+@friendly_errors
+def analyze_command(dirs: tuple[Path, ...], out: Path) -> None:
+    """Analyse study stores DIR... and write figures, tables and the report to --out."""
+    from kinetrack.report import build_report
+    from kinetrack.studies.store import ResultStore, load_results
+
+    start = time.monotonic()
+    tables = {}
+    for directory in dirs:
+        name = (
+            ResultStore(directory).saved_study().name
+            if (directory / "study.json").exists()
+            else None
+        )
+        if name is None:
+            raise ConfigError(f"{str(directory)!r} holds no kinetrack study (no study.json)")
+        table = load_results(directory)
+        if table.empty:
+            raise ConfigError(f"{str(directory)!r} holds no finished runs yet")
+        tables[name] = table
+    report = build_report(tables, out, wall_seconds=time.monotonic() - start)
+    _print_report_summary(report)
+
+
+@cli.command("reproduce")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(file_okay=False, path_type=Path),
+    required=True,
+    help="report directory (its store/ is reused on a re-run)",
+)
+@click.option("--quick", is_flag=True, help="2 replicates, 100 s runs, coarser sweeps")
+@click.option("--workers", type=int, default=None, help="worker processes (default all cores)")
+@click.option(
+    "--executor", type=click.Choice(["local", "dask"]), default="local", show_default=True
+)
+@click.option("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
+@click.option("--quiet", is_flag=True, help="no progress output")
+@friendly_errors
+def reproduce_command(
+    out: Path, quick: bool, workers: int | None, executor: str, scheduler: str | None, quiet: bool
+) -> None:
+    """Run every study the paper needs, every analysis, and write report.html/report.md."""
+    from kinetrack.report import reproduce
+
+    report = reproduce(
+        out,
+        quick=quick,
+        workers=workers,
+        executor=executor,
+        scheduler=scheduler,
+        progress=not quiet,
+    )
+    _print_report_summary(report)
+
+
+def _print_report_summary(report) -> None:
+    click.echo(
+        f"report: {report.out / 'report.html'} and {report.out / 'report.md'} "
+        f"({len(report.files)} files)"
+    )
+    if report.differences:
+        click.echo(f"{len(report.differences)} numbers differ from the paper's (both shown):")
+        for line in report.differences:
+            click.echo(f"  - {line}")
+    else:
+        click.echo("every compared number agrees with the paper within tolerance")
+
+
 def _fmt(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.4g}"
 

@@ -1,0 +1,116 @@
+"""Access band: a logistic in log10(Lambda) fitted to condition-mean error (MODEL.md 8).
+
+``error(x) = low + (high - low) / (1 + exp(slope * (x - mid)))`` with ``x = log10 Lambda``;
+the inflection ``10**mid`` is the access transition. Two bands are reported: where the
+fitted drop is between ``quantiles`` (default 25% and 75%) complete, and the bootstrap
+interval (default 95%) of the inflection over resampled conditions.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import curve_fit
+
+
+def logistic_drop(x, low, high, slope, mid):
+    """Falling logistic from ``high`` to ``low`` centred at ``mid`` (``slope`` > 0)."""
+    return low + (high - low) / (1.0 + np.exp(slope * (x - mid)))
+
+
+@dataclass(frozen=True)
+class AccessBand:
+    """Fitted access transition.
+
+    ``midpoint`` is Lambda at the inflection; ``band`` the Lambda range where the drop is
+    ``quantiles`` complete; ``interval`` the bootstrap ``level`` interval of the midpoint.
+    """
+
+    low: float
+    high: float
+    slope: float
+    midpoint: float
+    band: tuple[float, float]
+    interval: tuple[float, float]
+    quantiles: tuple[float, float]
+    level: float
+    n_conditions: int
+
+    def predict(self, coverage: np.ndarray) -> np.ndarray:
+        """Fitted error at the given Lambda values."""
+        return logistic_drop(
+            np.log10(coverage), self.low, self.high, self.slope, math.log10(self.midpoint)
+        )
+
+    def to_frame(self) -> pd.DataFrame:
+        q0, q1 = self.quantiles
+        rows = [
+            ("midpoint", self.midpoint, math.nan, math.nan),
+            (f"band_{int(q0 * 100)}_{int(q1 * 100)}", math.nan, *self.band),
+            (f"bootstrap_{int(self.level * 100)}", math.nan, *self.interval),
+            ("low", self.low, math.nan, math.nan),
+            ("high", self.high, math.nan, math.nan),
+            ("slope_per_decade", self.slope, math.nan, math.nan),
+        ]
+        return pd.DataFrame(rows, columns=["quantity", "value", "lower", "upper"])
+
+
+def _fit(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    start = [float(np.min(y)), float(np.max(y)), 5.0, float(np.median(x))]
+    bounds = ([-1.0, -1.0, 1e-3, x.min() - 2.0], [2.0, 2.0, 1e3, x.max() + 2.0])
+    params, _ = curve_fit(logistic_drop, x, y, p0=start, bounds=bounds, maxfev=20000)
+    return params
+
+
+def access_band(
+    means: pd.DataFrame,
+    quantiles: tuple[float, float] = (0.25, 0.75),
+    level: float = 0.95,
+    n_boot: int = 1000,
+    seed: int = 2026,
+    coverage: str = "coverage",
+    error: str = "error",
+) -> AccessBand:
+    """Fit the access transition to condition means (columns ``coverage``, ``error``).
+
+    Parameters
+    ----------
+    means : one row per condition
+    quantiles : completion fractions of the drop bounding the reported band
+    level : confidence level of the bootstrap interval of the midpoint
+    n_boot : bootstrap resamples of conditions
+    """
+    q0, q1 = quantiles
+    if not 0 < q0 < q1 < 1:
+        raise ValueError(f"quantiles must satisfy 0 < q0 < q1 < 1 (got {quantiles})")
+    x = np.log10(means[coverage].to_numpy(float))
+    y = means[error].to_numpy(float)
+    low, high, slope, mid = _fit(x, y)
+
+    def completed(q: float) -> float:  # x where the drop is q complete
+        return 10 ** (mid + math.log(q / (1 - q)) / slope)
+
+    rng = np.random.default_rng(seed)
+    mids = []
+    for _ in range(n_boot):
+        pick = rng.integers(0, len(x), len(x))
+        try:
+            mids.append(_fit(x[pick], y[pick])[3])
+        except RuntimeError:  # a degenerate resample that does not converge
+            continue
+    tail = (1 - level) / 2
+    interval = tuple(10 ** np.quantile(mids, [tail, 1 - tail]))
+    return AccessBand(
+        low,
+        high,
+        slope,
+        10**mid,
+        (completed(q0), completed(q1)),
+        interval,
+        quantiles,
+        level,
+        len(x),
+    )

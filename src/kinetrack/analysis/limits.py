@@ -1,0 +1,97 @@
+"""Geometry limit, motion robustness, encounter lemma and Gamma (MODEL.md section 8)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy.stats import spearmanr
+
+from kinetrack import theory
+
+
+def geometry_limit(means: pd.DataFrame) -> pd.DataFrame:
+    """Error against target speed beside e_inf, one row per (protocol, v_t).
+
+    ``means``: condition means of a target-speed sweep. Adds ``e_inf`` and
+    ``gap = e_inf - error`` (positive: below the geometry reference).
+    """
+    cols = ["protocol", "target_speed", "staleness", "error", "error_se"]
+    out = means[[c for c in cols if c in means]].sort_values(["protocol", "target_speed"])
+    out = out.reset_index(drop=True)
+    out["e_inf"] = theory.GEOMETRY_ERROR
+    out["gap"] = out["e_inf"] - out["error"]
+    return out
+
+
+@dataclass(frozen=True)
+class MotionRobustness:
+    """Spearman rho of log10(Lambda) vs error with its bootstrap interval, and median
+    error by Lambda tertile, for one motion policy."""
+
+    policy: str
+    rho: float
+    lower: float
+    upper: float
+    tertile_medians: tuple[float, float, float]
+    n_conditions: int
+
+    def to_frame(self) -> pd.DataFrame:
+        low, mid, high = self.tertile_medians
+        return pd.DataFrame(
+            [
+                {
+                    "policy": self.policy,
+                    "spearman_rho": self.rho,
+                    "rho_lower": self.lower,
+                    "rho_upper": self.upper,
+                    "median_error_low_lambda": low,
+                    "median_error_mid_lambda": mid,
+                    "median_error_high_lambda": high,
+                    "conditions": self.n_conditions,
+                }
+            ]
+        )
+
+
+def motion_robustness(
+    means: pd.DataFrame, policy: str, n_boot: int = 2000, level: float = 0.95, seed: int = 2026
+) -> MotionRobustness:
+    """Rank correlation of coverage and error over conditions (bootstrap over conditions)."""
+    x = np.log10(means["coverage"].to_numpy(float))
+    y = means["error"].to_numpy(float)
+    rho = float(spearmanr(x, y).statistic)
+    rng = np.random.default_rng(seed)
+    boots = []
+    for _ in range(n_boot):
+        pick = rng.integers(0, len(x), len(x))
+        value = spearmanr(x[pick], y[pick]).statistic
+        if np.isfinite(value):
+            boots.append(value)
+    tail = (1 - level) / 2
+    lower, upper = np.quantile(boots, [tail, 1 - tail])
+    order = np.argsort(x, kind="stable")
+    thirds = np.array_split(y[order], 3)
+    medians = tuple(float(np.median(t)) for t in thirds)
+    return MotionRobustness(policy, rho, float(lower), float(upper), medians, len(x))
+
+
+def encounter_check(means: pd.DataFrame) -> pd.DataFrame:
+    """Measured vs predicted encounter rates and the inefficiency Gamma per condition.
+
+    Adds ``pair_rate_lemma`` (8 v_r r_c / (pi A)), ``pair_rate_predicted`` (with the
+    finite-box factor), ``rate_ratio`` (measured / predicted), ``aoi_ideal``
+    (pi^2 r_c / (8 v_r Lambda)) and ``gamma`` (measured AoI / ideal AoI).
+    """
+    out = means.copy()
+    out["pair_rate_lemma"] = theory.pair_encounter_rate(
+        out["robot_speed"], out["comm_radius"], out["arena_side"], finite_box=False
+    )
+    out["pair_rate_predicted"] = theory.pair_encounter_rate(
+        out["robot_speed"], out["comm_radius"], out["arena_side"]
+    )
+    out["rate_ratio"] = out["pair_encounter_rate"] / out["pair_rate_predicted"]
+    out["aoi_ideal"] = theory.ideal_aoi(out["robot_speed"], out["comm_radius"], out["coverage"])
+    out["gamma"] = out["aoi"] / out["aoi_ideal"]
+    return out

@@ -1,0 +1,80 @@
+"""``kinetrack reproduce --quick`` end to end: every figure and table, valid files."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import pytest
+from PIL import Image
+
+from kinetrack.cli import main
+
+FIGURES = (
+    "access_transition_band",
+    "regime_map",
+    "predictive_comparison",
+    "motion_robustness",
+    "staleness_response",
+    "geometry_saturation",
+    "mechanism_sweeps",
+    "coverage_sweep",
+    "encounter_rates",
+)
+TABLES = (
+    "table1",
+    "table2",
+    "table3",
+    "access_band",
+    "staleness_gain",
+    "motion_robustness",
+    "geometry",
+    "mechanism_sweeps",
+    "coverage_sweep",
+    "encounters",
+    "scenarios",
+)
+
+
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    with pytest.raises(SystemExit) as info:
+        main(["reproduce", "--out", str(out), "--quick", "--quiet", "--workers", "2"])
+    assert info.value.code == 0
+    return out
+
+
+def test_every_figure_is_valid_png_and_svg(quick_report):
+    for name in FIGURES:
+        with Image.open(quick_report / "figures" / f"{name}.png") as image:
+            image.verify()
+            assert image.format == "PNG"
+        root = ET.parse(quick_report / "figures" / f"{name}.svg").getroot()
+        assert root.tag.endswith("svg")
+
+
+def test_every_table_in_csv_and_markdown(quick_report):
+    import pandas as pd
+
+    for name in TABLES:
+        frame = pd.read_csv(quick_report / "tables" / f"{name}.csv")
+        assert len(frame) > 0
+        assert (quick_report / "tables" / f"{name}.md").read_text().startswith("|")
+    t1 = pd.read_csv(quick_report / "tables" / "table1.csv")
+    assert {"paper", "ours", "difference", "agrees"} <= set(t1.columns)
+    assert len(t1) == 9
+
+
+def test_report_is_self_contained_and_honest(quick_report):
+    html = (quick_report / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == len(FIGURES)
+    assert "QUICK MODE" in html and "wall time" in html and "Scenario parameters" in html
+    md = (quick_report / "report.md").read_text()
+    assert "Agreement with the paper" in md and "paper" in md
+
+
+def test_rerun_reuses_the_store(quick_report, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["reproduce", "--out", str(quick_report), "--quick", "--quiet", "--workers", "1"])
+    assert info.value.code == 0
+    assert "report:" in capsys.readouterr().out
