@@ -35,13 +35,17 @@ def friendly_errors(func: Callable) -> Callable:
     return wrapper
 
 
-def scenario_options(func: Callable) -> Callable:
+def scenario_options(
+    func: Callable | None = None, *, fields: tuple[str, ...] = FIELD_NAMES, config: bool = True
+) -> Callable:
     """Add ``--config FILE`` and one flag per scenario field (``--n-robots`` ...).
 
     Flags take text and are validated by the Scenario model, so every bad value gets the
     same message form as a bad file entry.
     """
-    for name in reversed(FIELD_NAMES):
+    if func is None:
+        return functools.partial(scenario_options, fields=fields, config=config)
+    for name in reversed(fields):
         info = Scenario.model_fields[name]
         default = info.default
         func = click.option(
@@ -51,6 +55,8 @@ def scenario_options(func: Callable) -> Callable:
             default=None,
             help=f"{info.description} (default {default})",
         )(func)
+    if not config:
+        return func
     return click.option(
         "--config",
         "config",
@@ -60,12 +66,18 @@ def scenario_options(func: Callable) -> Callable:
     )(func)
 
 
-def scenario_from_flags(options: dict[str, Any]) -> Scenario:
-    """Build the scenario from ``--config`` and the field flags that were given."""
-    given = {name: options.pop(name) for name in FIELD_NAMES}
+def given_flags(options: dict[str, Any]) -> dict[str, Any]:
+    """Pop the scenario field flags that were given on the command line."""
+    given = {name: options.pop(name) for name in FIELD_NAMES if name in options}
     given = {k: v for k, v in given.items() if v is not None}
     if given.get("tau_fresh", "").lower() in ("none", "default"):
         given["tau_fresh"] = None
+    return given
+
+
+def scenario_from_flags(options: dict[str, Any]) -> Scenario:
+    """Build the scenario from ``--config`` and the field flags that were given."""
+    given = given_flags(options)
     config = options.pop("config", None)
     if config is not None:
         return load_scenario(config, **given)
@@ -184,6 +196,8 @@ def _print_run_table(
         f"(N={scenario.n_robots}, L={scenario.arena_side:g} m, r_c={scenario.comm_radius:g} m, "
         f"v_t={scenario.target_speed:g} m/s, protocol={scenario.protocol})"
     )
+    if x is not None:
+        console.print(f"regime: {regime_of(lam, x)}-limited (see 'kinetrack diagnose')")
     if series_path is not None:
         console.print(f"series written to {series_path}")
 
@@ -350,6 +364,289 @@ def _print_report_summary(report) -> None:
             click.echo(f"  - {line}")
     else:
         click.echo("every compared number agrees with the paper within tolerance")
+
+
+def regime_of(coverage: float, staleness: float) -> str:
+    """The binding limit at (Lambda, X) on the shipped surrogate's access band."""
+    from kinetrack.diagnose import binding_limit
+    from kinetrack.surrogate import Surrogate
+
+    return binding_limit(coverage, staleness, Surrogate.load().access_band["interval_high"])
+
+
+@cli.command("diagnose")
+@scenario_options
+@click.option("--aoi", type=float, default=None, help="a measured AoI [s]")
+@click.option(
+    "--simulate",
+    "do_simulate",
+    is_flag=True,
+    help="measure AoI and error by simulation and confirm every intervention",
+)
+@click.option("--replicates", type=int, default=10, show_default=True)
+@click.option("--seed", type=int, default=2026, show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+@click.option(
+    "--plot",
+    "plot_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="mark the design on the regime map (PNG)",
+)
+@friendly_errors
+def diagnose_command(
+    aoi: float | None,
+    do_simulate: bool,
+    replicates: int,
+    seed: int,
+    as_json: bool,
+    plot_path: Path | None,
+    **options: Any,
+) -> None:
+    """Place a design on the (Lambda, X) map, name its binding limit, rank interventions."""
+    from kinetrack.diagnose import diagnose
+
+    scenario = scenario_from_flags(options)
+    if replicates < 1:
+        raise ConfigError(f"replicates must be >= 1 (got {replicates})")
+    if plot_path is not None and plot_path.suffix.lower() != ".png":
+        raise ConfigError(f"plot must be a .png file (got {str(plot_path)!r})")
+    result = diagnose(scenario, aoi=aoi, simulate=do_simulate, replicates=replicates, seed=seed)
+    if plot_path is not None:
+        _plot_design(result, plot_path)
+    if as_json:
+        click.echo(json.dumps(_clean(result.to_dict()), indent=2))
+        return
+    click.echo(f"coverage Lambda = {result.coverage:.4g}")
+    click.echo(f"AoI = {result.aoi:.4g} s ({result.aoi_source}; Gamma = {result.gamma:.3g})")
+    click.echo(f"staleness X = {result.staleness:.4g}")
+    click.echo(
+        f"predicted error = {result.error:.3f} (10-90% interval {result.error_low:.3f}"
+        f" to {result.error_high:.3f}, surrogate)"
+    )
+    if result.simulated_error is not None:
+        click.echo(
+            f"simulated error = {result.simulated_error:.4f} +- "
+            f"{result.simulated_error_se:.4f} ({replicates} replicates)"
+        )
+    click.echo(f"binding limit: {result.limit}: {result.reason}")
+    click.echo("interventions, best first:")
+    for item in result.interventions:
+        line = (
+            f"  {item.name:<30} predicted error {item.predicted_error:.3f} "
+            f"(gain {item.predicted_gain:+.3f})"
+        )
+        if item.simulated_gain is not None:
+            line += f"; simulated {item.simulated_error:.3f} (gain {item.simulated_gain:+.3f})"
+        if result.limit in item.addresses:
+            line += f"  [addresses {result.limit}]"
+        if item.note:
+            line += f"  note: {item.note}"
+        click.echo(line)
+    if plot_path is not None:
+        click.echo(f"regime map written to {plot_path}")
+
+
+def _plot_design(result, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    from kinetrack import plots
+    from kinetrack.diagnose import regime_points
+    from kinetrack.surrogate import Surrogate
+
+    band = Surrogate.load().access_band
+    fig, ax = plt.subplots(figsize=(6, 4.4), constrained_layout=True)
+    plots.regime_map(
+        regime_points(),
+        (band["interval_low"], band["interval_high"]),
+        ax=ax,
+        title=f"design: {result.limit}-limited",
+    )
+    plots.mark_design(ax, result.coverage, result.staleness, f"design (error {result.error:.2f})")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def _clean(value: Any) -> Any:
+    """JSON-safe: NaN to null, numpy scalars to Python."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if hasattr(value, "item"):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+@cli.command("design")
+@scenario_options
+@click.option("--target-error", type=float, required=True, help="error to reach [d_max]")
+@click.option(
+    "--vary",
+    type=click.Choice(["n_robots", "comm_radius", "arena_side", "sense_radius"]),
+    required=True,
+)
+@click.option("--replicates", type=int, default=10, show_default=True)
+@click.option("--seed", type=int, default=2026, show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+@friendly_errors
+def design_command(
+    target_error: float, vary: str, replicates: int, seed: int, as_json: bool, **options: Any
+) -> None:
+    """Smallest (largest for arena_side) value of --vary reaching --target-error."""
+    from kinetrack.diagnose import design
+
+    scenario = scenario_from_flags(options)
+    if replicates < 1:
+        raise ConfigError(f"replicates must be >= 1 (got {replicates})")
+    result = design(scenario, target_error, vary, replicates=replicates, seed=seed)
+    if as_json:
+        click.echo(json.dumps(_clean(result.to_dict()), indent=2))
+        return
+    if result.surrogate_value is not None:
+        click.echo(
+            f"surrogate: {vary} = {result.surrogate_value:g} (predicted error "
+            f"{result.surrogate_error:.3f})"
+        )
+    else:
+        click.echo(
+            f"surrogate: no {vary} in [{result.allowed_range[0]:g}, "
+            f"{result.allowed_range[1]:g}] reaches {target_error:g}"
+        )
+    for sim in result.simulations:
+        click.echo(
+            f"  simulated {vary} = {sim['value']:g}: error {sim['error']:.4f} +- "
+            f"{sim['error_se']:.4f}"
+        )
+    click.echo(result.message)
+
+
+TRACK_FIELDS = (
+    "comm_radius",
+    "sense_radius",
+    "robot_speed",
+    "target_speed",
+    "protocol",
+    "prior",
+    "uninformed_error",
+    "estimator",
+    "obs_noise",
+    "steady_fraction",
+    "tau_fresh",
+)
+
+
+@cli.command("tracks")
+@click.argument("path", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--target-id", required=True, help="the id of the target's rows")
+@click.option(
+    "--arena-side",
+    type=float,
+    default=None,
+    help="arena side [m] (default: the bounding box of all samples)",
+)
+@click.option("--dt", type=float, default=0.1, show_default=True, help="resampling step [s]")
+@scenario_options(fields=TRACK_FIELDS, config=False)
+@click.option("--seed", type=int, default=2026, show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+@friendly_errors
+def tracks_command(
+    path: Path,
+    target_id: str,
+    arena_side: float | None,
+    dt: float,
+    seed: int,
+    as_json: bool,
+    **options: Any,
+) -> None:
+    """Replay logged positions (t, id, x, y; CSV or Parquet) through sensing and exchange."""
+    import pandas as pd
+
+    from kinetrack import __version__
+    from kinetrack.engine.simulate import scenario_record
+    from kinetrack.tracks import analyze_tracks
+
+    settings = given_flags(options)
+    scenario, result, tracks = analyze_tracks(path, target_id, settings, dt, arena_side, seed)
+    records = pd.DataFrame([{**scenario_record(scenario), **result.metrics}])
+    summary = metric_summary(records)
+    if as_json:
+        payload = {
+            **scenario_record(scenario),
+            "file": str(path),
+            "target_id": target_id,
+            "origin": list(tracks.origin),
+            **summary,
+            "onsets": result.metrics["onsets"],
+            "regime": regime_of(result.metrics["coverage"], result.metrics["staleness"]),
+            "kinetrack_version": __version__,
+        }
+        click.echo(json.dumps(_clean(payload), indent=2))
+        return
+    click.echo(
+        f"{path.name}: {scenario.n_robots} robots, {len(tracks.times)} samples every "
+        f"{dt:g} s ({scenario.duration:g} s), arena {scenario.arena_side:g} m, mean "
+        f"speeds v_r = {tracks.robot_speed:.3g}, v_t = {tracks.target_speed:.3g} m/s"
+    )
+    click.echo(f"encounter onsets in the window: {result.metrics['onsets']:.0f}")
+    _print_run_table(scenario, 1, seed, summary, None)
+
+
+@cli.command("animate")
+@scenario_options
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="run.gif or run.mp4",
+)
+@click.option("--seed", type=int, default=2026, show_default=True)
+@click.option("--every", type=int, default=None, help="steps per frame (default ~120 frames)")
+@click.option("--fps", type=int, default=20, show_default=True)
+@friendly_errors
+def animate_command(out: Path, seed: int, every: int | None, fps: int, **options: Any) -> None:
+    """Animate one run: robots coloured by AoI, target, disks, encounter links, live AoI."""
+    from kinetrack.animate import animate
+
+    scenario = scenario_from_flags(options)
+    path = animate(scenario, out, seed=seed, every=every, fps=fps)
+    click.echo(f"animation written to {path}")
+
+
+@cli.command("surrogate")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="surrogate JSON to write (the shipped one is kinetrack/data/surrogate.json)",
+)
+@click.option(
+    "--store",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("surrogate-store"),
+    show_default=True,
+    help="study stores (reused when present)",
+)
+@click.option("--workers", type=int, default=None)
+@click.option("--replicates", type=int, default=None, help="override the factorial's 10")
+@friendly_errors
+def surrogate_command(out: Path, store: Path, workers: int | None, replicates: int | None) -> None:
+    """Rebuild the design surrogate from the factorial studies (crw, lawnmower, CV)."""
+    from kinetrack.surrogate import build_surrogate
+
+    payload = build_surrogate(out, store, workers=workers, replicates=replicates)
+    gamma = payload["gamma"]
+    click.echo(
+        f"surrogate written to {out}: Gamma fit R^2 (log) crw "
+        f"{gamma['crw']['r2_log_gamma']:.3f}, lawnmower "
+        f"{gamma['lawnmower']['r2_log_gamma']:.3f}; error model CV RMSE "
+        f"{payload['error']['crw']['cv_rmse']:.3f}"
+    )
 
 
 def _fmt(value: float | None) -> str:

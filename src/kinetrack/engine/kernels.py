@@ -156,6 +156,7 @@ def run_steps(
     robot_speed,
     turn_noise,
     turn_draws,
+    replay_pos,
     obs_draws,
     obs_noise,
     target_pos,
@@ -197,7 +198,8 @@ def run_steps(
         ``obs_draws`` (B, N, 2) (``obs_draws`` may have a single row when unused)
     pos, prev_pos : (N, 2) robot positions [m] now and one step earlier
     heading : (N,) CRW headings [rad]; lm_* : (N,) lawnmower lanes (see motion.py)
-    robot_motion : 0 crw, 1 lawnmower
+    robot_motion : 0 crw, 1 lawnmower, 2 replay (positions copied from ``replay_pos``)
+    replay_pos : (steps + 1, N, 2) logged robot positions [m] (replay only; else unused)
     target_pos, target_vel : (steps + 1, 2) target path [m] and velocity [m/s]
     estimate : (N, 4) held estimates; stamp : (N,) int64 sensing step, -1 none
     window_first : first step of the steady-state window
@@ -219,6 +221,10 @@ def run_steps(
         # 1. move
         if robot_motion == 0:
             crw_step(pos, heading, turn_draws[row], robot_speed, turn_noise, dt, side)
+        elif robot_motion == 2:
+            for i in range(n):
+                pos[i, 0] = replay_pos[k, i, 0]
+                pos[i, 1] = replay_pos[k, i, 1]
         else:
             lawnmower_positions(
                 pos,

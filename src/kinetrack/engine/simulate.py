@@ -74,6 +74,28 @@ def target_trajectory(scenario: Scenario, streams: RunStreams) -> tuple[np.ndarr
     )
 
 
+@dataclass(frozen=True)
+class Replay:
+    """Logged trajectories to replay instead of simulated motion (``kinetrack tracks``).
+
+    ``robot_pos`` (steps + 1, N, 2) and ``target_pos``/``target_vel`` (steps + 1, 2), in
+    metres and m/s, sampled every ``dt`` from t = 0, inside ``[0, L]^2``.
+    """
+
+    robot_pos: np.ndarray
+    target_pos: np.ndarray
+    target_vel: np.ndarray
+
+
+def replay_run(
+    scenario: Scenario, replay: Replay, seed: int = DEFAULT_SEED, series: bool = False
+) -> RunResult:
+    """Sensing, exchange and metrics (MODEL.md sections 3 and 4) over logged motion."""
+    run = Run(scenario, seed, 0, 0, series, replay=replay)
+    run.advance(scenario.n_steps)
+    return RunResult(run.metrics(), run.series if series else None)
+
+
 class Run:
     """One run's arrays and draws, advanced by the compiled kernel block by block.
 
@@ -82,21 +104,36 @@ class Run:
     """
 
     def __init__(
-        self, scenario: Scenario, seed: int, condition: int, replicate: int, series: bool
+        self,
+        scenario: Scenario,
+        seed: int,
+        condition: int,
+        replicate: int,
+        series: bool,
+        replay: Replay | None = None,
     ) -> None:
         self.scenario = scenario
         self.streams = RunStreams.for_run(seed, condition, replicate)
-        self.target_pos, self.target_vel = target_trajectory(scenario, self.streams)
+        if replay is None:
+            self.target_pos, self.target_vel = target_trajectory(scenario, self.streams)
+        else:
+            self.target_pos, self.target_vel = replay.target_pos, replay.target_vel
         self.state = TeamState.initial(
             scenario, self.streams, self.target_pos[0], self.target_vel[0]
         )
         n = scenario.n_robots
+        self._motion = {"crw": 0, "lawnmower": 1}[scenario.robot_motion]
+        self._replay_pos = np.zeros((1, 1, 2))
+        if replay is not None:
+            self._motion = 2
+            self._replay_pos = replay.robot_pos
+            self.state.pos[:] = replay.robot_pos[0]
         self.per_side, self.cell_size = grid_shape(scenario)
         self.acc = np.zeros(ACC_SIZE)
         self.series = np.zeros((scenario.n_steps if series else 0, len(SERIES_NAMES)))
         self.prev_pos = self.state.pos.copy()
         self.step = 0
-        self._crw = scenario.robot_motion == "crw"
+        self._crw = self._motion == 0
         self._no_turns = np.zeros((1, n))
         self._no_obs = np.zeros((1, n, 2))
         ints = lambda: np.empty(n, dtype=np.int64)  # noqa: E731
@@ -140,10 +177,11 @@ class Run:
             st.lane_forward,
             st.lane_count,
             st.lane_phase,
-            0 if self._crw else 1,
+            self._motion,
             sc.robot_speed,
             sc.turn_noise,
             turns,
+            self._replay_pos,
             obs,
             sc.obs_noise,
             self.target_pos,

@@ -285,3 +285,19 @@ def encounter_rates(check: pd.DataFrame, ax=None):
     ax.legend(fontsize=8)
     ax.set_title("Encounter lemma")
     return ax
+
+
+def mark_design(ax, coverage: float, staleness: float, label: str):
+    """Mark one design on a regime map."""
+    ax.scatter(
+        [coverage],
+        [staleness],
+        marker="*",
+        s=260,
+        color="#D55E00",
+        edgecolor="k",
+        zorder=5,
+        label=label,
+    )
+    ax.legend(fontsize=8, loc="upper right")
+    return ax

@@ -1,0 +1,336 @@
+"""Diagnosis and inverse design: the paper's design procedure as a tool.
+
+Place a design on the (Lambda, X) map, name the limit that binds, and rank the paper's
+interventions by their predicted gain (surrogate), optionally confirmed by simulation.
+
+The limit is chosen in the paper's sequential order:
+
+1. **access** when Lambda is below the access band's upper edge: the upper end of the 95%
+   bootstrap interval of the factorial's access inflection (the construction of the
+   paper's band [0.226, 0.597]); information does not reach the team;
+2. **geometry** when X >= 1: during one AoI the target moves farther than the arena's
+   diagonal, so held estimates are decorrelated from the target and error saturates near
+   e_inf (in the geometry sweep pairwise error is within 15% of e_inf from X ~ 1.4);
+3. **staleness** otherwise: information arrives but ages while the target moves.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from kinetrack import theory
+from kinetrack.config import ConfigError, Scenario
+from kinetrack.surrogate import Prediction, Surrogate
+
+LIMITS = ("access", "staleness", "geometry")
+
+REASONS = {
+    "access": "coverage Lambda = {lam:.3g} is below {edge:.3g}, the upper edge of the access "
+    "band: too few encounters for observations to spread beyond the robots that "
+    "sensed them",
+    "geometry": "staleness X = {x:.3g} >= {xgeo:g}: in one AoI the target moves farther than "
+    "the arena diagonal, so estimates are decorrelated and error saturates towards "
+    "e_inf = {einf:.3f}; more communication has diminishing returns",
+    "staleness": "coverage Lambda = {lam:.3g} is past the access band (>= {edge:.3g}) but "
+    "information ages: X = {x:.3g} of the arena diagonal passes during one AoI",
+}
+
+# The paper's interventions, as changes to a scenario.
+INTERVENTIONS: dict[str, dict[str, Any]] = {
+    "+25% robots": {"limit": ("access", "staleness"), "scale": ("n_robots", 1.25)},
+    "+25% communication radius": {"limit": ("access", "staleness"), "scale": ("comm_radius", 1.25)},
+    "-25% arena side": {"limit": ("access",), "scale": ("arena_side", 0.75)},
+    "2x sensing radius": {"limit": ("staleness", "geometry"), "scale": ("sense_radius", 2.0)},
+    "+25% robot speed": {"limit": ("staleness", "geometry"), "scale": ("robot_speed", 1.25)},
+    "constant-velocity prediction": {
+        "limit": ("staleness", "geometry"),
+        "set": ("estimator", "constant_velocity"),
+    },
+}
+
+
+def apply_intervention(scenario: Scenario, name: str) -> Scenario:
+    """The design after one named intervention (validated)."""
+    spec = INTERVENTIONS[name]
+    if "scale" in spec:
+        field_name, factor = spec["scale"]
+        value = getattr(scenario, field_name) * factor
+        if field_name == "n_robots":
+            value = max(scenario.n_robots + 1, int(round(value)))
+        return scenario.replace(**{field_name: value})
+    field_name, value = spec["set"]
+    return scenario.replace(**{field_name: value})
+
+
+GEOMETRY_STALENESS = 1.0  # X at and above which the geometry limit binds
+
+
+def binding_limit(coverage: float, staleness: float, access_edge: float) -> str:
+    """Which limit binds at (Lambda, X) (see the module docstring)."""
+    if coverage < access_edge:
+        return "access"
+    if staleness >= GEOMETRY_STALENESS:
+        return "geometry"
+    return "staleness"
+
+
+@dataclass
+class Intervention:
+    """One intervention's predicted (and, if simulated, measured) effect on error."""
+
+    name: str
+    addresses: list[str]
+    predicted_error: float
+    predicted_gain: float
+    simulated_error: float | None = None
+    simulated_gain: float | None = None
+    simulated_gain_se: float | None = None
+    note: str = ""
+
+
+@dataclass
+class Diagnosis:
+    """A design on the regime map, its binding limit and ranked interventions."""
+
+    scenario: dict[str, Any]
+    coverage: float
+    aoi: float
+    aoi_source: str
+    staleness: float
+    error: float
+    error_low: float
+    error_high: float
+    error_source: str
+    gamma: float
+    limit: str
+    reason: str
+    interventions: list[Intervention] = field(default_factory=list)
+    simulated_error: float | None = None
+    simulated_error_se: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _simulate_mean(scenario: Scenario, replicates: int, seed: int) -> tuple[float, float, float]:
+    from kinetrack.engine.simulate import simulate
+
+    runs = simulate(scenario, replicates=replicates, seed=seed)
+    se = float(runs["error"].std(ddof=1) / math.sqrt(replicates)) if replicates > 1 else math.nan
+    return float(runs["error"].mean()), se, float(runs["aoi"].mean())
+
+
+def diagnose(
+    scenario: Scenario,
+    *,
+    aoi: float | None = None,
+    simulate: bool = False,
+    replicates: int = 10,
+    seed: int = 2026,
+    surrogate: Surrogate | None = None,
+) -> Diagnosis:
+    """Diagnose a design.
+
+    Parameters
+    ----------
+    scenario : the design (N, L, r_c, v_r, v_t, r_s, motion, estimator, ...)
+    aoi : a measured AoI [s] (else predicted by the Gamma model, or simulated)
+    simulate : measure AoI and error by simulation, and confirm every intervention
+    replicates, seed : for the simulations
+    """
+    if aoi is not None and not aoi > 0:
+        raise ConfigError(f"aoi must be > 0 (got {aoi})")
+    surrogate = surrogate or Surrogate.load()
+    edge = surrogate.access_band["interval_high"]
+    sim_error = sim_se = None
+    if simulate:
+        sim_error, sim_se, sim_aoi = _simulate_mean(scenario, replicates, seed)
+        aoi = sim_aoi if aoi is None else aoi
+        source = "simulated" if aoi == sim_aoi else "measured"
+    else:
+        source = "measured" if aoi is not None else "Gamma model"
+    base: Prediction = surrogate.predict(scenario, aoi)
+    limit = binding_limit(base.coverage, base.staleness, edge)
+    reason = REASONS[limit].format(
+        lam=base.coverage,
+        edge=edge,
+        x=base.staleness,
+        einf=theory.GEOMETRY_ERROR,
+        xgeo=GEOMETRY_STALENESS,
+    )
+    result = Diagnosis(
+        scenario.model_dump(),
+        base.coverage,
+        base.aoi,
+        source,
+        base.staleness,
+        base.error,
+        base.error_low,
+        base.error_high,
+        "surrogate",
+        base.gamma,
+        limit,
+        reason,
+        simulated_error=sim_error,
+        simulated_error_se=sim_se,
+    )
+    for name, spec in INTERVENTIONS.items():
+        changed = apply_intervention(scenario, name)
+        after = surrogate.predict(changed)
+        before = surrogate.predict(scenario)  # like for like: both from the Gamma model
+        note = ""
+        if "scale" in spec and spec["scale"][0] == "sense_radius":
+            note = "r_s was fixed (5 m) when the surrogate was fitted: it cannot see this gain"
+        item = Intervention(
+            name, list(spec["limit"]), after.error, before.error - after.error, note=note
+        )
+        if simulate:
+            err, se, _ = _simulate_mean(changed, replicates, seed)
+            item.simulated_error = err
+            item.simulated_gain = sim_error - err
+            # Common seeds make the paired difference far tighter than this bound.
+            item.simulated_gain_se = math.hypot(se, sim_se) if se == se else None
+        result.interventions.append(item)
+    key = (lambda i: -i.simulated_gain) if simulate else (lambda i: -i.predicted_gain)
+    result.interventions.sort(key=key)
+    return result
+
+
+def regime_points(surrogate: Surrogate | None = None):
+    """The factorial's condition means shipped with the surrogate (for the regime map)."""
+    import pandas as pd
+
+    surrogate = surrogate or Surrogate.load()
+    return pd.DataFrame(surrogate.data["factorial_points"])
+
+
+DESIGN_PARAMETERS = ("n_robots", "comm_radius", "arena_side", "sense_radius")
+MAX_CONFIRM_STEPS = 12
+CONFIRM_STEP = 1.15
+
+
+@dataclass
+class DesignResult:
+    """Outcome of an inverse design search for one parameter."""
+
+    parameter: str
+    target_error: float
+    allowed_range: tuple[float, float]
+    surrogate_value: float | None
+    surrogate_error: float | None
+    confirmed_value: float | None
+    simulated_error: float | None
+    simulated_error_se: float | None
+    simulations: list[dict[str, float]]
+    message: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def _allowed(scenario: Scenario, parameter: str) -> tuple[float, float, int]:
+    """(low, high, direction): direction +1 when a larger value lowers error."""
+    side = scenario.arena_side
+    if parameter == "n_robots":
+        return 1, 2000, 1
+    if parameter == "comm_radius":
+        return side / 1000.0, side * math.sqrt(2.0), 1
+    if parameter == "sense_radius":
+        return side / 1000.0, side / 2.0, 1
+    step = max(scenario.robot_speed, scenario.target_speed) * scenario.dt
+    return max(scenario.comm_radius, 2.0 * step), 20.0 * side, -1
+
+
+def _value(parameter: str, value: float) -> float:
+    return int(round(value)) if parameter == "n_robots" else float(value)
+
+
+def design(
+    scenario: Scenario,
+    target_error: float,
+    vary: str,
+    *,
+    replicates: int = 10,
+    seed: int = 2026,
+    surrogate: Surrogate | None = None,
+) -> DesignResult:
+    """Smallest ``vary`` (largest for ``arena_side``) that reaches ``target_error``.
+
+    Searched on the surrogate over the allowed range, then confirmed by simulation with
+    ``replicates``; if the simulated mean misses the target, the value is pushed in the
+    helpful direction in steps of 15% until it is met or the range ends.
+    """
+    if vary not in DESIGN_PARAMETERS:
+        raise ConfigError(f"vary must be one of {', '.join(DESIGN_PARAMETERS)} (got {vary!r})")
+    if not 0 < target_error < 1:
+        raise ConfigError(f"target_error must be > 0 and < 1 (got {target_error})")
+    surrogate = surrogate or Surrogate.load()
+    low, high, direction = _allowed(scenario, vary)
+    grid = sorted(
+        {
+            _value(vary, v)
+            for v in (
+                10 ** (math.log10(low) + (math.log10(high) - math.log10(low)) * i / 400)
+                for i in range(401)
+            )
+        }
+    )
+    if direction < 0:
+        grid = grid[::-1]
+    found = found_error = None
+    for value in grid:
+        err = surrogate.predict(scenario.replace(**{vary: value})).error
+        if err <= target_error:
+            found, found_error = value, err
+            break
+    sims: list[dict[str, float]] = []
+    start = found if found is not None else (high if direction > 0 else low)
+    value = _value(vary, start)
+    confirmed = None
+    sim_err = sim_se = None
+    for _ in range(MAX_CONFIRM_STEPS):
+        sim_err, sim_se, _ = _simulate_mean(scenario.replace(**{vary: value}), replicates, seed)
+        sims.append({"value": value, "error": sim_err, "error_se": sim_se})
+        if sim_err <= target_error:
+            confirmed = value
+            break
+        nxt = value * CONFIRM_STEP if direction > 0 else value / CONFIRM_STEP
+        nxt = min(max(_value(vary, nxt), low), high)
+        if vary == "n_robots" and nxt == value:
+            nxt = value + 1
+        if nxt == value or not low <= nxt <= high:
+            break
+        value = nxt
+    which = "smallest" if direction > 0 else "largest"
+    if confirmed is not None:
+        message = (
+            f"{which} {vary} reaching error <= {target_error:g}: {confirmed:g} "
+            f"(simulated {sim_err:.4f} +- {sim_se:.4f} over {replicates} replicates)"
+        )
+        if found is None:
+            message += "; the surrogate found no value, simulation did"
+    elif found is None:
+        message = (
+            f"no {vary} in [{low:g}, {high:g}] reaches error <= {target_error:g}: the "
+            f"surrogate finds none and simulation at {start:g} gives {sim_err:.4f}"
+        )
+    else:
+        message = (
+            f"the surrogate suggests {vary} = {found:g}, but simulation does not reach "
+            f"error <= {target_error:g} within [{low:g}, {high:g}] (last: {sims[-1]['value']:g}"
+            f" -> {sim_err:.4f})"
+        )
+    return DesignResult(
+        vary,
+        target_error,
+        (low, high),
+        found,
+        found_error,
+        confirmed,
+        sim_err,
+        sim_se,
+        sims,
+        message,
+    )

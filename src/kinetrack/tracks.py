@@ -1,0 +1,230 @@
+"""Real trajectories: replay logged positions through sensing and exchange.
+
+File format (CSV or Parquet), one row per sample::
+
+    t,id,x,y
+    0.0,robot-1,12.5,40.1
+    0.0,target,50.0,50.0
+    ...
+
+``t`` in seconds, ``x, y`` in metres; ``id`` names a robot or, for the rows whose id equals
+``--target-id``, the target. Every id's times must increase. Samples need not be even or
+shared between ids: every track is linearly interpolated onto the common grid
+``t0, t0 + dt, ...`` where ``t0`` is the latest first sample and the grid ends at the
+earliest last sample. Positions are shifted so the bounding box of all samples starts at
+the origin, and the arena side is the box's larger extent unless ``arena_side`` is given
+(then positions must already lie in ``[0, L]^2``). The target's velocity (for
+``constant_velocity``) is its backward difference on the grid. ``n_robots`` and
+``duration`` come from the data; the robot and target speeds default to their mean speeds
+in the data (they set ``tau_fresh`` and X) and may be given instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from kinetrack.config import ConfigError, Scenario, make_scenario
+from kinetrack.engine.simulate import Replay, RunResult, replay_run
+
+REQUIRED = ("t", "id", "x", "y")
+DERIVED_FIELDS = ("n_robots", "duration", "robot_motion", "target_motion", "turn_noise", "dt")
+
+
+@dataclass(frozen=True)
+class Tracks:
+    """Resampled logs: robot ids, grid times and the replay arrays."""
+
+    robot_ids: list[str]
+    times: np.ndarray
+    replay: Replay
+    arena_side: float
+    origin: tuple[float, float]
+    robot_speed: float
+    target_speed: float
+
+
+def read_tracks(path: str | Path) -> pd.DataFrame:
+    """Read and check a track file (CSV or Parquet); one clear error per problem."""
+    path = Path(path)
+    name = path.name
+    if not path.is_file():
+        raise ConfigError(f"track file {str(path)!r} does not exist")
+    try:
+        if path.suffix.lower() in (".parquet", ".pq"):
+            frame = pd.read_parquet(path)
+        elif path.suffix.lower() == ".csv":
+            frame = pd.read_csv(path)
+        else:
+            raise ConfigError(f"{name}: file type must be .csv or .parquet (got {path.suffix!r})")
+    except ConfigError:
+        raise
+    except Exception as exc:  # parser errors differ; report them alike
+        raise ConfigError(f"{name}: cannot read tracks: {exc}".replace("\n", " ")) from None
+    missing = [c for c in REQUIRED if c not in frame.columns]
+    if missing:
+        raise ConfigError(
+            f"{name}: missing column(s) {', '.join(map(repr, missing))} "
+            f"(need t, id, x, y; got {', '.join(map(str, frame.columns))})"
+        )
+    frame = frame[list(REQUIRED)].copy()
+    for column in ("t", "x", "y"):
+        values = pd.to_numeric(frame[column], errors="coerce")
+        bad = values.isna() | ~np.isfinite(values.to_numpy(float, na_value=np.nan))
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            raise ConfigError(
+                f"{name}: column '{column}' must hold finite numbers (row {row + 2}"
+                f" has {frame[column].iloc[row]!r})"
+            )
+        frame[column] = values.astype(float)
+    if frame["id"].isna().any():
+        row = int(np.flatnonzero(frame["id"].isna().to_numpy())[0])
+        raise ConfigError(f"{name}: column 'id' is empty at row {row + 2}")
+    frame["id"] = frame["id"].astype(str)
+    for ident, part in frame.groupby("id", sort=False):
+        steps = np.diff(part["t"].to_numpy())
+        if (steps <= 0).any():
+            at = int(np.flatnonzero(steps <= 0)[0])
+            raise ConfigError(
+                f"{name}: time must increase for each id: id {ident!r} goes from "
+                f"t={part['t'].iloc[at]:g} to t={part['t'].iloc[at + 1]:g}"
+            )
+    return frame
+
+
+def resample(
+    frame: pd.DataFrame,
+    target_id: str,
+    dt: float,
+    arena_side: float | None = None,
+    name: str = "tracks",
+) -> Tracks:
+    """Put every track on the common grid of step ``dt`` and build the replay arrays."""
+    target_id = str(target_id)
+    ids = list(dict.fromkeys(frame["id"]))
+    if target_id not in ids:
+        shown = ", ".join(map(repr, ids[:8])) + (" ..." if len(ids) > 8 else "")
+        raise ConfigError(f"{name}: target id {target_id!r} is not in the file (ids: {shown})")
+    robots = [i for i in ids if i != target_id]
+    if len(robots) < 2:
+        raise ConfigError(f"{name}: needs at least 2 robots besides the target (got {len(robots)})")
+    groups = {i: g for i, g in frame.groupby("id", sort=False)}
+    start = max(g["t"].iloc[0] for g in groups.values())
+    end = min(g["t"].iloc[-1] for g in groups.values())
+    steps = int(np.floor((end - start) / dt + 1e-9))
+    if steps < 1:
+        raise ConfigError(
+            f"{name}: the tracks share less than one step of dt={dt:g} s "
+            f"(common span {max(0.0, end - start):g} s)"
+        )
+    times = start + np.arange(steps + 1) * dt
+
+    def on_grid(ident: str) -> np.ndarray:
+        g = groups[ident]
+        return np.column_stack([np.interp(times, g["t"], g["x"]), np.interp(times, g["t"], g["y"])])
+
+    robot_pos = np.stack([on_grid(i) for i in robots], axis=1)  # (steps + 1, N, 2)
+    target_pos = on_grid(target_id)
+    if arena_side is None:
+        origin = (float(frame["x"].min()), float(frame["y"].min()))
+        arena_side = float(max(frame["x"].max() - origin[0], frame["y"].max() - origin[1]))
+        if arena_side <= 0:
+            raise ConfigError(f"{name}: all positions coincide; the arena has no extent")
+    else:
+        origin = (0.0, 0.0)
+        low = min(frame["x"].min(), frame["y"].min())
+        high = max(frame["x"].max(), frame["y"].max())
+        if low < 0 or high > arena_side:
+            raise ConfigError(
+                f"{name}: positions span [{low:g}, {high:g}] m, outside the arena "
+                f"[0, {arena_side:g}] m; omit --arena-side to use the bounding box"
+            )
+    shift = np.array(origin)
+    robot_pos = np.clip(robot_pos - shift, 0.0, arena_side)
+    target_pos = np.clip(target_pos - shift, 0.0, arena_side)
+    target_vel = np.zeros_like(target_pos)
+    target_vel[1:] = np.diff(target_pos, axis=0) / dt
+    target_vel[0] = target_vel[1]
+    robot_speed = float(np.linalg.norm(np.diff(robot_pos, axis=0), axis=2).mean() / dt)
+    target_speed = float(np.linalg.norm(target_vel[1:], axis=1).mean())
+    return Tracks(
+        robots,
+        times,
+        Replay(robot_pos, target_pos, target_vel),
+        arena_side,
+        origin,
+        robot_speed,
+        target_speed,
+    )
+
+
+def tracks_scenario(tracks: Tracks, settings: dict[str, Any], dt: float) -> Scenario:
+    """The scenario of a replay: data-derived fields plus the user's settings."""
+    given = [k for k in settings if k in DERIVED_FIELDS]
+    if given:
+        raise ConfigError(f"{', '.join(given)} cannot be set for tracks: taken from the data")
+    tiny = 1e-9  # a fleet that never moves still needs a positive nominal speed
+    derived = {
+        "robot_speed": max(tracks.robot_speed, tiny),
+        "target_speed": max(tracks.target_speed, tiny),
+    }
+    return make_scenario(
+        {
+            **derived,
+            **settings,
+            "dt": dt,
+            "n_robots": len(tracks.robot_ids),
+            "arena_side": tracks.arena_side,
+            "duration": round((len(tracks.times) - 1) * dt, 9),
+        }
+    )
+
+
+def analyze_tracks(
+    path: str | Path,
+    target_id: str,
+    settings: dict[str, Any] | None = None,
+    dt: float = 0.1,
+    arena_side: float | None = None,
+    seed: int = 2026,
+) -> tuple[Scenario, RunResult, Tracks]:
+    """Read, resample and replay a track file; return scenario, metrics and the tracks."""
+    if not dt > 0:
+        raise ConfigError(f"dt must be > 0 (got {dt})")
+    if arena_side is not None and not arena_side > 0:
+        raise ConfigError(f"arena_side must be > 0 (got {arena_side})")
+    frame = read_tracks(path)
+    tracks = resample(frame, target_id, dt, arena_side, Path(path).name)
+    scenario = tracks_scenario(tracks, dict(settings or {}), dt)
+    return scenario, replay_run(scenario, tracks.replay, seed), tracks
+
+
+def write_tracks(
+    path: str | Path,
+    times: np.ndarray,
+    robot_pos: np.ndarray,
+    target_pos: np.ndarray,
+    target_id: str = "target",
+) -> None:
+    """Write trajectories in the track format (CSV or Parquet by suffix)."""
+    rows = []
+    n = robot_pos.shape[1]
+    for i in range(n):
+        rows.append(
+            pd.DataFrame(
+                {"t": times, "id": f"robot-{i}", "x": robot_pos[:, i, 0], "y": robot_pos[:, i, 1]}
+            )
+        )
+    rows.append(
+        pd.DataFrame({"t": times, "id": target_id, "x": target_pos[:, 0], "y": target_pos[:, 1]})
+    )
+    frame = pd.concat(rows, ignore_index=True)
+    if str(path).endswith((".parquet", ".pq")):
+        frame.to_parquet(path, index=False)
+    else:
+        frame.to_csv(path, index=False)

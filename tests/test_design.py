@@ -1,0 +1,258 @@
+"""Design tools: theory, surrogate, diagnose, inverse design, tracks, animation."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from PIL import Image
+
+from kinetrack import make_scenario, simulate, theory
+from kinetrack.cli import main
+from kinetrack.config import ConfigError
+from kinetrack.diagnose import GEOMETRY_STALENESS, binding_limit, design, diagnose
+from kinetrack.engine.simulate import Run, simulate_run
+from kinetrack.surrogate import Surrogate, fit_gamma
+from kinetrack.tracks import analyze_tracks, write_tracks
+
+
+def run_cli(capsys, *args):
+    with pytest.raises(SystemExit) as info:
+        main(list(args))
+    out, err = capsys.readouterr()
+    return info.value.code, out, err
+
+
+# ------------------------------------------------------------------------------ theory
+def test_geometry_reference_against_monte_carlo(seed):
+    rng = np.random.default_rng(seed)
+    a, b = rng.random((2, 2_000_000, 2))
+    assert np.linalg.norm(a - b, axis=1).mean() / math.sqrt(2) == pytest.approx(
+        theory.GEOMETRY_ERROR, abs=1e-3
+    )
+
+
+def test_finite_box_factor_against_monte_carlo(seed):
+    """c is the density of pair separations at r_c relative to the unbounded plane."""
+    rng = np.random.default_rng(seed)
+    a, b = rng.random((2, 4_000_000, 2))
+    d = np.linalg.norm(a - b, axis=1)
+    r, width = 0.2, 0.01
+    density = ((d > r - width / 2) & (d < r + width / 2)).mean() / width
+    assert density / (2 * math.pi * r) == pytest.approx(theory.finite_box_factor(r, 1.0), rel=0.03)
+
+
+def test_per_robot_rate_against_simulation(seed):
+    sc = make_scenario(n_robots=150, arena_side=800.0, comm_radius=8.0, steady_fraction=1.0)
+    df = simulate(sc, replicates=4, seed=seed)
+    predicted = theory.per_robot_encounter_rate(150, 2.0, 8.0, 800.0)
+    assert df["encounter_rate"].mean() == pytest.approx(predicted, rel=0.10)
+    assert theory.ideal_aoi(2.0, 10.0, 1.0) == pytest.approx(math.pi**2 * 10 / 16)
+
+
+def test_gamma_fit_recovers_known_coefficients():
+    coverage = np.logspace(-1.5, 1.5, 40)
+    u = np.log10(coverage)
+    gamma = np.exp(0.3 - 0.2 * u + 0.5 * u**2)
+    means = pd.DataFrame({"coverage": coverage, "robot_speed": 2.0, "comm_radius": 10.0})
+    means["aoi"] = gamma * theory.ideal_aoi(2.0, 10.0, coverage)
+    fit = fit_gamma(means)
+    assert fit["coef"] == pytest.approx([0.5, -0.2, 0.3], abs=1e-9)
+    assert fit["r2_log_gamma"] == pytest.approx(1.0)
+
+
+def test_shipped_gamma_model_predicts_aoi(seed):
+    """The Gamma model's AoI is within its stated fit quality of simulation."""
+    surrogate = Surrogate.load()
+    for motion in ("crw", "lawnmower"):
+        quality = surrogate.data["gamma"][motion]["rms_relative_aoi_error"]
+        sc = make_scenario(robot_motion=motion)
+        measured = simulate(sc, replicates=10, seed=seed)["aoi"].mean()
+        predicted = surrogate.predict(sc).aoi
+        assert abs(predicted / measured - 1) < 2 * quality
+
+
+# ----------------------------------------------------------------------------- diagnose
+@pytest.mark.parametrize(
+    ("design_values", "limit"),
+    [
+        ({"n_robots": 10, "arena_side": 200.0, "comm_radius": 5.0}, "access"),
+        ({"n_robots": 80, "comm_radius": 20.0, "target_speed": 0.5}, "staleness"),
+        ({"target_speed": 32.0}, "geometry"),
+    ],
+)
+def test_diagnose_names_the_regime(design_values, limit):
+    result = diagnose(make_scenario(design_values))
+    assert result.limit == limit
+    gains = [i.predicted_gain for i in result.interventions]
+    assert gains == sorted(gains, reverse=True)
+
+
+def test_diagnose_with_simulation_measures_and_confirms(seed):
+    sc = make_scenario(target_speed=32.0)
+    result = diagnose(sc, simulate=True, replicates=3, seed=seed)
+    assert result.aoi_source == "simulated" and result.limit == "geometry"
+    assert result.staleness >= GEOMETRY_STALENESS
+    assert all(i.simulated_error is not None for i in result.interventions)
+    simulated = [i.simulated_gain for i in result.interventions]
+    assert simulated == sorted(simulated, reverse=True)
+
+
+def test_binding_limit_boundaries():
+    assert binding_limit(0.1, 0.1, 0.75) == "access"
+    assert binding_limit(2.0, 0.1, 0.75) == "staleness"
+    assert binding_limit(2.0, GEOMETRY_STALENESS, 0.75) == "geometry"
+
+
+def test_diagnose_cli_json_and_plot(capsys, tmp_path):
+    plot = tmp_path / "map.png"
+    code, out, _ = run_cli(
+        capsys, "diagnose", "--json", "--n-robots", "20", "--aoi", "30", "--plot", str(plot)
+    )
+    assert code == 0
+    payload = json.loads(out)
+    assert payload["aoi_source"] == "measured" and payload["aoi"] == 30
+    assert payload["limit"] in ("access", "staleness", "geometry")
+    assert {"coverage", "staleness", "error", "error_low", "error_high", "interventions"} <= set(
+        payload
+    )
+    assert payload["staleness"] == pytest.approx(2.0 * 30 / (100 * math.sqrt(2)))
+    with Image.open(plot) as image:
+        assert image.format == "PNG"
+    code, _, err = run_cli(capsys, "diagnose", "--aoi", "-3")
+    assert code == 2 and "aoi must be > 0 (got -3" in err
+
+
+# ------------------------------------------------------------------------------- design
+def test_design_finds_a_value_that_simulation_confirms(seed):
+    sc = make_scenario()
+    result = design(sc, 0.15, "n_robots", replicates=6, seed=seed)
+    assert result.confirmed_value is not None
+    assert result.simulated_error <= 0.15
+    again = simulate(sc.replace(n_robots=result.confirmed_value), replicates=6, seed=seed)
+    assert again["error"].mean() <= 0.15
+    larger = design(sc, 0.15, "arena_side", replicates=6, seed=seed)
+    assert larger.confirmed_value is not None and larger.confirmed_value < sc.arena_side
+
+
+def test_design_says_when_nothing_reaches_the_target(seed):
+    result = design(make_scenario(), 0.0005, "comm_radius", replicates=3, seed=seed)
+    assert result.confirmed_value is None
+    assert "does not reach" in result.message or "no comm_radius" in result.message
+    with pytest.raises(ConfigError, match="target_error must be > 0 and < 1"):
+        design(make_scenario(), 1.5, "n_robots")
+
+
+# ------------------------------------------------------------------------------- tracks
+def engine_tracks(sc, seed):
+    run = Run(sc, seed, 0, 0, series=False)
+    positions = [run.state.pos.copy()]
+    while run.step < sc.n_steps:
+        run.advance(1)
+        positions.append(run.state.pos.copy())
+    times = np.arange(sc.n_steps + 1) * sc.dt
+    return times, np.array(positions), run.target_pos, run.metrics()
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_tracks_reproduce_the_engine(tmp_path, seed, suffix):
+    sc = make_scenario(duration=40.0, n_robots=25)
+    times, robots, target, metrics = engine_tracks(sc, seed)
+    path = tmp_path / f"log{suffix}"
+    write_tracks(path, times, robots, target, target_id="T")
+    scenario, result, _ = analyze_tracks(
+        path, "T", {"target_speed": 2.0, "robot_speed": 2.0}, dt=0.1, arena_side=100.0
+    )
+    assert scenario.n_robots == 25 and scenario.n_steps == sc.n_steps
+    for name in (
+        "error",
+        "aoi",
+        "informed_fraction",
+        "fresh_fraction",
+        "neighbors",
+        "encounter_rate",
+        "pair_encounter_rate",
+        "coverage",
+        "staleness",
+    ):
+        assert result.metrics[name] == pytest.approx(metrics[name], rel=1e-12, abs=1e-12), name
+    assert metrics["error"] == simulate_run(sc, seed).metrics["error"]
+
+
+def test_tracks_resample_uneven_logs(tmp_path, seed):
+    sc = make_scenario(duration=40.0, n_robots=12)
+    times, robots, target, metrics = engine_tracks(sc, seed)
+    keep = np.sort(np.random.default_rng(seed).choice(len(times), len(times) // 2, replace=False))
+    keep = np.union1d(keep, [0, len(times) - 1])
+    path = tmp_path / "uneven.csv"
+    write_tracks(path, times[keep], robots[keep], target[keep])
+    scenario, result, _ = analyze_tracks(path, "target", {}, dt=0.1)
+    assert scenario.n_steps == sc.n_steps
+    assert 0 <= result.metrics["error"] <= 1
+    assert scenario.arena_side <= 100.0
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("t,id,x\n0,a,1\n", "missing column(s) 'y'"),
+        ("t,id,x,y\n0,a,1,1\n0.1,a,2,2\n0,T,1,1\n0.1,T,2,2\n", "at least 2 robots"),
+        (
+            "t,id,x,y\n0,a,1,1\n0.2,a,2,2\n0.1,a,3,3\n0,b,1,1\n0.2,b,1,1\n0,T,0,0\n0.2,T,1,1\n",
+            "time must increase for each id: id 'a' goes from t=0.2 to t=0.1",
+        ),
+        (
+            "t,id,x,y\n0,a,1,1\n0.1,a,,2\n0,b,1,1\n0.1,b,1,1\n0,T,0,0\n0.1,T,1,1\n",
+            "column 'x' must hold finite numbers (row 3",
+        ),
+        ("t,id,x,y\n0,a,1,1\n0.1,a,1,2\n0,b,1,1\n0.1,b,1,1\n", "target id 'T' is not in the file"),
+    ],
+)
+def test_bad_track_files(tmp_path, capsys, text, needle):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    code, _, err = run_cli(capsys, "tracks", str(path), "--target-id", "T")
+    assert code == 2 and needle in err and err.count("\n") == 1
+
+
+def test_tracks_cli_json(tmp_path, capsys, seed):
+    sc = make_scenario(duration=20.0, n_robots=10)
+    times, robots, target, _ = engine_tracks(sc, seed)
+    path = tmp_path / "log.csv"
+    write_tracks(path, times, robots, target)
+    code, out, _ = run_cli(
+        capsys, "tracks", str(path), "--target-id", "target", "--json", "--arena-side", "100"
+    )
+    payload = json.loads(out)
+    assert code == 0 and payload["n_robots"] == 10
+    assert payload["regime"] in ("access", "staleness", "geometry")
+    assert {"mean", "se"} == set(payload["aoi"])
+
+
+# ---------------------------------------------------------------------------- animation
+def test_animate_writes_a_gif(tmp_path, capsys):
+    out = tmp_path / "run.gif"
+    code, _, _ = run_cli(
+        capsys, "animate", "--out", str(out), "--duration", "3", "--n-robots", "12", "--every", "6"
+    )
+    assert code == 0
+    with Image.open(out) as image:
+        assert image.format == "GIF" and image.n_frames == 5
+
+
+def test_animate_mp4_needs_ffmpeg(tmp_path, capsys):
+    from matplotlib import animation
+
+    out = tmp_path / "run.mp4"
+    code, _, err = run_cli(
+        capsys, "animate", "--out", str(out), "--duration", "1", "--n-robots", "5", "--every", "5"
+    )
+    if animation.writers.is_available("ffmpeg"):
+        assert code == 0 and out.stat().st_size > 0
+    else:
+        assert code == 2 and "needs ffmpeg" in err and not out.exists()
+    code, _, err = run_cli(capsys, "animate", "--out", str(tmp_path / "run.avi"))
+    assert code == 2 and "out must end in .gif or .mp4" in err
