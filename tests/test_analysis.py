@@ -38,6 +38,14 @@ def test_access_band_recovers_a_known_logistic(seed):
         seed=seed,
     )
     assert other.band[0] < band.band[0] and other.band[1] > band.band[1]
+    shifted = access_band(
+        pd.DataFrame({"coverage": coverage, "error": error}),
+        midpoint_quantile=0.25,
+        n_boot=20,
+        seed=seed,
+    )
+    assert shifted.midpoint == pytest.approx(band.band[0], rel=1e-6)
+    assert shifted.inflection == pytest.approx(band.midpoint, rel=1e-6)
     assert set(band.to_frame()["quantity"]) >= {"midpoint", "band_25_75", "bootstrap_95"}
 
 
@@ -124,7 +132,7 @@ def test_encounter_check_and_gamma_formulas():
             "aoi": [20.0],
         }
     )
-    out = encounter_check(means).iloc[0]
+    out = encounter_check(means).to_frame().iloc[0]
     lemma = 8 * 2 * 10 / (math.pi * 1e4)
     assert out["pair_rate_lemma"] == pytest.approx(lemma)
     assert out["pair_rate_predicted"] == pytest.approx(lemma * (1 - 0.4 / math.pi + 0.01 / math.pi))
@@ -141,7 +149,7 @@ def test_geometry_limit_gap():
             "error_se": [0.0, 0.0],
         }
     )
-    table = geometry_limit(means)
+    table = geometry_limit(means).to_frame()
     assert table["gap"].tolist() == pytest.approx(
         [theory.GEOMETRY_ERROR - 0.2, theory.GEOMETRY_ERROR - 0.35]
     )

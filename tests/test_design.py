@@ -68,11 +68,13 @@ def test_shipped_gamma_model_predicts_aoi(seed):
     """The Gamma model's AoI is within its stated fit quality of simulation."""
     surrogate = Surrogate.load()
     for motion in ("crw", "lawnmower"):
-        quality = surrogate.data["gamma"][motion]["rms_relative_aoi_error"]
+        quality = theory.gamma_fit_quality(motion)
+        assert quality["conditions"] == 256 and 0 < quality["r2_log_gamma"] <= 1
         sc = make_scenario(robot_motion=motion)
         measured = simulate(sc, replicates=10, seed=seed)["aoi"].mean()
-        predicted = surrogate.predict(sc).aoi
-        assert abs(predicted / measured - 1) < 2 * quality
+        predicted = theory.predicted_aoi(2.0, 10.0, sc.coverage, motion)
+        assert predicted == pytest.approx(surrogate.predict(sc).aoi)
+        assert abs(predicted / measured - 1) < 2 * quality["rms_relative_aoi_error"]
 
 
 # ----------------------------------------------------------------------------- diagnose

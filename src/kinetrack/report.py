@@ -276,7 +276,7 @@ def _geometry_section(report: Report, runs: pd.DataFrame) -> None:
     import matplotlib.pyplot as plt
 
     section = Section("Geometry limit: saturation under fast target motion")
-    table = geometry_limit(_means(runs))
+    table = geometry_limit(_means(runs)).to_frame()
     _save_table(report, "geometry", table)
     fastest = table[table["target_speed"] == table["target_speed"].max()]
     section.text.append(

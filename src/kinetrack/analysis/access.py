@@ -1,9 +1,10 @@
 """Access band: a logistic in log10(Lambda) fitted to condition-mean error (MODEL.md 8).
 
 ``error(x) = low + (high - low) / (1 + exp(slope * (x - mid)))`` with ``x = log10 Lambda``;
-the inflection ``10**mid`` is the access transition. Two bands are reported: where the
-fitted drop is between ``quantiles`` (default 25% and 75%) complete, and the bootstrap
-interval (default 95%) of the inflection over resampled conditions.
+the inflection ``10**mid`` is the access transition. The reported midpoint is where the
+fitted drop is ``midpoint_quantile`` complete (default 0.5, the inflection). Two bands are
+reported: where the drop is between ``quantiles`` (default 25% and 75%) complete, and the
+bootstrap interval (default 95%) of the midpoint over resampled conditions.
 """
 
 from __future__ import annotations
@@ -25,8 +26,9 @@ def logistic_drop(x, low, high, slope, mid):
 class AccessBand:
     """Fitted access transition.
 
-    ``midpoint`` is Lambda at the inflection; ``band`` the Lambda range where the drop is
-    ``quantiles`` complete; ``interval`` the bootstrap ``level`` interval of the midpoint.
+    ``midpoint`` is Lambda where the drop is ``midpoint_quantile`` complete (the
+    ``inflection`` by default); ``band`` the Lambda range where the drop is ``quantiles``
+    complete; ``interval`` the bootstrap ``level`` interval of the midpoint.
     """
 
     low: float
@@ -38,11 +40,12 @@ class AccessBand:
     quantiles: tuple[float, float]
     level: float
     n_conditions: int
+    inflection: float
 
     def predict(self, coverage: np.ndarray) -> np.ndarray:
         """Fitted error at the given Lambda values."""
         return logistic_drop(
-            np.log10(coverage), self.low, self.high, self.slope, math.log10(self.midpoint)
+            np.log10(coverage), self.low, self.high, self.slope, math.log10(self.inflection)
         )
 
     def to_frame(self) -> pd.DataFrame:
@@ -73,6 +76,7 @@ def access_band(
     seed: int = 2026,
     coverage: str = "coverage",
     error: str = "error",
+    midpoint_quantile: float = 0.5,
 ) -> AccessBand:
     """Fit the access transition to condition means (columns ``coverage``, ``error``).
 
@@ -80,12 +84,16 @@ def access_band(
     ----------
     means : one row per condition
     quantiles : completion fractions of the drop bounding the reported band
+    midpoint_quantile : completion fraction reported as the midpoint (0.5: inflection)
     level : confidence level of the bootstrap interval of the midpoint
     n_boot : bootstrap resamples of conditions
     """
     q0, q1 = quantiles
     if not 0 < q0 < q1 < 1:
         raise ValueError(f"quantiles must satisfy 0 < q0 < q1 < 1 (got {quantiles})")
+    if not 0 < midpoint_quantile < 1:
+        raise ValueError(f"midpoint_quantile must be > 0 and < 1 (got {midpoint_quantile})")
+    shift = math.log(midpoint_quantile / (1 - midpoint_quantile))
     x = np.log10(means[coverage].to_numpy(float))
     y = means[error].to_numpy(float)
     low, high, slope, mid = _fit(x, y)
@@ -98,7 +106,8 @@ def access_band(
     for _ in range(n_boot):
         pick = rng.integers(0, len(x), len(x))
         try:
-            mids.append(_fit(x[pick], y[pick])[3])
+            boot = _fit(x[pick], y[pick])
+            mids.append(boot[3] + shift / boot[2])
         except RuntimeError:  # a degenerate resample that does not converge
             continue
     tail = (1 - level) / 2
@@ -107,10 +116,11 @@ def access_band(
         low,
         high,
         slope,
-        10**mid,
+        completed(midpoint_quantile),
         (completed(q0), completed(q1)),
         interval,
         quantiles,
         level,
         len(x),
+        10**mid,
     )

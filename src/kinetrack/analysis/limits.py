@@ -11,7 +11,18 @@ from scipy.stats import spearmanr
 from kinetrack import theory
 
 
-def geometry_limit(means: pd.DataFrame) -> pd.DataFrame:
+@dataclass(frozen=True)
+class GeometryLimit:
+    """Error against target speed beside e_inf; ``table`` has one row per (protocol, v_t)."""
+
+    table: pd.DataFrame
+    e_inf: float
+
+    def to_frame(self) -> pd.DataFrame:
+        return self.table.copy()
+
+
+def geometry_limit(means: pd.DataFrame) -> GeometryLimit:
     """Error against target speed beside e_inf, one row per (protocol, v_t).
 
     ``means``: condition means of a target-speed sweep. Adds ``e_inf`` and
@@ -22,7 +33,7 @@ def geometry_limit(means: pd.DataFrame) -> pd.DataFrame:
     out = out.reset_index(drop=True)
     out["e_inf"] = theory.GEOMETRY_ERROR
     out["gap"] = out["e_inf"] - out["error"]
-    return out
+    return GeometryLimit(out, theory.GEOMETRY_ERROR)
 
 
 @dataclass(frozen=True)
@@ -77,7 +88,33 @@ def motion_robustness(
     return MotionRobustness(policy, rho, float(lower), float(upper), medians, len(x))
 
 
-def encounter_check(means: pd.DataFrame) -> pd.DataFrame:
+@dataclass(frozen=True)
+class EncounterCheck:
+    """Measured vs predicted encounter rates and Gamma per condition (``table``)."""
+
+    table: pd.DataFrame
+
+    def summary(self) -> pd.DataFrame:
+        """Median and spread of the rate ratio and of Gamma over conditions."""
+        t = self.table
+        return pd.DataFrame(
+            [
+                {
+                    "conditions": len(t),
+                    "median measured/predicted rate": float(t["rate_ratio"].median()),
+                    "mean measured/predicted rate": float(t["rate_ratio"].mean()),
+                    "median Gamma": float(t["gamma"].median()),
+                    "Gamma 10th pct": float(t["gamma"].quantile(0.1)),
+                    "Gamma 90th pct": float(t["gamma"].quantile(0.9)),
+                }
+            ]
+        )
+
+    def to_frame(self) -> pd.DataFrame:
+        return self.table.copy()
+
+
+def encounter_check(means: pd.DataFrame) -> EncounterCheck:
     """Measured vs predicted encounter rates and the inefficiency Gamma per condition.
 
     Adds ``pair_rate_lemma`` (8 v_r r_c / (pi A)), ``pair_rate_predicted`` (with the
@@ -94,4 +131,4 @@ def encounter_check(means: pd.DataFrame) -> pd.DataFrame:
     out["rate_ratio"] = out["pair_encounter_rate"] / out["pair_rate_predicted"]
     out["aoi_ideal"] = theory.ideal_aoi(out["robot_speed"], out["comm_radius"], out["coverage"])
     out["gamma"] = out["aoi"] / out["aoi_ideal"]
-    return out
+    return EncounterCheck(out)
