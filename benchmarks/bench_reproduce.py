@@ -21,8 +21,9 @@ def main() -> None:
     args = parser.parse_args()
     exe = Path(sys.executable).with_name("kinetrack")
     out = Path(tempfile.mkdtemp(prefix="kinetrack-reproduce-")) / "report"
-    subprocess.run([str(exe), "run", "--replicates", "1", "--duration", "1"], check=True,
-                   capture_output=True)  # warm the numba cache
+    subprocess.run(
+        [str(exe), "run", "--replicates", "1", "--duration", "1"], check=True, capture_output=True
+    )  # warm the numba cache
     command = [str(exe), "reproduce", "--out", str(out), "--quiet"] + (["--quick"] * args.quick)
     start = time.perf_counter()
     subprocess.run(command, check=True, capture_output=True)

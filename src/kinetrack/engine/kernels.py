@@ -23,7 +23,7 @@ from kinetrack.models.exchange import (
     sense,
     union,
 )
-from kinetrack.models.motion import crw_step, lawnmower_positions
+from kinetrack.models.motion import crw_step, lawnmower_positions, replay_positions
 
 STATUS_OK = 0
 STATUS_ESCAPED = 1  # a robot ended a step outside the arena (reflection failed)
@@ -222,9 +222,7 @@ def run_steps(
         if robot_motion == 0:
             crw_step(pos, heading, turn_draws[row], robot_speed, turn_noise, dt, side)
         elif robot_motion == 2:
-            for i in range(n):
-                pos[i, 0] = replay_pos[k, i, 0]
-                pos[i, 1] = replay_pos[k, i, 1]
+            replay_positions(pos, replay_pos, k)
         else:
             lawnmower_positions(
                 pos,

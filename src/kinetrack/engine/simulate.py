@@ -7,10 +7,12 @@ import os
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 import numpy as np
-import pandas as pd
 
 from kinetrack.config import ConfigError, Scenario, make_scenario
 from kinetrack.engine.kernels import STATUS_OK, run_steps
@@ -309,6 +311,8 @@ def simulate(
         }
         for r, res in enumerate(results)
     ]
+    import pandas as pd  # here, not at import: study workers never need it
+
     records = pd.DataFrame(rows)
     if not series:
         return records

@@ -97,6 +97,14 @@ def lawnmower_positions(pos, t, axis, offset, forward, n_lanes, phase, speed, si
         pos[i, 1] = y
 
 
+@njit(cache=True, error_model="numpy")
+def replay_positions(pos, replay_pos, step):
+    """Set ``pos`` (N, 2) to logged positions ``replay_pos[step]`` (replay motion)."""
+    for i in range(pos.shape[0]):
+        pos[i, 0] = replay_pos[step, i, 0]
+        pos[i, 1] = replay_pos[step, i, 1]
+
+
 def lawnmower_cycle_length(n_lanes: np.ndarray, side: float, spacing: float) -> np.ndarray:
     """Length ``2 P`` of each robot's closed lawnmower cycle [m]."""
     return 2.0 * (n_lanes * side + (n_lanes - 1) * spacing)

@@ -1,20 +1,30 @@
-"""Studies: definitions (catalog), runner, executors and the results store."""
+"""Studies: definitions (catalog), runner, executors and the results store.
 
-from kinetrack.studies.catalog import get_study, list_studies
-from kinetrack.studies.runner import run_study
-from kinetrack.studies.spec import Study, load_study, make_study
-from kinetrack.studies.store import load_results
+Names are imported on first use, so that a worker importing one task module does not pay
+for pandas and pyarrow.
+"""
 
-__all__ = [
-    "Study",
-    "condition_means",
-    "get_study",
-    "list_studies",
-    "load_results",
-    "load_study",
-    "make_study",
-    "run_study",
-]
+from __future__ import annotations
+
+from importlib import import_module
+
+_EXPORTS = {
+    "Study": "kinetrack.studies.spec",
+    "load_study": "kinetrack.studies.spec",
+    "make_study": "kinetrack.studies.spec",
+    "get_study": "kinetrack.studies.catalog",
+    "list_studies": "kinetrack.studies.catalog",
+    "run_study": "kinetrack.studies.runner",
+    "load_results": "kinetrack.studies.store",
+}
+
+__all__ = [*_EXPORTS, "condition_means"]
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'kinetrack.studies' has no attribute {name!r}")
 
 
 def condition_means(table, by=("condition", "protocol")):

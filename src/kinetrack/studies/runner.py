@@ -12,59 +12,20 @@ import math
 import sys
 import time
 from collections.abc import Iterable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from kinetrack.config import ConfigError, Scenario
-from kinetrack.engine.simulate import scenario_record, simulate_run
-from kinetrack.random import seed_key
+from kinetrack.config import ConfigError
 from kinetrack.studies.catalog import get_study
 from kinetrack.studies.executors import DaskExecutor, LocalExecutor, make_executor
 from kinetrack.studies.spec import Study
-from kinetrack.studies.store import ResultStore, load_results, run_id
+from kinetrack.studies.store import ResultStore, load_results
+from kinetrack.studies.tasks import Task, run_id, run_task
 
 NS_PER_ROBOT_STEP = 110.0  # cost model for time estimates (see benchmarks/)
 RUNS_PER_TASK = 40
-
-
-@dataclass(frozen=True)
-class Task:
-    """Pending runs of one condition: ``(protocol, replicate)`` pairs."""
-
-    study_name: str
-    seed: int
-    condition: int
-    group: str
-    scenario: Scenario
-    runs: tuple[tuple[str, int], ...]
-
-
-def run_task(task: Task) -> list[dict[str, Any]]:
-    """Simulate a task's runs and return their records (executed on a worker)."""
-    from kinetrack import __version__
-
-    records = []
-    for protocol, replicate in task.runs:
-        scenario = task.scenario.replace(protocol=protocol)
-        metrics = simulate_run(scenario, task.seed, task.condition, replicate).metrics
-        records.append(
-            {
-                "run_id": run_id(task.condition, protocol, replicate),
-                "study": task.study_name,
-                "condition": task.condition,
-                "group": task.group,
-                "replicate": replicate,
-                "seed": task.seed,
-                "seed_key": seed_key(task.seed, task.condition, replicate),
-                **scenario_record(scenario),
-                **metrics,
-                "kinetrack_version": __version__,
-            }
-        )
-    return records
 
 
 def plan_tasks(study: Study, done: set[str]) -> list[Task]:

@@ -34,11 +34,6 @@ LOCK_FILE = ".lock"
 SORT_KEYS = ["condition", "protocol", "replicate"]
 
 
-def run_id(condition: int, protocol: str, replicate: int) -> str:
-    """Identifier of one run within a study."""
-    return f"{condition}/{protocol}/{replicate}"
-
-
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as handle:
