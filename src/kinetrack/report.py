@@ -181,19 +181,9 @@ def _factorial_sections(report: Report, runs: pd.DataFrame, n_boot: int, seed: i
     report.sections.append(stale)
 
     encounters = Section("Encounter lemma and propagation inefficiency Gamma")
-    check = encounter_check(means)
-    summary = pd.DataFrame(
-        [
-            {
-                "conditions": len(check),
-                "median measured/predicted rate": float(check["rate_ratio"].median()),
-                "mean measured/predicted rate": float(check["rate_ratio"].mean()),
-                "median Gamma": float(check["gamma"].median()),
-                "Gamma 10th pct": float(check["gamma"].quantile(0.1)),
-                "Gamma 90th pct": float(check["gamma"].quantile(0.9)),
-            }
-        ]
-    )
+    checked = encounter_check(means)
+    check = checked.to_frame()
+    summary = checked.summary()
     encounters.text.append(
         "Measured pair encounter rates against the lemma 8 v_r r_c / (pi A) times the "
         "finite-box factor c = 1 - 4 r_c/(pi L) + r_c^2/(pi L^2); Gamma = measured AoI over "
