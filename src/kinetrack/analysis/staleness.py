@@ -1,11 +1,10 @@
 """Staleness response families on run-level data (MODEL.md section 8, paper Table 3).
 
-Each family maps staleness X to error and is fitted by least squares (scipy). The score is
-the RMSE of the pooled out-of-fold predictions of
-group cross-validation: folds never split a condition's runs (``GroupKFold`` on the
-condition). The RMSE reduction of the best family over linear gets a paired bootstrap
-interval that resamples conditions and recomputes both RMSEs on the same out-of-fold
-predictions.
+Each family maps staleness X to error and is fitted by least squares (scipy). Its score
+is the RMSE of the pooled out-of-fold predictions of a 5-fold group cross-validation in
+which folds never split a condition's runs (``GroupKFold`` on the condition). The RMSE
+reduction of the best family over linear gets a paired bootstrap interval that resamples
+conditions and recomputes both RMSEs on the same out-of-fold predictions.
 """
 
 from __future__ import annotations
