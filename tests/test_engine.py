@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import kinetrack.engine.simulate as engine
@@ -56,11 +56,20 @@ def test_lawnmower_path_is_inside_and_continuous(
     lanes = int(math.floor((side - offset) / spacing)) + 1
     p = lawnmower_point(arc, axis, offset, forward, lanes, side, spacing)
     q = lawnmower_point(arc + 0.37, axis, offset, forward, lanes, side, spacing)
-    assert all(-1e-9 <= c <= side + 1e-9 for c in p + q)
+    assert all(0.0 <= c <= side for c in p + q)
     assert math.dist(p, q) <= 0.37 + 1e-7  # moving 0.37 m of arc moves at most 0.37 m
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@example(
+    n=26,
+    side=53.318359375,
+    rc=1.0,
+    protocol="pairwise",
+    motion="lawnmower",
+    prior="uninformed",
+    seed=0,
+)  # once left the arena by 1e-14 m (rounding)
 @given(
     n=st.integers(1, 30),
     side=st.floats(20.0, 200.0),

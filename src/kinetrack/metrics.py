@@ -79,7 +79,15 @@ def measure_step(
         if age <= fresh_steps:
             fresh += 1
         if s >= 0:
-            x, y = predicted_position(estimate, i, age * dt, estimator, side)
+            x, y = predicted_position(
+                estimate[i, 0],
+                estimate[i, 1],
+                estimate[i, 2],
+                estimate[i, 3],
+                age * dt,
+                estimator,
+                side,
+            )
             dx = x - target_x
             dy = y - target_y
             e = math.sqrt(dx * dx + dy * dy) * inv_d_max

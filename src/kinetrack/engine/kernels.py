@@ -17,11 +17,9 @@ from kinetrack.metrics import ACC_ONSETS, ACC_PAIRS, measure_step
 from kinetrack.models.exchange import (
     adopt,
     choose_in_groups,
-    find_root,
     offer,
     reset_sources,
     sense,
-    union,
 )
 from kinetrack.models.motion import crw_step, lawnmower_positions, replay_positions
 
@@ -32,19 +30,21 @@ PAIRWISE, FLOOD, NONE, ORACLE = 0, 1, 2, 3
 
 
 @njit(cache=True, error_model="numpy")
-def build_cells(pos, cell_size, cells_per_side, cell_start, cell_robots, sorted_pos, sorted_cell):
+def build_cells(
+    pos, side, cell_size, cells_per_side, cell_start, cell_robots, sorted_pos, sorted_cell
+):
     """Counting sort of robots into grid cells.
 
     After the call the robots of cell ``c`` are ``cell_robots[cell_start[c]:cell_start[c+1]]``
     in increasing index order; ``sorted_pos`` (N, 2) and ``sorted_cell`` (N,) hold their
     positions and cells in that sorted order. Returns ``STATUS_ESCAPED`` if a robot is
-    outside the arena.
+    outside the arena ``[0, side]^2`` (``side`` as given: ``cell_size * cells_per_side``
+    can round below it).
     """
     m = cells_per_side
     n_cells = m * m
     for c in range(n_cells + 1):
         cell_start[c] = 0
-    side = cell_size * m
     for i in range(pos.shape[0]):
         x = pos[i, 0]
         y = pos[i, 1]
@@ -132,10 +132,22 @@ def visit_pairs(
                         if px * px + py * py > rc2:
                             onsets += 1
                     if protocol == PAIRWISE:
-                        offer(i, j, stamp, source, best)
-                        offer(j, i, stamp, source, best)
+                        best[i], source[i] = offer(i, best[i], source[i], j, stamp[j])
+                        best[j], source[j] = offer(j, best[j], source[j], i, stamp[i])
                     elif protocol == FLOOD:
-                        union(parent, i, j)
+                        # union of i's and j's components, inline (see offer's docstring)
+                        ri = i
+                        while parent[ri] != ri:
+                            parent[ri] = parent[parent[ri]]
+                            ri = parent[ri]
+                        rj = j
+                        while parent[rj] != rj:
+                            parent[rj] = parent[parent[rj]]
+                            rj = parent[rj]
+                        if ri < rj:
+                            parent[rj] = ri
+                        elif rj < ri:
+                            parent[ri] = rj
     return pairs, onsets
 
 
@@ -258,7 +270,14 @@ def run_steps(
         need_pairs = in_window or protocol == PAIRWISE or protocol == FLOOD
         if need_pairs:
             status = build_cells(
-                pos, cell_size, cells_per_side, cell_start, cell_robots, sorted_pos, sorted_cell
+                pos,
+                side,
+                cell_size,
+                cells_per_side,
+                cell_start,
+                cell_robots,
+                sorted_pos,
+                sorted_cell,
             )
             if status != STATUS_OK:
                 return status
@@ -287,7 +306,10 @@ def run_steps(
                 acc[ACC_ONSETS] += onsets
         if protocol == FLOOD:
             for i in range(n):
-                group_robot[i] = find_root(parent, i)
+                root = i
+                while parent[root] != root:
+                    root = parent[root]
+                group_robot[i] = root
             for i in range(n):
                 parent[i] = group_robot[i]
             choose_in_groups(parent, stamp, source, group_stamp, group_robot)

@@ -12,11 +12,10 @@ ESTIMATOR_CODES = {"last": 0, "constant_velocity": 1}
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def predicted_position(estimate, i, age_seconds, kind, side):
-    """Robot ``i``'s estimated target position [m] from its row ``(x, y, vx, vy)``."""
-    x = estimate[i, 0]
-    y = estimate[i, 1]
+def predicted_position(x, y, vx, vy, age_seconds, kind, side):
+    """Estimated target position [m] from a held estimate ``(x, y, vx, vy)`` of a given age
+    (scalars only, so the per-robot call costs nothing in the measurement loop)."""
     if kind == 1:
-        x = min(max(x + estimate[i, 2] * age_seconds, 0.0), side)
-        y = min(max(y + estimate[i, 3] * age_seconds, 0.0), side)
+        x = min(max(x + vx * age_seconds, 0.0), side)
+        y = min(max(y + vy * age_seconds, 0.0), side)
     return x, y

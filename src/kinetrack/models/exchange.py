@@ -55,14 +55,18 @@ def sense(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def offer(receiver, giver, stamp, source, best):
-    """Pairwise rule: ``receiver`` considers ``giver``'s estimate (one hop)."""
-    s = stamp[giver]
-    if s > best[receiver]:
-        best[receiver] = s
-        source[receiver] = giver
-    elif s == best[receiver] and source[receiver] != receiver and giver < source[receiver]:
-        source[receiver] = giver
+def offer(receiver, best, source, giver, giver_stamp):
+    """Pairwise rule: ``receiver`` (holding ``best``, chosen from ``source``) considers
+    ``giver``'s estimate stamped ``giver_stamp``; returns the new ``(best, source)``.
+
+    Scalars only: numba keeps array reference counting around calls that take arrays,
+    which costs several times the comparison itself in the pair loop.
+    """
+    if giver_stamp > best:
+        return giver_stamp, giver
+    if giver_stamp == best and source != receiver and giver < source:
+        return best, giver
+    return best, source
 
 
 @njit(cache=True, error_model="numpy")
@@ -71,26 +75,6 @@ def reset_sources(stamp, source, best):
     for i in range(stamp.shape[0]):
         source[i] = i
         best[i] = stamp[i]
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def find_root(parent, i):
-    """Union-find root with path halving."""
-    while parent[i] != i:
-        parent[i] = parent[parent[i]]
-        i = parent[i]
-    return i
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def union(parent, i, j):
-    """Join the components of robots ``i`` and ``j`` (smaller root index wins)."""
-    a = find_root(parent, i)
-    b = find_root(parent, j)
-    if a < b:
-        parent[b] = a
-    elif b < a:
-        parent[a] = b
 
 
 @njit(cache=True, error_model="numpy")

@@ -81,6 +81,9 @@ def lawnmower_point(arc, axis, offset, forward, n_lanes, side, spacing):
     else:
         along = side if up > 0 else 0.0
         across = offset + lane * spacing + (rest - side)
+    # rounding can put the last lane's end a hair past the wall
+    across = min(max(across, 0.0), side)
+    along = min(max(along, 0.0), side)
     if axis == 0:
         return along, across
     return across, along
