@@ -78,3 +78,26 @@ def test_rerun_reuses_the_store(quick_report, capsys):
         main(["reproduce", "--out", str(quick_report), "--quick", "--quiet", "--workers", "1"])
     assert info.value.code == 0
     assert "report:" in capsys.readouterr().out
+
+
+def test_analyze_existing_stores(quick_report, tmp_path, capsys):
+    stores = quick_report / "store"
+    out = tmp_path / "analysis"
+    with pytest.raises(SystemExit) as info:
+        main(
+            [
+                "analyze",
+                str(stores / "factorial-quick"),
+                str(stores / "geometry-quick"),
+                "--out",
+                str(out),
+            ]
+        )
+    assert info.value.code == 0
+    md = (out / "report.md").read_text()
+    assert "Table 1" in md and "Geometry limit" in md and "Robustness" not in md
+    assert (out / "figures" / "geometry_saturation.svg").exists()
+    with pytest.raises(SystemExit) as info:
+        main(["analyze", str(tmp_path / "nothing-here"), "--out", str(out)])
+    assert info.value.code == 2
+    assert "holds no kinetrack study" in capsys.readouterr().err

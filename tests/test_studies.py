@@ -224,3 +224,29 @@ def test_dask_matches_local_and_survives_a_killed_worker(reference_table, small_
 def test_dask_local_cluster_started_when_no_address(reference_table, small_study, tmp_path):
     table = run_study(small_study, tmp_path / "dask2", "dask", workers=2, progress=False)
     pd.testing.assert_frame_equal(reference_table, table)
+
+
+def test_study_cli_list_show_run(tmp_path, small_study, capsys):
+    from kinetrack.cli import main
+
+    def cli(*args):
+        with pytest.raises(SystemExit) as info:
+            main(list(args))
+        out, err = capsys.readouterr()
+        return info.value.code, out, err
+
+    code, out, _ = cli("study", "list")
+    assert code == 0 and all(name in out for name in BUNDLED)
+    code, out, _ = cli("study", "show", "factorial")
+    assert code == 0 and "256 conditions, 2560 runs; estimated" in out
+    code, out, err = cli(
+        "study", "run", str(small_study), "--out", str(tmp_path / "cli"), "--workers", "1"
+    )
+    assert code == 0 and "48 runs" in out
+    assert "[small] 48/48 runs (100.0%)" in err  # plain progress lines off a terminal
+    code, _, err = cli("study", "run", "factorial", "--out", str(tmp_path / "cli"))
+    assert code == 2 and "with another definition" in err and err.count("\n") == 1
+    code, _, err = cli(
+        "study", "run", str(small_study), "--out", str(tmp_path / "x"), "--workers", "0"
+    )
+    assert code == 2 and "workers must be >= 1 (got 0)" in err

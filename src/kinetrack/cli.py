@@ -664,8 +664,8 @@ def main(argv: list[str] | None = None) -> None:
     except click.ClickException as exc:
         click.echo(f"error: {exc.format_message()}", err=True)
         sys.exit(exc.exit_code)
-    except click.Abort:
-        click.echo("aborted", err=True)
+    except (click.Abort, KeyboardInterrupt):
+        click.echo("interrupted: finished runs are saved; the same command resumes", err=True)
         sys.exit(130)
     sys.exit(code if isinstance(code, int) else 0)
 
