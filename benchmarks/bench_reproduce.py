@@ -9,21 +9,20 @@ from __future__ import annotations
 import argparse
 import shutil
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
+
+from _common import kinetrack_exe, warm_cache
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
-    exe = Path(sys.executable).with_name("kinetrack")
+    exe = kinetrack_exe()
     out = Path(tempfile.mkdtemp(prefix="kinetrack-reproduce-")) / "report"
-    subprocess.run(
-        [str(exe), "run", "--replicates", "1", "--duration", "1"], check=True, capture_output=True
-    )  # warm the numba cache
+    warm_cache()
     command = [str(exe), "reproduce", "--out", str(out), "--quiet"] + (["--quick"] * args.quick)
     start = time.perf_counter()
     subprocess.run(command, check=True, capture_output=True)

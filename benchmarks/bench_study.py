@@ -16,6 +16,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from _common import kinetrack_exe, warm_cache
+
 PAGE = os.sysconf("SC_PAGE_SIZE")
 
 
@@ -47,12 +49,9 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=os.cpu_count())
     parser.add_argument("--study", default="factorial")
     args = parser.parse_args()
-    exe = Path(sys.executable).with_name("kinetrack")
+    exe = kinetrack_exe()
     out = Path(tempfile.mkdtemp(prefix="kinetrack-bench-")) / "store"
-    # warm the numba cache so compile time is not counted
-    subprocess.run(
-        [str(exe), "run", "--replicates", "1", "--duration", "1"], check=True, capture_output=True
-    )
+    warm_cache()
     start = time.perf_counter()
     proc = subprocess.Popen(
         [

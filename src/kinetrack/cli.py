@@ -16,7 +16,14 @@ from typing import Any
 
 import click
 
-from kinetrack.config import FIELD_NAMES, ConfigError, Scenario, load_scenario, make_scenario
+from kinetrack.config import (
+    FIELD_NAMES,
+    ConfigError,
+    Scenario,
+    load_scenario,
+    make_scenario,
+    require_count,
+)
 
 FLAG_TYPES = {int: int, float: float}
 
@@ -135,10 +142,8 @@ def run_command(
     from kinetrack.engine.simulate import scenario_record, simulate
 
     scenario = scenario_from_flags(options)
-    if replicates < 1:
-        raise ConfigError(f"replicates must be >= 1 (got {replicates})")
-    if workers is not None and workers < 1:
-        raise ConfigError(f"workers must be >= 1 (got {workers})")
+    require_count("replicates", replicates)
+    require_count("workers", workers)
     if series_path is not None and series_path.suffix.lower() != ".csv":
         raise ConfigError(f"series must be a .csv file (got {str(series_path)!r})")
     result = simulate(scenario, replicates, seed, workers=workers, series=series_path is not None)
@@ -407,8 +412,7 @@ def diagnose_command(
     from kinetrack.diagnose import diagnose
 
     scenario = scenario_from_flags(options)
-    if replicates < 1:
-        raise ConfigError(f"replicates must be >= 1 (got {replicates})")
+    require_count("replicates", replicates)
     if plot_path is not None and plot_path.suffix.lower() != ".png":
         raise ConfigError(f"plot must be a .png file (got {str(plot_path)!r})")
     result = diagnose(scenario, aoi=aoi, simulate=do_simulate, replicates=replicates, seed=seed)
@@ -500,8 +504,7 @@ def design_command(
     from kinetrack.diagnose import design
 
     scenario = scenario_from_flags(options)
-    if replicates < 1:
-        raise ConfigError(f"replicates must be >= 1 (got {replicates})")
+    require_count("replicates", replicates)
     result = design(scenario, target_error, vary, replicates=replicates, seed=seed)
     if as_json:
         click.echo(json.dumps(_clean(result.to_dict()), indent=2))

@@ -123,6 +123,12 @@ class Scenario(BaseModel):
 FIELD_NAMES: tuple[str, ...] = tuple(Scenario.model_fields)
 
 
+def require_count(name: str, value: int | None, minimum: int = 1) -> None:
+    """Refuse a count below ``minimum`` (None means "use the default")."""
+    if value is not None and value < minimum:
+        raise ConfigError(f"{name} must be >= {minimum} (got {value})")
+
+
 def _nearest(name: str, choices: list[str] | tuple[str, ...]) -> str:
     close = difflib.get_close_matches(str(name), list(choices), n=1, cutoff=0.6)
     return f"; did you mean '{close[0]}'?" if close else ""

@@ -27,6 +27,20 @@ from kinetrack.analysis.tables import condition_means
 
 FIGURES = "figures"
 TABLES = "tables"
+SUMMARY_COLUMNS = (
+    "group",
+    "condition",
+    "protocol",
+    "n_robots",
+    "arena_side",
+    "comm_radius",
+    "target_speed",
+    "coverage",
+    "staleness",
+    "error",
+    "error_se",
+    "aoi",
+)
 
 
 @dataclass
@@ -288,22 +302,7 @@ def _sweep_section(report: Report, runs: pd.DataFrame, name: str, title: str) ->
 
     section = Section(title)
     means = _means(runs)
-    table = means[
-        [
-            "group",
-            "condition",
-            "protocol",
-            "n_robots",
-            "arena_side",
-            "comm_radius",
-            "target_speed",
-            "coverage",
-            "staleness",
-            "error",
-            "error_se",
-            "aoi",
-        ]
-    ]
+    table = means[list(SUMMARY_COLUMNS)]
     _save_table(report, name, table)
     groups = [g for g in dict.fromkeys(means["group"]) if g.startswith("sweep:")]
     fig, axes = plt.subplots(
@@ -375,26 +374,7 @@ def _generic_section(report: Report, name: str, runs: pd.DataFrame) -> None:
     section.tables.append(
         (
             "Condition means",
-            means[
-                [
-                    c
-                    for c in (
-                        "condition",
-                        "group",
-                        "protocol",
-                        "n_robots",
-                        "arena_side",
-                        "comm_radius",
-                        "target_speed",
-                        "coverage",
-                        "staleness",
-                        "error",
-                        "error_se",
-                        "aoi",
-                    )
-                    if c in means
-                ]
-            ],
+            means[[c for c in SUMMARY_COLUMNS if c in means]],
         )
     )
     fig, ax = plt.subplots(figsize=(5.8, 4.2), constrained_layout=True)

@@ -14,7 +14,7 @@ if TYPE_CHECKING:
 
 import numpy as np
 
-from kinetrack.config import ConfigError, Scenario, make_scenario
+from kinetrack.config import Scenario, make_scenario, require_count
 from kinetrack.engine.kernels import STATUS_OK, run_steps
 from kinetrack.engine.state import TeamState
 from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, fresh_steps, summarize
@@ -286,8 +286,7 @@ def simulate(
     """
     if not isinstance(scenario, Scenario):
         scenario = make_scenario(scenario or {})
-    if int(replicates) < 1:
-        raise ConfigError(f"replicates must be >= 1 (got {replicates})")
+    require_count("replicates", int(replicates))
     workers = max(1, min(int(workers or os.cpu_count() or 1), replicates))
 
     def one(replicate: int) -> RunResult:

@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
-from kinetrack.config import ConfigError
+from kinetrack.config import ConfigError, require_count
 
 EXECUTORS = ("local", "dask")
 
@@ -30,8 +30,7 @@ class LocalExecutor:
     """Local worker processes (``spawn``ed, so safe with numba and threads)."""
 
     def __init__(self, workers: int | None = None) -> None:
-        if workers is not None and workers < 1:
-            raise ConfigError(f"workers must be >= 1 (got {workers})")
+        require_count("workers", workers)
         self.workers = workers or default_workers()
 
     def describe(self) -> str:
@@ -70,8 +69,7 @@ class DaskExecutor:
     def __init__(
         self, scheduler: str | None = None, workers: int | None = None, retries: int = 3
     ) -> None:
-        if workers is not None and workers < 1:
-            raise ConfigError(f"workers must be >= 1 (got {workers})")
+        require_count("workers", workers)
         self.scheduler = scheduler
         self.workers = workers
         self.retries = retries

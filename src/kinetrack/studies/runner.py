@@ -17,7 +17,7 @@ from typing import Any
 
 import pandas as pd
 
-from kinetrack.config import ConfigError
+from kinetrack.config import require_count
 from kinetrack.studies.catalog import get_study
 from kinetrack.studies.executors import DaskExecutor, LocalExecutor, make_executor
 from kinetrack.studies.spec import Study
@@ -128,8 +128,7 @@ def resolve_study(study: Study | str | Path, replicates: int | None = None) -> S
     """A Study from an object, a bundled name or a file, with an optional replicate count."""
     if not isinstance(study, Study):
         study = get_study(study)
-    if replicates is not None and replicates < 1:
-        raise ConfigError(f"replicates must be >= 1 (got {replicates})")
+    require_count("replicates", replicates)
     return study.with_replicates(replicates)
 
 
