@@ -28,6 +28,50 @@ from kinetrack.config import (
 FLAG_TYPES = {int: int, float: float}
 
 
+# Options shared by several commands.
+seed_option = click.option(
+    "--seed", type=int, default=2026, show_default=True, help="study seed (MODEL.md section 5)"
+)
+json_option = click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+quiet_option = click.option("--quiet", is_flag=True, help="no progress output")
+replicates_option = click.option(
+    "--replicates", type=int, default=10, show_default=True, help="independent runs"
+)
+override_replicates_option = click.option(
+    "--replicates", type=int, default=None, help="override the study's replicate count"
+)
+processes_option = click.option(
+    "--workers", type=int, default=None, help="worker processes (default: all cores)"
+)
+executor_options = (
+    click.option(
+        "--executor", type=click.Choice(["local", "dask"]), default="local", show_default=True
+    ),
+    click.option("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT"),
+)
+
+
+def out_dir_option(help_text: str) -> Callable:
+    return click.option(
+        "--out",
+        "out",
+        type=click.Path(file_okay=False, path_type=Path),
+        required=True,
+        help=help_text,
+    )
+
+
+def apply(*decorators: Callable) -> Callable:
+    """Apply several option decorators at once (in the order listed)."""
+
+    def wrap(func: Callable) -> Callable:
+        for decorator in reversed(decorators):
+            func = decorator(func)
+        return func
+
+    return wrap
+
+
 def friendly_errors(func: Callable) -> Callable:
     """Turn a :class:`ConfigError` into one line on stderr and exit status 2."""
 
@@ -117,10 +161,10 @@ def cli() -> None:
 
 @cli.command("run")
 @scenario_options
-@click.option("--replicates", type=int, default=10, show_default=True, help="independent runs")
-@click.option("--seed", type=int, default=2026, show_default=True, help="study seed")
+@replicates_option
+@seed_option
 @click.option("--workers", type=int, default=None, help="threads (default: all cores)")
-@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+@json_option
 @click.option(
     "--series",
     "series_path",
@@ -229,7 +273,7 @@ def study_list() -> None:
 
 @study_group.command("show")
 @click.argument("study")
-@click.option("--replicates", type=int, default=None, help="override the replicate count")
+@override_replicates_option
 @click.option("--workers", type=int, default=None, help="cores for the time estimate")
 @friendly_errors
 def study_show(study: str, replicates: int | None, workers: int | None) -> None:
@@ -257,20 +301,11 @@ def study_show(study: str, replicates: int | None, workers: int | None) -> None:
 
 @study_group.command("run")
 @click.argument("study")
-@click.option(
-    "--out",
-    "out",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    help="store directory (re-run the same command to resume)",
-)
-@click.option("--workers", type=int, default=None, help="worker processes (default all cores)")
-@click.option(
-    "--executor", type=click.Choice(["local", "dask"]), default="local", show_default=True
-)
-@click.option("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
-@click.option("--replicates", type=int, default=None, help="override the replicate count")
-@click.option("--quiet", is_flag=True, help="no progress output")
+@out_dir_option("store directory (re-run the same command to resume)")
+@processes_option
+@apply(*executor_options)
+@override_replicates_option
+@quiet_option
 @friendly_errors
 def study_run(
     study: str,
@@ -294,13 +329,7 @@ def study_run(
 
 @cli.command("analyze")
 @click.argument("dirs", nargs=-1, required=True, type=click.Path(file_okay=False, path_type=Path))
-@click.option(
-    "--out",
-    "out",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    help="report directory",
-)
+@out_dir_option("report directory")
 @friendly_errors
 def analyze_command(dirs: tuple[Path, ...], out: Path) -> None:
     """Analyse study stores DIR... and write figures, tables and the report to --out."""
@@ -326,20 +355,11 @@ def analyze_command(dirs: tuple[Path, ...], out: Path) -> None:
 
 
 @cli.command("reproduce")
-@click.option(
-    "--out",
-    "out",
-    type=click.Path(file_okay=False, path_type=Path),
-    required=True,
-    help="report directory (its store/ is reused on a re-run)",
-)
+@out_dir_option("report directory (its store/ is reused on a re-run)")
 @click.option("--quick", is_flag=True, help="2 replicates, 100 s runs, coarser sweeps")
-@click.option("--workers", type=int, default=None, help="worker processes (default all cores)")
-@click.option(
-    "--executor", type=click.Choice(["local", "dask"]), default="local", show_default=True
-)
-@click.option("--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT")
-@click.option("--quiet", is_flag=True, help="no progress output")
+@processes_option
+@apply(*executor_options)
+@quiet_option
 @friendly_errors
 def reproduce_command(
     out: Path, quick: bool, workers: int | None, executor: str, scheduler: str | None, quiet: bool
@@ -388,9 +408,9 @@ def regime_of(coverage: float, staleness: float) -> str:
     is_flag=True,
     help="measure AoI and error by simulation and confirm every intervention",
 )
-@click.option("--replicates", type=int, default=10, show_default=True)
-@click.option("--seed", type=int, default=2026, show_default=True)
-@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+@replicates_option
+@seed_option
+@json_option
 @click.option(
     "--plot",
     "plot_path",
@@ -493,9 +513,9 @@ def _clean(value: Any) -> Any:
     type=click.Choice(["n_robots", "comm_radius", "arena_side", "sense_radius"]),
     required=True,
 )
-@click.option("--replicates", type=int, default=10, show_default=True)
-@click.option("--seed", type=int, default=2026, show_default=True)
-@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+@replicates_option
+@seed_option
+@json_option
 @friendly_errors
 def design_command(
     target_error: float, vary: str, replicates: int, seed: int, as_json: bool, **options: Any
@@ -553,8 +573,8 @@ TRACK_FIELDS = (
 )
 @click.option("--dt", type=float, default=0.1, show_default=True, help="resampling step [s]")
 @scenario_options(fields=TRACK_FIELDS, config=False)
-@click.option("--seed", type=int, default=2026, show_default=True)
-@click.option("--json", "as_json", is_flag=True, help="print one JSON object")
+@seed_option
+@json_option
 @friendly_errors
 def tracks_command(
     path: Path,
@@ -607,7 +627,7 @@ def tracks_command(
     required=True,
     help="run.gif or run.mp4",
 )
-@click.option("--seed", type=int, default=2026, show_default=True)
+@seed_option
 @click.option("--every", type=int, default=None, help="steps per frame (default ~120 frames)")
 @click.option("--fps", type=int, default=20, show_default=True)
 @friendly_errors
@@ -635,7 +655,7 @@ def animate_command(out: Path, seed: int, every: int | None, fps: int, **options
     show_default=True,
     help="study stores (reused when present)",
 )
-@click.option("--workers", type=int, default=None)
+@processes_option
 @click.option("--replicates", type=int, default=None, help="override the factorial's 10")
 @friendly_errors
 def surrogate_command(out: Path, store: Path, workers: int | None, replicates: int | None) -> None:
