@@ -17,5 +17,19 @@ def seed() -> int:
     return int(os.environ.get("KINETRACK_TEST_SEED", "2026"))
 
 
+@pytest.fixture
+def cli(capsys):
+    """Run ``kinetrack ARGS...`` in-process; returns ``(exit status, stdout, stderr)``."""
+    from kinetrack.cli import main
+
+    def run(*args):
+        with pytest.raises(SystemExit) as info:
+            main([str(a) for a in args])
+        out, err = capsys.readouterr()
+        return info.value.code, out, err
+
+    return run
+
+
 def pytest_report_header(config):
     return f"kinetrack test seed: {os.environ.get('KINETRACK_TEST_SEED', '2026')}"

@@ -8,19 +8,9 @@ import math
 import pandas as pd
 import pytest
 
-from kinetrack.cli import main
 
-
-def run_cli(capsys, *args):
-    with pytest.raises(SystemExit) as info:
-        main(list(args))
-    out, err = capsys.readouterr()
-    return info.value.code, out, err
-
-
-def test_run_json_has_every_parameter_and_metric(capsys):
-    code, out, _ = run_cli(
-        capsys,
+def test_run_json_has_every_parameter_and_metric(cli):
+    code, out, _ = cli(
         "run",
         "--json",
         "--replicates",
@@ -53,11 +43,9 @@ def test_run_json_has_every_parameter_and_metric(capsys):
     assert payload["coverage"]["mean"] == pytest.approx(25 * math.pi * 100 / 1e4)
 
 
-def test_run_table_and_series(capsys, tmp_path):
+def test_run_table_and_series(cli, tmp_path):
     path = tmp_path / "series.csv"
-    code, out, _ = run_cli(
-        capsys, "run", "--replicates", "2", "--duration", "10", "--series", str(path)
-    )
+    code, out, _ = cli("run", "--replicates", "2", "--duration", "10", "--series", str(path))
     assert code == 0
     assert "error" in out and "Lambda" in out
     series = pd.read_csv(path)
@@ -65,11 +53,11 @@ def test_run_table_and_series(capsys, tmp_path):
     assert len(series) == 2 * 100
 
 
-def test_config_file_and_flag_override(capsys, tmp_path):
+def test_config_file_and_flag_override(cli, tmp_path):
     cfg = tmp_path / "s.yaml"
     cfg.write_text("n_robots: 12\nprotocol: flood\nduration: 10\n")
-    code, out, _ = run_cli(
-        capsys, "run", "--config", str(cfg), "--n-robots", "14", "--json", "--replicates", "1"
+    code, out, _ = cli(
+        "run", "--config", str(cfg), "--n-robots", "14", "--json", "--replicates", "1"
     )
     payload = json.loads(out)
     assert code == 0 and payload["n_robots"] == 14 and payload["protocol"] == "flood"
@@ -87,24 +75,24 @@ def test_config_file_and_flag_override(capsys, tmp_path):
         (["--replicates", "0"], "replicates must be >= 1 (got 0)"),
     ],
 )
-def test_bad_input_exits_2_with_one_line(capsys, args, needle):
-    code, out, err = run_cli(capsys, "run", *args)
+def test_bad_input_exits_2_with_one_line(cli, args, needle):
+    code, out, err = cli("run", *args)
     assert code == 2
     assert needle in err
     assert err.count("\n") == 1 and "Traceback" not in err
 
 
-def test_bad_config_file(capsys, tmp_path):
+def test_bad_config_file(cli, tmp_path):
     cfg = tmp_path / "bad.toml"
     cfg.write_text("comm_radiuss = 4\n")
-    code, _, err = run_cli(capsys, "run", "--config", str(cfg))
+    code, _, err = cli("run", "--config", str(cfg))
     assert (
         code == 2 and "bad.toml: unknown field 'comm_radiuss'; did you mean 'comm_radius'?" in err
     )
 
 
-def test_bad_series_path_writes_nothing(capsys, tmp_path):
+def test_bad_series_path_writes_nothing(cli, tmp_path):
     target = tmp_path / "keep.csv"
     target.write_text("precious\n")
-    code, _, err = run_cli(capsys, "run", "--series", str(target), "--n-robots", "-3")
+    code, _, err = cli("run", "--series", str(target), "--n-robots", "-3")
     assert code == 2 and target.read_text() == "precious\n"

@@ -11,19 +11,11 @@ import pytest
 from PIL import Image
 
 from kinetrack import make_scenario, simulate, theory
-from kinetrack.cli import main
 from kinetrack.config import ConfigError
 from kinetrack.diagnose import GEOMETRY_STALENESS, binding_limit, design, diagnose
 from kinetrack.engine.simulate import Run, simulate_run
 from kinetrack.surrogate import Surrogate, fit_gamma
 from kinetrack.tracks import analyze_tracks, write_tracks
-
-
-def run_cli(capsys, *args):
-    with pytest.raises(SystemExit) as info:
-        main(list(args))
-    out, err = capsys.readouterr()
-    return info.value.code, out, err
 
 
 # ------------------------------------------------------------------------------ theory
@@ -109,11 +101,9 @@ def test_binding_limit_boundaries():
     assert binding_limit(2.0, GEOMETRY_STALENESS, 0.75) == "geometry"
 
 
-def test_diagnose_cli_json_and_plot(capsys, tmp_path):
+def test_diagnose_cli_json_and_plot(cli, tmp_path):
     plot = tmp_path / "map.png"
-    code, out, _ = run_cli(
-        capsys, "diagnose", "--json", "--n-robots", "20", "--aoi", "30", "--plot", str(plot)
-    )
+    code, out, _ = cli("diagnose", "--json", "--n-robots", "20", "--aoi", "30", "--plot", str(plot))
     assert code == 0
     payload = json.loads(out)
     assert payload["aoi_source"] == "measured" and payload["aoi"] == 30
@@ -124,7 +114,7 @@ def test_diagnose_cli_json_and_plot(capsys, tmp_path):
     assert payload["staleness"] == pytest.approx(2.0 * 30 / (100 * math.sqrt(2)))
     with Image.open(plot) as image:
         assert image.format == "PNG"
-    code, _, err = run_cli(capsys, "diagnose", "--aoi", "-3")
+    code, _, err = cli("diagnose", "--aoi", "-3")
     assert code == 2 and "aoi must be > 0 (got -3" in err
 
 
@@ -213,20 +203,20 @@ def test_tracks_resample_uneven_logs(tmp_path, seed):
         ("t,id,x,y\n0,a,1,1\n0.1,a,1,2\n0,b,1,1\n0.1,b,1,1\n", "target id 'T' is not in the file"),
     ],
 )
-def test_bad_track_files(tmp_path, capsys, text, needle):
+def test_bad_track_files(tmp_path, cli, text, needle):
     path = tmp_path / "bad.csv"
     path.write_text(text)
-    code, _, err = run_cli(capsys, "tracks", str(path), "--target-id", "T")
+    code, _, err = cli("tracks", str(path), "--target-id", "T")
     assert code == 2 and needle in err and err.count("\n") == 1
 
 
-def test_tracks_cli_json(tmp_path, capsys, seed):
+def test_tracks_cli_json(tmp_path, cli, seed):
     sc = make_scenario(duration=20.0, n_robots=10)
     times, robots, target, _ = engine_tracks(sc, seed)
     path = tmp_path / "log.csv"
     write_tracks(path, times, robots, target)
-    code, out, _ = run_cli(
-        capsys, "tracks", str(path), "--target-id", "target", "--json", "--arena-side", "100"
+    code, out, _ = cli(
+        "tracks", str(path), "--target-id", "target", "--json", "--arena-side", "100"
     )
     payload = json.loads(out)
     assert code == 0 and payload["n_robots"] == 10
@@ -235,26 +225,26 @@ def test_tracks_cli_json(tmp_path, capsys, seed):
 
 
 # ---------------------------------------------------------------------------- animation
-def test_animate_writes_a_gif(tmp_path, capsys):
+def test_animate_writes_a_gif(tmp_path, cli):
     out = tmp_path / "run.gif"
-    code, _, _ = run_cli(
-        capsys, "animate", "--out", str(out), "--duration", "3", "--n-robots", "12", "--every", "6"
+    code, _, _ = cli(
+        "animate", "--out", str(out), "--duration", "3", "--n-robots", "12", "--every", "6"
     )
     assert code == 0
     with Image.open(out) as image:
         assert image.format == "GIF" and image.n_frames == 5
 
 
-def test_animate_mp4_needs_ffmpeg(tmp_path, capsys):
+def test_animate_mp4_needs_ffmpeg(tmp_path, cli):
     from matplotlib import animation
 
     out = tmp_path / "run.mp4"
-    code, _, err = run_cli(
-        capsys, "animate", "--out", str(out), "--duration", "1", "--n-robots", "5", "--every", "5"
+    code, _, err = cli(
+        "animate", "--out", str(out), "--duration", "1", "--n-robots", "5", "--every", "5"
     )
     if animation.writers.is_available("ffmpeg"):
         assert code == 0 and out.stat().st_size > 0
     else:
         assert code == 2 and "needs ffmpeg" in err and not out.exists()
-    code, _, err = run_cli(capsys, "animate", "--out", str(tmp_path / "run.avi"))
+    code, _, err = cli("animate", "--out", str(tmp_path / "run.avi"))
     assert code == 2 and "out must end in .gif or .mp4" in err

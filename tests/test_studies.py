@@ -226,15 +226,7 @@ def test_dask_local_cluster_started_when_no_address(reference_table, small_study
     pd.testing.assert_frame_equal(reference_table, table)
 
 
-def test_study_cli_list_show_run(tmp_path, small_study, capsys):
-    from kinetrack.cli import main
-
-    def cli(*args):
-        with pytest.raises(SystemExit) as info:
-            main(list(args))
-        out, err = capsys.readouterr()
-        return info.value.code, out, err
-
+def test_study_cli_list_show_run(tmp_path, small_study, cli):
     code, out, _ = cli("study", "list")
     assert code == 0 and all(name in out for name in BUNDLED)
     code, out, _ = cli("study", "show", "factorial")
