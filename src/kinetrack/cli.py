@@ -51,6 +51,41 @@ executor_options = (
 )
 
 
+analysis_options = (
+    click.option(
+        "--band-quantiles",
+        nargs=2,
+        type=float,
+        default=(0.25, 0.75),
+        show_default=True,
+        help="completion fractions bounding the access band",
+    ),
+    click.option(
+        "--raw-coverage",
+        is_flag=True,
+        help="enter Lambda raw, not as log10 Lambda, in the predictive models",
+    ),
+    click.option(
+        "--connected-threshold",
+        type=float,
+        default=0.60,
+        show_default=True,
+        help="Lambda above which runs form the connected subset (Table 3)",
+    ),
+)
+
+
+def analysis_settings(band_quantiles, raw_coverage: bool, connected_threshold: float):
+    """AnalysisOptions from the analysis flags."""
+    from kinetrack.report import AnalysisOptions
+
+    return AnalysisOptions(
+        band_quantiles=tuple(band_quantiles),
+        log_coverage=not raw_coverage,
+        coverage_threshold=connected_threshold,
+    )
+
+
 def out_dir_option(help_text: str) -> Callable:
     return click.option(
         "--out",
@@ -330,8 +365,9 @@ def study_run(
 @cli.command("analyze")
 @click.argument("dirs", nargs=-1, required=True, type=click.Path(file_okay=False, path_type=Path))
 @out_dir_option("report directory")
+@apply(*analysis_options)
 @friendly_errors
-def analyze_command(dirs: tuple[Path, ...], out: Path) -> None:
+def analyze_command(dirs: tuple[Path, ...], out: Path, **settings: Any) -> None:
     """Analyse study stores DIR... and write figures, tables and the report to --out."""
     from kinetrack.report import build_report
     from kinetrack.studies.store import ResultStore, load_results
@@ -350,7 +386,9 @@ def analyze_command(dirs: tuple[Path, ...], out: Path) -> None:
         if table.empty:
             raise ConfigError(f"{str(directory)!r} holds no finished runs yet")
         tables[name] = table
-    report = build_report(tables, out, wall_seconds=time.monotonic() - start)
+    report = build_report(
+        tables, out, wall_seconds=time.monotonic() - start, options=analysis_settings(**settings)
+    )
     _print_report_summary(report)
 
 
@@ -360,9 +398,16 @@ def analyze_command(dirs: tuple[Path, ...], out: Path) -> None:
 @processes_option
 @apply(*executor_options)
 @quiet_option
+@apply(*analysis_options)
 @friendly_errors
 def reproduce_command(
-    out: Path, quick: bool, workers: int | None, executor: str, scheduler: str | None, quiet: bool
+    out: Path,
+    quick: bool,
+    workers: int | None,
+    executor: str,
+    scheduler: str | None,
+    quiet: bool,
+    **settings: Any,
 ) -> None:
     """Run every study the paper needs, every analysis, and write report.html/report.md."""
     from kinetrack.report import reproduce
@@ -374,6 +419,7 @@ def reproduce_command(
         executor=executor,
         scheduler=scheduler,
         progress=not quiet,
+        options=analysis_settings(**settings),
     )
     _print_report_summary(report)
 

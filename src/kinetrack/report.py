@@ -11,7 +11,7 @@ import base64
 import datetime as dt
 import html
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +24,7 @@ from kinetrack.analysis.limits import encounter_check, geometry_limit, motion_ro
 from kinetrack.analysis.predictive import cross_validation, held_out_levels
 from kinetrack.analysis.staleness import FAMILIES, staleness_families
 from kinetrack.analysis.tables import condition_means
+from kinetrack.config import ConfigError
 
 FIGURES = "figures"
 TABLES = "tables"
@@ -41,6 +42,19 @@ SUMMARY_COLUMNS = (
     "error_se",
     "aoi",
 )
+
+
+@dataclass(frozen=True)
+class AnalysisOptions:
+    """The analyses' options (MODEL.md section 8): access-band quantiles, Lambda as
+    log10 (default) or raw in the predictive models, the connected-regime threshold of
+    the staleness fits, bootstrap resamples and the seed of folds and resamples."""
+
+    band_quantiles: tuple[float, float] = (0.25, 0.75)
+    log_coverage: bool = True
+    coverage_threshold: float = 0.60
+    n_boot: int = 1000
+    seed: int = 2026
 
 
 @dataclass
@@ -89,19 +103,20 @@ def _note_differences(report: Report, label: str, table: pd.DataFrame) -> None:
         )
 
 
-def _factorial_sections(report: Report, runs: pd.DataFrame, n_boot: int, seed: int) -> None:
+def _factorial_sections(report: Report, runs: pd.DataFrame, opts: AnalysisOptions) -> None:
     import matplotlib.pyplot as plt
 
     means = _means(runs)
-    band = access_band(means, n_boot=n_boot, seed=seed)
+    band = access_band(means, quantiles=opts.band_quantiles, n_boot=opts.n_boot, seed=opts.seed)
     grid = np.logspace(np.log10(means["coverage"].min()), np.log10(means["coverage"].max()), 200)
     curve = pd.DataFrame({"coverage": grid, "error": band.predict(grid)})
     access = Section("Access limit: the transition band")
     access.text.append(
         f"A logistic in log10(Lambda) fitted to the {band.n_conditions} factorial condition "
         f"means has its inflection at Lambda = {band.midpoint:.3f} (95% bootstrap interval "
-        f"[{band.interval[0]:.3f}, {band.interval[1]:.3f}]); the fitted drop is 25% to 75% "
-        f"complete over [{band.band[0]:.3f}, {band.band[1]:.3f}]. The paper reports the band "
+        f"[{band.interval[0]:.3f}, {band.interval[1]:.3f}]); the fitted drop is "
+        f"{band.quantiles[0]:.0%} to {band.quantiles[1]:.0%} complete over "
+        f"[{band.band[0]:.3f}, {band.band[1]:.3f}]. The paper reports the band "
         f"[{paper.ACCESS_BAND['lower']}, {paper.ACCESS_BAND['upper']}] around "
         f"{paper.ACCESS_BAND['midpoint']}."
     )
@@ -124,6 +139,7 @@ def _factorial_sections(report: Report, runs: pd.DataFrame, n_boot: int, seed: i
         band.interval,
         band.midpoint,
         (paper.ACCESS_BAND["lower"], paper.ACCESS_BAND["upper"]),
+        band_label=f"{band.quantiles[0]:.0%}-{band.quantiles[1]:.0%}",
         ax=ax,
     )
     _save_figure(report, access, fig, "access_transition_band")
@@ -133,8 +149,10 @@ def _factorial_sections(report: Report, runs: pd.DataFrame, n_boot: int, seed: i
     report.sections.append(access)
 
     predictive = Section("Predictive validation of the regime coordinates (Tables 1 and 2)")
-    t1 = paper.table1_comparison(cross_validation(means, seed=seed).summary())
-    t2 = paper.table2_comparison(held_out_levels(means).summary())
+    t1 = paper.table1_comparison(
+        cross_validation(means, seed=opts.seed, log_coverage=opts.log_coverage).summary()
+    )
+    t2 = paper.table2_comparison(held_out_levels(means, log_coverage=opts.log_coverage).summary())
     for name, label, table in (
         ("table1", "Table 1 (5-fold CV)", t1),
         ("table2", "Table 2 (held-out levels)", t2),
@@ -144,7 +162,9 @@ def _factorial_sections(report: Report, runs: pd.DataFrame, n_boot: int, seed: i
         predictive.tables.append((label, table))
     predictive.text.append(
         "Quadratic ridge regression (degree-2 features, standardized, alpha = 1) on "
-        "condition means, Lambda entering as log10 Lambda; scores averaged over folds."
+        "condition means, Lambda entering as "
+        + ("log10 Lambda" if opts.log_coverage else "raw Lambda (option --raw-coverage)")
+        + "; scores averaged over folds."
     )
     fig, axes = plt.subplots(2, 3, figsize=(10, 6.2), constrained_layout=True)
     plots.predictive_bars(t1, "", axes=axes[0])
@@ -155,7 +175,9 @@ def _factorial_sections(report: Report, runs: pd.DataFrame, n_boot: int, seed: i
     report.sections.append(predictive)
 
     stale = Section("Staleness limit: response families (Table 3)")
-    fits = staleness_families(runs, n_boot=n_boot, seed=seed)
+    fits = staleness_families(
+        runs, coverage_threshold=opts.coverage_threshold, n_boot=opts.n_boot, seed=opts.seed
+    )
     t3 = paper.table3_comparison(fits.scores)
     _save_table(report, "table3", t3)
     _note_differences(report, "Table 3", t3)
@@ -231,14 +253,15 @@ def _factorial_sections(report: Report, runs: pd.DataFrame, n_boot: int, seed: i
 
 
 def _motion_section(
-    report: Report, crw: pd.DataFrame, lawn: pd.DataFrame, n_boot: int, seed: int
+    report: Report, crw: pd.DataFrame, lawn: pd.DataFrame, opts: AnalysisOptions
 ) -> None:
     import matplotlib.pyplot as plt
 
     section = Section("Robustness to structured search motion")
     means = {"correlated random walk": _means(crw), "randomized lawnmower": _means(lawn)}
     frames = [
-        motion_robustness(m, p, n_boot=n_boot, seed=seed).to_frame() for p, m in means.items()
+        motion_robustness(m, p, n_boot=opts.n_boot, seed=opts.seed).to_frame()
+        for p, m in means.items()
     ]
     table = pd.concat(frames, ignore_index=True)
     _save_table(report, "motion_robustness", table)
@@ -319,8 +342,7 @@ def build_report(
     out: str | Path,
     *,
     wall_seconds: float | None = None,
-    n_boot: int = 1000,
-    seed: int = 2026,
+    options: AnalysisOptions | None = None,
     notes: list[str] | None = None,
 ) -> Report:
     """Run every analysis the available studies allow and write the report under ``out``.
@@ -330,12 +352,16 @@ def build_report(
     """
     from kinetrack import __version__
 
+    opts = options or AnalysisOptions()
+    q0, q1 = opts.band_quantiles
+    if not 0 < q0 < q1 < 1:
+        raise ConfigError(f"band quantiles must satisfy 0 < low < high < 1 (got {q0}, {q1})")
     report = Report(Path(out))
     report.out.mkdir(parents=True, exist_ok=True)
     if "factorial" in tables:
-        _factorial_sections(report, tables["factorial"], n_boot, seed)
+        _factorial_sections(report, tables["factorial"], opts)
     if "factorial" in tables and "factorial-lawnmower" in tables:
-        _motion_section(report, tables["factorial"], tables["factorial-lawnmower"], n_boot, seed)
+        _motion_section(report, tables["factorial"], tables["factorial-lawnmower"], opts)
     if "geometry" in tables:
         _geometry_section(report, tables["geometry"])
     if "base-sweeps" in tables:
@@ -504,6 +530,7 @@ def reproduce(
     executor: str = "local",
     scheduler: str | None = None,
     progress: bool = True,
+    options: AnalysisOptions | None = None,
 ) -> Report:
     """Run (or reuse) every study the paper needs under ``out/store`` and build the report."""
     import time
@@ -536,6 +563,6 @@ def reproduce(
         tables,
         out,
         wall_seconds=time.monotonic() - start,
-        n_boot=200 if quick else 1000,
+        options=replace(options or AnalysisOptions(), n_boot=200) if quick else options,
         notes=notes,
     )

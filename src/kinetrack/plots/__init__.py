@@ -64,12 +64,14 @@ def access_transition(
     interval: tuple[float, float],
     midpoint: float,
     paper_band: tuple[float, float] | None = None,
+    band_label: str = "25-75%",
     ax=None,
 ):
-    """Error vs Lambda coloured by X, the fitted logistic, the 25-75% band and the
-    bootstrap interval of the inflection (and the paper's band, dashed)."""
+    """Error vs Lambda coloured by X, the fitted logistic, the quantile band
+    (``band_label``) and the bootstrap interval of the inflection (and the paper's band,
+    dashed)."""
     ax = _axes(ax)
-    shade_band(ax, band, "25-75% of the fitted drop", "#56B4E9", 0.18)
+    shade_band(ax, band, f"{band_label} of the fitted drop", "#56B4E9", 0.18)
     shade_band(ax, interval, "95% interval of the inflection", "#E69F00", 0.35)
     if paper_band is not None:
         for edge in paper_band:
