@@ -12,7 +12,6 @@ keep the robot's own estimate; among other robots the lowest index wins.
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 PROTOCOL_CODES = {"pairwise": 0, "flood": 1, "none": 2, "oracle": 3}
@@ -121,8 +120,3 @@ def adopt(source, estimate, stamp, gathered, gathered_stamp, changed):
         for c in range(4):
             estimate[i, c] = gathered[u, c]
     return count
-
-
-def empty_noise(n_robots: int) -> np.ndarray:
-    """A (1, N, 2) zero array standing in for observation noise when it is off."""
-    return np.zeros((1, n_robots, 2))

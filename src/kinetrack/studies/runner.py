@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -172,7 +171,7 @@ def run_study(
         buffer: list[dict[str, Any]] = []
         last_flush = time.monotonic()
         try:
-            for records in executor.map_unordered(run_task, _iter(tasks)):
+            for records in executor.map_unordered(run_task, tasks):
                 fresh = [r for r in records if r["run_id"] not in done]
                 done.update(r["run_id"] for r in fresh)
                 buffer += fresh
@@ -187,10 +186,6 @@ def run_study(
         return store.finalize()
     finally:
         store.close()
-
-
-def _iter(tasks: Iterable[Task]):
-    yield from tasks
 
 
 __all__ = ["estimate_seconds", "load_results", "plan_tasks", "run_study", "run_task"]
