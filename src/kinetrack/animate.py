@@ -71,7 +71,8 @@ def animate(
     import matplotlib.pyplot as plt
     from matplotlib import animation
     from matplotlib.collections import EllipseCollection, LineCollection
-    from matplotlib.patches import Circle
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle, Patch
 
     out = Path(out)
     suffix = out.suffix.lower()
@@ -123,11 +124,43 @@ def animate(
         alpha=0.6,
     )
     arena.add_collection(comm)
+    sense_diameter = np.full(scenario.n_robots, 2 * scenario.sense_radius)
+    sensing_disks = EllipseCollection(
+        sense_diameter,
+        sense_diameter,
+        np.zeros(scenario.n_robots),
+        units="xy",
+        offsets=frames["pos"][0],
+        offset_transform=arena.transData,
+        facecolors="#999999",
+        edgecolors="none",
+        alpha=0.25,
+    )
+    arena.add_collection(sensing_disks)
     links = LineCollection([], colors="#009E73", linewidths=1.0, zorder=2)
     arena.add_collection(links)
     (target,) = arena.plot([], [], marker="*", ms=14, color="#D55E00", zorder=4, ls="")
-    sensing = Circle((0, 0), scenario.sense_radius, fill=True, alpha=0.2, color="#D55E00")
+    sensing = Circle((0, 0), scenario.sense_radius, fill=False, lw=1.0, color="#D55E00")
     arena.add_patch(sensing)
+    arena.legend(
+        handles=[
+            Line2D([], [], marker="*", ls="", color="#D55E00", ms=10, label="target"),
+            Patch(
+                facecolor="#999999",
+                alpha=0.25,
+                label=f"sensing disk r_s = {scenario.sense_radius:g} m",
+            ),
+            Patch(
+                facecolor="none",
+                edgecolor="#56B4E9",
+                label=f"comm. disk r_c = {scenario.comm_radius:g} m",
+            ),
+            Line2D([], [], color="#009E73", label="encounter link"),
+        ],
+        loc="lower right",
+        fontsize=7,
+        framealpha=0.8,
+    )
     clock = arena.text(
         0.02,
         0.97,
@@ -151,6 +184,7 @@ def animate(
         robots.set_offsets(p)
         robots.set_array(frames["age"][i])
         comm.set_offsets(p)
+        sensing_disks.set_offsets(p)
         d2 = ((p[:, None, :] - p[None, :, :]) ** 2).sum(-1)
         a, b = np.nonzero(np.triu(d2 <= rc2, 1))
         links.set_segments(np.stack([p[a], p[b]], axis=1) if len(a) else [])
@@ -162,7 +196,7 @@ def animate(
         )
         aoi_line.set_data(frames["t"][: i + 1], frames["aoi"][: i + 1])
         err_line.set_data(frames["t"][: i + 1], frames["error"][: i + 1])
-        return robots, links, target, sensing, clock, aoi_line, err_line
+        return robots, links, target, sensing, sensing_disks, clock, aoi_line, err_line
 
     fig.tight_layout()  # once: constrained layout on every frame is slow
     movie = animation.FuncAnimation(fig, draw, frames=len(frames["t"]), blit=False)

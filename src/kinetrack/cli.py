@@ -500,19 +500,25 @@ def diagnose_command(
             f"{result.simulated_error_se:.4f} ({replicates} replicates)"
         )
     click.echo(f"binding limit: {result.limit}: {result.reason}")
-    click.echo("interventions, best first:")
-    for item in result.interventions:
-        line = (
-            f"  {item.name:<30} predicted error {item.predicted_error:.3f} "
-            f"(gain {item.predicted_gain:+.3f})"
-        )
-        if item.simulated_gain is not None:
-            line += f"; simulated {item.simulated_error:.3f} (gain {item.simulated_gain:+.3f})"
-        if result.limit in item.addresses:
-            line += f"  [addresses {result.limit}]"
-        if item.note:
-            line += f"  note: {item.note}"
-        click.echo(line)
+    ranked_by = "simulated" if do_simulate else "predicted"
+    for heading, wanted in (
+        (f"interventions for the {result.limit} limit", True),
+        ("other interventions", False),
+    ):
+        items = [i for i in result.interventions if (result.limit in i.addresses) == wanted]
+        if not items:
+            continue
+        click.echo(f"{heading}, by {ranked_by} gain:")
+        for item in items:
+            line = (
+                f"  {item.name:<30} predicted error {item.predicted_error:.3f} "
+                f"(gain {item.predicted_gain:+.3f})"
+            )
+            if item.simulated_gain is not None:
+                line += f"; simulated {item.simulated_error:.3f} (gain {item.simulated_gain:+.3f})"
+            if item.note:
+                line += f"  note: {item.note}"
+            click.echo(line)
     if plot_path is not None:
         click.echo(f"regime map written to {plot_path}")
 
