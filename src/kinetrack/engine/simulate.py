@@ -295,9 +295,10 @@ def simulate(
     if workers == 1:
         results = [one(r) for r in range(replicates)]
     else:
-        results = [one(0)]  # compiles (or loads the cache) once, not in every thread
+        # The first run compiles (or loads the cache) once, not in every thread.
+        results = [] if run_steps.signatures else [one(0)]
         with ThreadPoolExecutor(max_workers=workers) as pool:
-            results += list(pool.map(one, range(1, replicates)))
+            results += list(pool.map(one, range(len(results), replicates)))
     params = scenario_record(scenario)
     rows = [
         {
