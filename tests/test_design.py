@@ -248,3 +248,29 @@ def test_animate_mp4_needs_ffmpeg(tmp_path, cli):
         assert code == 2 and "needs ffmpeg" in err and not out.exists()
     code, _, err = cli("animate", "--out", str(tmp_path / "run.avi"))
     assert code == 2 and "out must end in .gif or .mp4" in err
+
+
+def test_surrogate_rebuild_command(tmp_path, cli):
+    """The command that rebuilds the shipped surrogate works and its output loads."""
+    out = tmp_path / "surrogate.json"
+    code, stdout, _ = cli(
+        "surrogate",
+        "--out",
+        out,
+        "--store",
+        tmp_path / "store",
+        "--replicates",
+        "1",
+        "--workers",
+        "2",
+    )
+    assert code == 0 and "surrogate written" in stdout
+    rebuilt = Surrogate.load(out)
+    shipped = Surrogate.load()
+    assert set(rebuilt.data) == set(shipped.data)
+    assert rebuilt.data["replicates"] == 1
+    assert len(rebuilt.data["factorial_points"]["coverage"]) == 256
+    prediction = rebuilt.predict(make_scenario())
+    assert 0 <= prediction.error <= 1 and prediction.aoi > 0
+    # one replicate is noisier, but it describes the same physics as the shipped one
+    assert prediction.error == pytest.approx(shipped.predict(make_scenario()).error, abs=0.1)
