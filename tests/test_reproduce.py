@@ -101,3 +101,13 @@ def test_analyze_existing_stores(quick_report, tmp_path, capsys):
         main(["analyze", str(tmp_path / "nothing-here"), "--out", str(out)])
     assert info.value.code == 2
     assert "holds no kinetrack study" in capsys.readouterr().err
+
+
+def test_report_refuses_a_foreign_directory(tmp_path, cli):
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "report.html").write_text("my own report")
+    code, _, err = cli("reproduce", "--out", foreign, "--quick")
+    assert code == 2 and "is not a kinetrack report directory" in err
+    assert (foreign / "report.html").read_text() == "my own report"
+    assert sorted(p.name for p in foreign.iterdir()) == ["report.html"]

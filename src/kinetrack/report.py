@@ -28,6 +28,28 @@ from kinetrack.config import ConfigError
 
 FIGURES = "figures"
 TABLES = "tables"
+MARKER = ".kinetrack-report"
+
+
+def claim_report_dir(out: str | Path) -> Path:
+    """Make ``out`` a report directory, refusing one that holds anything else.
+
+    A directory is ours when it does not exist, is empty, or carries the marker file
+    written here; anything else is refused so that no file of the user's is overwritten.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {str(out)!r} exists and is not a directory")
+    if out.exists() and any(out.iterdir()) and not (out / MARKER).exists():
+        raise ConfigError(
+            f"--out {str(out)!r} is not empty and is not a kinetrack report "
+            "directory; choose a new or empty one (nothing was written)"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    (out / MARKER).write_text("written by kinetrack analyze/reproduce\n")
+    return out
+
+
 SUMMARY_COLUMNS = (
     "group",
     "condition",
@@ -356,8 +378,7 @@ def build_report(
     q0, q1 = opts.band_quantiles
     if not 0 < q0 < q1 < 1:
         raise ConfigError(f"band quantiles must satisfy 0 < low < high < 1 (got {q0}, {q1})")
-    report = Report(Path(out))
-    report.out.mkdir(parents=True, exist_ok=True)
+    report = Report(claim_report_dir(out))
     if "factorial" in tables:
         _factorial_sections(report, tables["factorial"], opts)
     if "factorial" in tables and "factorial-lawnmower" in tables:
@@ -540,7 +561,7 @@ def reproduce(
     from kinetrack.studies.runner import run_study
 
     start = time.monotonic()
-    out = Path(out)
+    out = claim_report_dir(out)
     pool = make_executor(executor, workers, scheduler)
     tables = {}
     for name in REPRODUCE_STUDIES:
