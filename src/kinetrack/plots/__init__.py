@@ -11,6 +11,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
@@ -260,6 +261,9 @@ def sweep_panels(means: pd.DataFrame, axes=None):
                 label=protocol,
             )
         ax.set_xscale("log")
+        values = sorted(part[parameter].unique())
+        ax.set_xticks(values, [f"{v:g}" for v in values])
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel(SWEEP_LABELS.get(parameter, parameter))
         ax.set_ylabel(ERROR)
     axes[0].legend(fontsize=7)
@@ -269,7 +273,7 @@ def sweep_panels(means: pd.DataFrame, axes=None):
 def encounter_rates(check: pd.DataFrame, ax=None):
     """Measured vs predicted pair encounter rate (finite-box lemma), with y = x."""
     ax = _axes(ax, (4.6, 4.2))
-    ax.scatter(
+    points = ax.scatter(
         check["pair_rate_predicted"],
         check["pair_encounter_rate"],
         s=12,
@@ -277,6 +281,7 @@ def encounter_rates(check: pd.DataFrame, ax=None):
         cmap=CMAP,
         edgecolor="none",
     )
+    ax.figure.colorbar(points, ax=ax, label=r"$\log_{10}\Lambda$")
     lo = float(np.nanmin(check["pair_rate_predicted"])) * 0.8
     hi = float(np.nanmax(check["pair_rate_predicted"])) * 1.2
     ax.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="measured = predicted")
