@@ -386,9 +386,7 @@ def analyze_command(dirs: tuple[Path, ...], out: Path, **settings: Any) -> None:
         if table.empty:
             raise ConfigError(f"{str(directory)!r} holds no finished runs yet")
         tables[name] = table
-    report = build_report(
-        tables, out, wall_seconds=time.monotonic() - start, options=analysis_settings(**settings)
-    )
+    report = build_report(tables, out, started=start, options=analysis_settings(**settings))
     _print_report_summary(report)
 
 

@@ -11,6 +11,7 @@ import base64
 import datetime as dt
 import html
 import math
+import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -363,14 +364,15 @@ def build_report(
     tables: dict[str, pd.DataFrame],
     out: str | Path,
     *,
-    wall_seconds: float | None = None,
+    started: float | None = None,
     options: AnalysisOptions | None = None,
     notes: list[str] | None = None,
 ) -> Report:
     """Run every analysis the available studies allow and write the report under ``out``.
 
     ``tables`` maps a study name (``factorial``, ``factorial-lawnmower``, ``geometry``,
-    ``base-sweeps``, ``coverage-sweep``, or any other) to its run table.
+    ``base-sweeps``, ``coverage-sweep``, or any other) to its run table. ``started`` is a
+    ``time.monotonic()`` reading; the report's wall time runs from it to the writing.
     """
     from kinetrack import __version__
 
@@ -408,7 +410,8 @@ def build_report(
             "coverage-sweep",
         ):
             _generic_section(report, name, runs)
-    _write_documents(report, tables, __version__, wall_seconds, notes or [])
+    wall = time.monotonic() - started if started is not None else None
+    _write_documents(report, tables, __version__, wall, notes or [])
     return report
 
 
@@ -583,7 +586,7 @@ def reproduce(
     return build_report(
         tables,
         out,
-        wall_seconds=time.monotonic() - start,
+        started=start,
         options=replace(options or AnalysisOptions(), n_boot=200) if quick else options,
         notes=notes,
     )
