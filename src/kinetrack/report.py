@@ -557,8 +557,6 @@ def reproduce(
     options: AnalysisOptions | None = None,
 ) -> Report:
     """Run (or reuse) every study the paper needs under ``out/store`` and build the report."""
-    import time
-
     from kinetrack.studies.catalog import get_study
     from kinetrack.studies.executors import make_executor
     from kinetrack.studies.runner import run_study
