@@ -110,33 +110,28 @@ def animate(
         zorder=3,
     )
     fig.colorbar(robots, ax=arena, label="AoI [s]", shrink=0.8)
-    diameter = np.full(scenario.n_robots, 2 * scenario.comm_radius)
-    comm = EllipseCollection(
-        diameter,
-        diameter,
-        np.zeros(scenario.n_robots),
-        units="xy",
-        offsets=frames["pos"][0],
-        offset_transform=arena.transData,
-        facecolors="none",
-        edgecolors="#56B4E9",
-        linewidths=0.4,
-        alpha=0.6,
+
+    def disks(radius: float, **style) -> EllipseCollection:
+        """One circle of ``radius`` [m] around every robot, in data units."""
+        size = np.full(scenario.n_robots, 2 * radius)
+        collection = EllipseCollection(
+            size,
+            size,
+            np.zeros(scenario.n_robots),
+            units="xy",
+            offsets=frames["pos"][0],
+            offset_transform=arena.transData,
+            **style,
+        )
+        arena.add_collection(collection)
+        return collection
+
+    comm = disks(
+        scenario.comm_radius, facecolors="none", edgecolors="#56B4E9", linewidths=0.4, alpha=0.6
     )
-    arena.add_collection(comm)
-    sense_diameter = np.full(scenario.n_robots, 2 * scenario.sense_radius)
-    sensing_disks = EllipseCollection(
-        sense_diameter,
-        sense_diameter,
-        np.zeros(scenario.n_robots),
-        units="xy",
-        offsets=frames["pos"][0],
-        offset_transform=arena.transData,
-        facecolors="#999999",
-        edgecolors="none",
-        alpha=0.25,
+    sensing_disks = disks(
+        scenario.sense_radius, facecolors="#999999", edgecolors="none", alpha=0.25
     )
-    arena.add_collection(sensing_disks)
     links = LineCollection([], colors="#009E73", linewidths=1.0, zorder=2)
     arena.add_collection(links)
     (target,) = arena.plot([], [], marker="*", ms=14, color="#D55E00", zorder=4, ls="")

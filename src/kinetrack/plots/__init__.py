@@ -206,20 +206,27 @@ def staleness_response(
     return ax
 
 
-def geometry_saturation(table: pd.DataFrame, e_inf: float, ax=None):
-    """Error vs target speed per protocol, with the e_inf reference."""
-    ax = _axes(ax)
-    for protocol, part in table.groupby("protocol"):
+def protocol_lines(ax, means: pd.DataFrame, x: str, marker_size: float = 4):
+    """Error (with its standard error) against column ``x``, one line per protocol."""
+    for protocol, rows in means.groupby("protocol"):
+        rows = rows.sort_values(x)
         ax.errorbar(
-            part["target_speed"],
-            part["error"],
-            yerr=part.get("error_se"),
+            rows[x],
+            rows["error"],
+            yerr=rows.get("error_se"),
             marker="o",
-            ms=4,
+            ms=marker_size,
             capsize=2,
             color=PROTOCOL_COLOURS.get(protocol),
             label=protocol,
         )
+    return ax
+
+
+def geometry_saturation(table: pd.DataFrame, e_inf: float, ax=None):
+    """Error vs target speed per protocol, with the e_inf reference."""
+    ax = _axes(ax)
+    protocol_lines(ax, table, "target_speed")
     ax.axhline(e_inf, color="k", ls=":", label=rf"$\hat e_\infty = {e_inf:.4f}$")
     ax.set_xscale("log")
     ax.set_xlabel(r"target speed $v_t$ [m/s]")
@@ -248,18 +255,7 @@ def sweep_panels(means: pd.DataFrame, axes=None):
     for ax, group in zip(axes, groups, strict=True):
         parameter = group.split(":", 1)[1]
         part = means[means["group"] == group]
-        for protocol, rows in part.groupby("protocol"):
-            rows = rows.sort_values(parameter)
-            ax.errorbar(
-                rows[parameter],
-                rows["error"],
-                yerr=rows.get("error_se"),
-                marker="o",
-                ms=3,
-                capsize=2,
-                color=PROTOCOL_COLOURS.get(protocol),
-                label=protocol,
-            )
+        protocol_lines(ax, part, parameter, marker_size=3)
         ax.set_xscale("log")
         values = sorted(part[parameter].unique())
         ax.set_xticks(values, [f"{v:g}" for v in values])
