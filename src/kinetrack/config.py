@@ -13,6 +13,7 @@ import math
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 RobotMotion = Literal["crw", "lawnmower"]
@@ -22,10 +23,53 @@ Prior = Literal["uninformed", "briefed", "uniform"]
 Estimator = Literal["last", "constant_velocity"]
 
 PROTOCOLS: tuple[str, ...] = ("pairwise", "flood", "none", "oracle")
+NUMERIC_FIELDS = frozenset(
+    {
+        "n_robots",
+        "arena_side",
+        "comm_radius",
+        "sense_radius",
+        "robot_speed",
+        "target_speed",
+        "dt",
+        "duration",
+        "turn_noise",
+        "uninformed_error",
+        "obs_noise",
+        "steady_fraction",
+        "tau_fresh",
+    }
+)
+
+
+SEED_LIMIT = 2**63
+"""Seeds are integers in ``[0, 2**63)``: what numpy's SeedSequence and Parquet's int64
+columns both hold."""
+
+LENGTH_LIMIT = 1e9
+"""Largest length [m] or speed [m/s] a scenario accepts: keeps areas and distances finite
+and positions resolvable in float64."""
 
 
 class ConfigError(ValueError):
-    """A user-supplied parameter is invalid; the message names field, range and value."""
+    """A user-supplied parameter is invalid; the message names field, range and value.
+
+    ``param`` names the argument the message starts with (for example ``"directory"``),
+    so that a command line can say which flag it was (``--out``).
+    """
+
+    def __init__(self, message: str, param: str | None = None) -> None:
+        super().__init__(message)
+        self.param = param
+
+
+def check_seed(seed: object, name: str = "seed") -> int:
+    """Refuse a seed that is not a whole number in ``[0, 2**63)``; return it as int."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ConfigError(f"{name} must be a whole number in [0, 2**63) (got {seed!r})")
+    if not 0 <= int(seed) < SEED_LIMIT:
+        raise ConfigError(f"{name} must be >= 0 and < 2**63 (got {seed})")
+    return int(seed)
 
 
 class Scenario(BaseModel):
@@ -35,36 +79,58 @@ class Scenario(BaseModel):
     speeds in m/s, times in seconds, angles in radians.
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False
+    )
 
     n_robots: int = Field(40, ge=1, description="team size N")
-    arena_side: float = Field(100.0, gt=0, description="side L of the square arena [m]")
-    comm_radius: float = Field(10.0, gt=0, description="communication radius r_c [m]")
-    sense_radius: float = Field(5.0, gt=0, description="sensing radius r_s [m]")
-    robot_speed: float = Field(2.0, gt=0, description="robot speed v_r [m/s]")
-    target_speed: float = Field(2.0, gt=0, description="target speed v_t [m/s]")
+    arena_side: float = Field(
+        100.0, gt=0, le=LENGTH_LIMIT, description="side L of the square arena [m]"
+    )
+    comm_radius: float = Field(
+        10.0, gt=0, le=LENGTH_LIMIT, description="communication radius r_c [m]"
+    )
+    sense_radius: float = Field(5.0, gt=0, le=LENGTH_LIMIT, description="sensing radius r_s [m]")
+    robot_speed: float = Field(2.0, gt=0, le=LENGTH_LIMIT, description="robot speed v_r [m/s]")
+    target_speed: float = Field(2.0, gt=0, le=LENGTH_LIMIT, description="target speed v_t [m/s]")
     dt: float = Field(0.1, gt=0, description="time step [s]")
     duration: float = Field(200.0, gt=0, description="run length [s], a whole number of steps")
-    turn_noise: float = Field(0.5, ge=0, description="CRW heading noise [rad/sqrt(s)]")
+    turn_noise: float = Field(0.5, ge=0, le=1e6, description="CRW heading noise [rad/sqrt(s)]")
     robot_motion: RobotMotion = Field("crw", description="robot motion model")
     target_motion: TargetMotion = Field("crw", description="target motion model")
     protocol: Protocol = Field("pairwise", description="exchange protocol")
     prior: Prior = Field("uninformed", description="robots' knowledge at t = 0")
     uninformed_error: float = Field(
-        1.0, ge=0, description="error charged to a robot with no estimate [d_max]"
+        1.0, ge=0, le=1e6, description="error charged to a robot with no estimate [d_max]"
     )
     estimator: Estimator = Field("last", description="how a held estimate is used")
-    obs_noise: float = Field(0.0, ge=0, description="std of sensing noise per axis [m]")
+    obs_noise: float = Field(
+        0.0, ge=0, le=LENGTH_LIMIT, description="std of sensing noise per axis [m]"
+    )
     steady_fraction: float = Field(
         0.5, gt=0, le=1, description="trailing fraction of steps in the metric window"
     )
     tau_fresh: float | None = Field(
-        None, gt=0, description="freshness threshold [s]; default r_s / v_t"
+        None, gt=0, le=1e12, description="freshness threshold [s]; r_s / v_t when not given"
     )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_booleans(cls, data: Any) -> Any:
+        # pydantic reads true as 1 for numbers; a boolean is never a count or a length.
+        if isinstance(data, dict):
+            for key, value in data.items():
+                if isinstance(value, (bool, np.bool_)) and key in NUMERIC_FIELDS:
+                    raise ValueError(f"{key} must be a number, not a boolean (got {value})")
+        return data
 
     @model_validator(mode="after")
     def _check_consistency(self) -> Scenario:
         steps = self.duration / self.dt
+        if not math.isfinite(steps):
+            raise ValueError(
+                f"dt must be large enough for duration / dt to be finite (got {self.dt:g})"
+            )
         if abs(steps - round(steps)) > 1e-6 * max(1.0, steps) or round(steps) < 1:
             raise ValueError(
                 f"duration must be a whole number (>= 1) of steps of dt={self.dt} "
@@ -79,6 +145,11 @@ class Scenario(BaseModel):
             raise ValueError(
                 f"target_speed must be < arena_side / dt = {self.arena_side / self.dt:g} "
                 f"(got {self.target_speed})"
+            )
+        if not self.coverage > 0.0:
+            raise ValueError(
+                f"comm_radius must be large enough for coverage N pi r_c^2 / L^2 to be > 0 "
+                f"in float64 (got {self.comm_radius:g} with arena_side {self.arena_side:g})"
             )
         return self
 
@@ -125,7 +196,11 @@ FIELD_NAMES: tuple[str, ...] = tuple(Scenario.model_fields)
 
 def require_count(name: str, value: int | None, minimum: int = 1) -> None:
     """Refuse a count below ``minimum`` (None means "use the default")."""
-    if value is not None and value < minimum:
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ConfigError(f"{name} must be a whole number >= {minimum} (got {value!r})")
+    if value < minimum:
         raise ConfigError(f"{name} must be >= {minimum} (got {value})")
 
 
@@ -207,13 +282,30 @@ def make_scenario(
         raise ConfigError(describe_validation_error(exc, FIELD_NAMES, where)) from None
 
 
-def read_mapping(path: str | Path) -> dict[str, Any]:
+def read_text_file(path: Path, what: str) -> str:
+    """The UTF-8 text of ``path``, or one :class:`ConfigError` saying why it cannot be read."""
+    if not path.exists():
+        raise ConfigError(f"{what} {str(path)!r} does not exist")
+    if not path.is_file():
+        raise ConfigError(f"{what} {str(path)!r} is not a file")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{what} {str(path)!r} cannot be read ({exc.strerror})") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}); "
+            "give a TOML, YAML or JSON file"
+        ) from None
+
+
+def read_mapping(path: str | Path, what: str = "config file") -> dict[str, Any]:
     """Read a TOML, YAML or JSON file into a dict, with one clear error on failure."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"config file {str(path)!r} does not exist")
     suffix = path.suffix.lower()
-    text = path.read_text()
+    text = read_text_file(path, what)
     try:
         if suffix == ".toml":
             import tomllib
@@ -238,9 +330,7 @@ def read_mapping(path: str | Path) -> dict[str, Any]:
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ConfigError(
-            f"{path.name}: must hold a table of scenario fields (got {type(data).__name__})"
-        )
+        raise ConfigError(f"{path.name}: must hold a table of fields (got {type(data).__name__})")
     return data
 
 

@@ -26,6 +26,7 @@ from kinetrack.analysis.predictive import cross_validation, held_out_levels
 from kinetrack.analysis.staleness import FAMILIES, staleness_families
 from kinetrack.analysis.tables import condition_means
 from kinetrack.config import ConfigError
+from kinetrack.outputs import claim_directory
 
 FIGURES = "figures"
 TABLES = "tables"
@@ -33,22 +34,8 @@ MARKER = ".kinetrack-report"
 
 
 def claim_report_dir(out: str | Path) -> Path:
-    """Make ``out`` a report directory, refusing one that holds anything else.
-
-    A directory is ours when it does not exist, is empty, or carries the marker file
-    written here; anything else is refused so that no file of the user's is overwritten.
-    """
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"--out {str(out)!r} exists and is not a directory")
-    if out.exists() and any(out.iterdir()) and not (out / MARKER).exists():
-        raise ConfigError(
-            f"--out {str(out)!r} is not empty and is not a kinetrack report "
-            "directory; choose a new or empty one (nothing was written)"
-        )
-    out.mkdir(parents=True, exist_ok=True)
-    (out / MARKER).write_text("written by kinetrack analyze/reproduce\n")
-    return out
+    """Make ``out`` a report directory, refusing one that holds anything else."""
+    return claim_directory(out, MARKER, "report")
 
 
 SUMMARY_COLUMNS = (

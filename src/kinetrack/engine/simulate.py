@@ -14,7 +14,7 @@ if TYPE_CHECKING:
 
 import numpy as np
 
-from kinetrack.config import Scenario, make_scenario, require_count
+from kinetrack.config import Scenario, check_seed, make_scenario, require_count
 from kinetrack.engine.kernels import STATUS_OK, run_steps
 from kinetrack.engine.state import TeamState
 from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, fresh_steps, summarize
@@ -198,7 +198,8 @@ class Run:
             sc.d_max,
             sc.uninformed_error,
             sc.dt,
-            fresh_steps(sc.fresh_threshold, sc.dt),
+            # Ages never exceed n_steps, so a longer threshold is the same (and fits int64).
+            min(fresh_steps(sc.fresh_threshold, sc.dt), sc.n_steps + 1),
             sc.n_steps - sc.window_steps + 1,
             self.cell_size,
             self.per_side,
@@ -233,6 +234,12 @@ def simulate_run(
     seed, condition, replicate : the run's seed key (MODEL.md section 5)
     series : also return the per-step team AoI, error and informed fraction
     """
+    from kinetrack.memory import require_memory, run_bytes
+
+    check_seed(seed)
+    require_count("condition", condition, 0)
+    require_count("replicate", replicate, 0)
+    require_memory("one run", run_bytes(scenario, series), "use fewer robots or steps")
     run = Run(scenario, seed, condition, replicate, series)
     block = max(1, DRAWS_PER_BLOCK // scenario.n_robots)
     while run.step < scenario.n_steps:
@@ -284,10 +291,16 @@ def simulate(
         ``coverage`` (Lambda) and ``staleness`` (X)
     series : DataFrame, only when ``series`` is true
     """
+    from kinetrack.memory import check_simulation
+
     if not isinstance(scenario, Scenario):
         scenario = make_scenario(scenario or {})
-    require_count("replicates", int(replicates))
+    require_count("replicates", replicates)
+    require_count("workers", workers)
+    check_seed(seed)
+    require_count("condition", condition, 0)
     workers = max(1, min(int(workers or os.cpu_count() or 1), replicates))
+    check_simulation(scenario, replicates, workers, series)
 
     def one(replicate: int) -> RunResult:
         return simulate_run(scenario, seed, condition, replicate, series)

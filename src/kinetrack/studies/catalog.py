@@ -29,7 +29,13 @@ def get_study(name_or_path: str | Path) -> Study:
         return load_study(bundled_path(text))
     path = Path(text)
     if path.suffix.lower() in (".toml", ".yaml", ".yml", ".json") or path.exists():
-        return load_study(path)
+        study = load_study(path)
+        if study.name in BUNDLED and study.fingerprint() != get_study(study.name).fingerprint():
+            raise ConfigError(
+                f"{path.name}: name {study.name!r} belongs to a bundled study, and this file "
+                "defines another; give it a name of its own"
+            )
+        return study
     names = ", ".join(BUNDLED)
     raise ConfigError(
         f"study must be one of {names} or a study file (got {text!r}){_nearest(text, BUNDLED)}"
@@ -38,5 +44,5 @@ def get_study(name_or_path: str | Path) -> Study:
 
 def factorial_levels() -> Iterator[dict[str, float]]:
     """The factorial's 256 conditions as field dicts, in condition order."""
-    for _, fields in get_study("factorial").condition_overrides():
+    for _, fields in get_study("factorial").iter_overrides():
         yield fields

@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
+import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
 from kinetrack.config import ConfigError, require_count
-
-EXECUTORS = ("local", "dask")
 
 
 def default_workers() -> int:
@@ -37,14 +38,24 @@ class LocalExecutor:
         return f"local, {self.workers} process{'es' if self.workers > 1 else ''}"
 
     def map_unordered(self, func: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
+        """Results of ``func`` over ``tasks`` as they finish.
+
+        If the caller stops early (an exception, a signal, closing the generator), queued
+        tasks are cancelled and the worker processes are terminated at once; results that
+        had finished but were not yet taken are kept in :attr:`leftovers`.
+        """
+        self.leftovers: list[Any] = []
         tasks = iter(tasks)
         if self.workers == 1:
             for task in tasks:
                 yield func(task)
             return
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(self.workers, mp_context=context) as pool:
-            pending = set()
+        pool = ProcessPoolExecutor(
+            self.workers, mp_context=context, initializer=worker_init, initargs=(os.getpid(),)
+        )
+        pending: set = set()
+        try:
             in_flight = 4 * self.workers
             for task in tasks:
                 pending.add(pool.submit(func, task))
@@ -56,6 +67,38 @@ class LocalExecutor:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
                     yield future.result()
+        except BaseException:
+            self.leftovers = [
+                f.result() for f in pending if f.done() and not f.cancelled() and not f.exception()
+            ]
+            _terminate(pool)
+            raise
+        pool.shutdown(wait=True)
+
+
+def worker_init(parent_pid: int) -> None:
+    """Set up a local worker process: the parent alone handles Ctrl-C, and the worker exits
+    within a second once its parent is gone (even after SIGKILL, which nothing can catch)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="kinetrack-parent-watch", daemon=True).start()
+
+
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """Cancel queued tasks and stop the workers now, not after their current tasks."""
+    # ProcessPoolExecutor has no public terminate before Python 3.14.
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=5)
 
 
 class DaskExecutor:
@@ -70,7 +113,7 @@ class DaskExecutor:
         self, scheduler: str | None = None, workers: int | None = None, retries: int = 3
     ) -> None:
         require_count("workers", workers)
-        self.scheduler = scheduler
+        self.scheduler = probe_scheduler(scheduler) if scheduler else None
         self.workers = workers
         self.retries = retries
 
@@ -83,9 +126,9 @@ class DaskExecutor:
         if self.scheduler:
             try:
                 return Client(self.scheduler, timeout="10s"), None
-            except OSError as exc:
+            except (OSError, TimeoutError) as exc:
                 raise ConfigError(
-                    f"scheduler {self.scheduler!r} cannot be reached ({exc})"
+                    f"scheduler {self.scheduler!r} cannot be reached ({exc})", param="scheduler"
                 ) from None
         cluster = LocalCluster(
             n_workers=self.workers or default_workers(),
@@ -120,13 +163,83 @@ class DaskExecutor:
                 cluster.close()
 
 
+PROBE_SECONDS = 5.0
+SCHEDULER_SCHEMES = ("tcp", "tls")
+
+
+def parse_scheduler(address: str) -> tuple[str, str, int]:
+    """Split ``tcp://HOST:PORT`` (or ``HOST:PORT``) into scheme, host and port."""
+    text = str(address).strip()
+    scheme, sep, rest = text.partition("://")
+    if not sep:
+        scheme, rest = "tcp", text
+    usage = f"scheduler must be an address tcp://HOST:PORT (got {address!r})"
+    if scheme in ("http", "https"):
+        raise ConfigError(
+            f"{usage}: that is a web address, perhaps the dashboard's; the scheduler's "
+            "address is printed by 'dask scheduler' as tcp://...",
+            param="scheduler",
+        )
+    if scheme not in SCHEDULER_SCHEMES:
+        raise ConfigError(f"{usage}: scheme must be tcp or tls", param="scheduler")
+    host, colon, port = rest.rstrip("/").rpartition(":")
+    host = host.strip("[]")
+    if not colon or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ConfigError(f"{usage}: it needs a host and a port 1-65535", param="scheduler")
+    return scheme, host, int(port)
+
+
+def probe_scheduler(address: str, timeout: float = PROBE_SECONDS) -> str:
+    """Check, within ``timeout`` seconds, that a Dask scheduler listens at ``address``.
+
+    A Dask scheduler greets a new TCP connection with a small framed handshake (an
+    8-byte length, then a message of a few hundred bytes). Anything else (a dashboard or
+    another web server, which wait for a request; a service that greets with text) is
+    refused with one clear message, before any work starts. Returns the address with
+    its scheme.
+    """
+    import socket
+
+    scheme, host, port = parse_scheduler(address)
+    try:
+        connection = socket.create_connection((host, port), timeout=timeout)
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise ConfigError(
+            f"scheduler {address!r} cannot be reached ({reason})", param="scheduler"
+        ) from None
+    with connection:
+        if scheme == "tls":
+            return f"{scheme}://{host}:{port}"  # the TLS client speaks first
+        connection.settimeout(timeout)
+        header = b""
+        try:
+            while len(header) < 8:
+                chunk = connection.recv(8 - len(header))
+                if not chunk:
+                    break
+                header += chunk
+        except OSError:
+            pass
+    size = int.from_bytes(header, "little") if len(header) == 8 else 0
+    if not 0 < size <= 1 << 20:
+        raise ConfigError(
+            f"scheduler {address!r} does not answer like a Dask scheduler (no handshake "
+            f"within {timeout:g} s); is it the dashboard's port?",
+            param="scheduler",
+        )
+    return f"{scheme}://{host}:{port}"
+
+
 def make_executor(
     kind: str = "local", workers: int | None = None, scheduler: str | None = None
 ) -> LocalExecutor | DaskExecutor:
     """Build the executor named ``kind`` (``local`` or ``dask``)."""
     if kind == "local":
         if scheduler:
-            raise ConfigError("scheduler needs executor 'dask' (got executor 'local')")
+            raise ConfigError(
+                "scheduler needs executor 'dask' (got executor 'local')", param="scheduler"
+            )
         return LocalExecutor(workers)
     if kind == "dask":
         return DaskExecutor(scheduler, workers)

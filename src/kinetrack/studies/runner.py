@@ -9,14 +9,19 @@ workers, any order and any interruption.
 from __future__ import annotations
 
 import math
+import signal
 import sys
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
 from kinetrack.config import require_count
+from kinetrack.memory import check_study, run_bytes
 from kinetrack.studies.catalog import get_study
 from kinetrack.studies.executors import DaskExecutor, LocalExecutor, make_executor
 from kinetrack.studies.spec import Study
@@ -27,30 +32,44 @@ NS_PER_ROBOT_STEP = 110.0  # cost model for time estimates (see benchmarks/)
 RUNS_PER_TASK = 40
 
 
-def plan_tasks(study: Study, done: set[str]) -> list[Task]:
+SORT_LIMIT = 20_000  # conditions up to which tasks are planned at once, costliest first
+
+
+def _condition_tasks(study: Study, cond, done: set[str]) -> Iterator[Task]:
+    pending = [
+        (p, r)
+        for r in range(study.replicates)
+        for p in study.protocols
+        if run_id(cond.index, p, r) not in done
+    ]
+    for start in range(0, len(pending), RUNS_PER_TASK):
+        chunk = tuple(pending[start : start + RUNS_PER_TASK])
+        yield Task(study.name, study.seed, cond.index, cond.group, cond.scenario, chunk)
+
+
+def plan_tasks(study: Study, done: set[str]) -> Iterator[Task]:
     """Tasks for every run of ``study`` not in ``done`` (at most ``RUNS_PER_TASK`` runs
-    of one condition each), costliest first; the order never changes any number."""
-    tasks = []
-    for cond in study.expand():
-        pending = [
-            (p, r)
-            for r in range(study.replicates)
-            for p in study.protocols
-            if run_id(cond.index, p, r) not in done
-        ]
-        for start in range(0, len(pending), RUNS_PER_TASK):
-            chunk = tuple(pending[start : start + RUNS_PER_TASK])
-            tasks.append(Task(study.name, study.seed, cond.index, cond.group, cond.scenario, chunk))
-    # Costliest first, so the last tasks are short and no worker idles at the end.
-    tasks.sort(key=lambda t: -t.scenario.n_robots * t.scenario.n_steps * len(t.runs))
-    return tasks
+    of one condition each). Up to ``SORT_LIMIT`` conditions they come costliest first, so
+    that no worker idles at the end; a larger study is planned lazily, in condition order.
+    The order never changes any number."""
+    tasks = (t for cond in study.iter_conditions() for t in _condition_tasks(study, cond, done))
+    if study.n_conditions > SORT_LIMIT:
+        return tasks
+    return iter(
+        sorted(tasks, key=lambda t: -t.scenario.n_robots * t.scenario.n_steps * len(t.runs))
+    )
 
 
 def estimate_seconds(study: Study, workers: int = 1) -> float:
     """Rough wall time [s] of a study from the engine's cost per robot-step."""
-    robot_steps = sum(c.scenario.n_robots * c.scenario.n_steps for c in study.expand())
     runs_per_condition = len(study.protocols) * study.replicates
-    return robot_steps * runs_per_condition * NS_PER_ROBOT_STEP * 1e-9 / max(1, workers)
+    return study.robot_steps() * runs_per_condition * NS_PER_ROBOT_STEP * 1e-9 / max(1, workers)
+
+
+def check_study_memory(study: Study, workers: int) -> None:
+    """Refuse a study whose bookkeeping or largest runs do not fit in memory."""
+    largest = max(run_bytes(c.scenario) for c in study.check_conditions())
+    check_study(study.n_runs, largest, workers)
 
 
 class ProgressReporter:
@@ -72,7 +91,8 @@ class ProgressReporter:
         self.stream = stream or sys.stderr
         self.enabled = enabled
         self.every = every_seconds
-        self.started = time.monotonic()
+        self.first_at: float | None = None
+        self.first_done = done
         self.last_line = 0.0
         self.bar = None
         if enabled and getattr(self.stream, "isatty", lambda: False)():
@@ -95,25 +115,38 @@ class ProgressReporter:
             self.task = self.bar.add_task(label, total=total, completed=done, rate="")
 
     def rate(self) -> float:
-        elapsed = time.monotonic() - self.started
-        return (self.done - self.start_done) / elapsed if elapsed > 0 else 0.0
+        """Runs per second since the first result came back (start-up excluded: spawning
+        workers and loading the compiled engine would make the first estimate far off)."""
+        if self.first_at is None:
+            return 0.0
+        elapsed = time.monotonic() - self.first_at
+        return (self.done - self.first_done) / elapsed if elapsed > 0 else 0.0
 
     def advance(self, count: int) -> None:
         self.done += count
+        if self.first_at is None:
+            self.first_at, self.first_done = time.monotonic(), self.done
         if not self.enabled:
             return
         rate = self.rate()
         if self.bar is not None:
-            self.bar.update(self.task, completed=self.done, rate=f"{rate:.1f} runs/s")
+            shown = f"{rate:.1f} runs/s" if rate > 0 else ""
+            self.bar.update(self.task, completed=self.done, rate=shown)
             return
         now = time.monotonic()
         if now - self.last_line >= self.every or self.done == self.total:
             self.last_line = now
             left = (self.total - self.done) / rate if rate > 0 else math.nan
-            eta = f"{left:.0f} s" if math.isfinite(left) else "?"
+            if self.done >= self.total:
+                eta = "done"
+            elif math.isfinite(left):
+                eta = f"ETA {left:.0f} s"
+            else:
+                eta = "ETA after the next results"
+            speed = f"{rate:.1f} runs/s, " if rate > 0 else ""
             print(
                 f"[{self.label}] {self.done}/{self.total} runs "
-                f"({100 * self.done / max(1, self.total):.1f}%), {rate:.1f} runs/s, ETA {eta}",
+                f"({100 * self.done / max(1, self.total):.1f}%), {speed}{eta}",
                 file=self.stream,
                 flush=True,
             )
@@ -163,29 +196,117 @@ def run_study(
     study = resolve_study(study, replicates)
     if isinstance(executor, str):
         executor = make_executor(executor, workers, scheduler)
+    check_study_memory(study, getattr(executor, "workers", None) or 1)
     store = ResultStore(out)
-    done = store.open(study)
-    try:
-        tasks = plan_tasks(study, done)
-        reporter = ProgressReporter(study.n_runs, len(done), study.name, progress)
-        buffer: list[dict[str, Any]] = []
-        last_flush = time.monotonic()
+    with stop_signals():
+        done = store.open(study)
         try:
-            for records in executor.map_unordered(run_task, tasks):
+            if store.quarantined:
+                names = ", ".join(p.name for p in store.quarantined)
+                print(
+                    f"[{study.name}] {len(store.quarantined)} unreadable part file(s) moved to "
+                    f"{store.quarantined[0].parent}: {names}; their runs are computed again",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            tasks = plan_tasks(study, done)
+            reporter = ProgressReporter(study.n_runs, len(done), study.name, progress)
+            buffer: list[dict[str, Any]] = []
+            last_flush = time.monotonic()
+
+            def take(records: list[dict[str, Any]]) -> None:
                 fresh = [r for r in records if r["run_id"] not in done]
                 done.update(r["run_id"] for r in fresh)
-                buffer += fresh
+                buffer.extend(fresh)
                 reporter.advance(len(fresh))
-                if len(buffer) >= batch_size or time.monotonic() - last_flush >= flush_seconds:
+
+            results = executor.map_unordered(run_task, tasks)
+            try:
+                for records in results:
+                    take(records)
+                    if len(buffer) >= batch_size or time.monotonic() - last_flush >= flush_seconds:
+                        store.write_batch(buffer)
+                        buffer.clear()
+                        last_flush = time.monotonic()
+            except StudyStopped as stop:
+                with ignored_signals():
+                    results.close()  # stops the workers, keeps runs that had finished
+                    for records in getattr(executor, "leftovers", []):
+                        take(records)
                     store.write_batch(buffer)
-                    buffer = []
-                    last_flush = time.monotonic()
+                    buffer.clear()
+                    reporter.close()
+                stop.saved, stop.total, stop.directory = len(done), study.n_runs, Path(out)
+                raise
+            finally:
+                with ignored_signals():
+                    results.close()
+                    store.write_batch(buffer)  # keep what finished, even on an error
+                    reporter.close()
+            return store.finalize()
         finally:
-            store.write_batch(buffer)  # keep what finished, even on interruption
-            reporter.close()
-        return store.finalize()
+            store.close()
+
+
+class StudyStopped(KeyboardInterrupt):
+    """A study was stopped by SIGINT or SIGTERM; every finished run was saved.
+
+    ``saved`` of ``total`` runs are in ``directory``; the same call resumes.
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+        self.saved = 0
+        self.total = 0
+        self.directory: Path | None = None
+
+    def describe(self) -> str:
+        return (
+            f"stopped by {signal.Signals(self.signum).name}: {self.saved} of {self.total} runs "
+            f"are saved in {self.directory}; run the same command again to resume"
+        )
+
+
+@contextmanager
+def stop_signals() -> Iterator[None]:
+    """Turn SIGINT and SIGTERM into :class:`StudyStopped` while a study runs, so that
+    finished runs are saved, the lock released and the workers stopped. Only the main
+    thread can take signals; elsewhere this does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise StudyStopped(signum)
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
     finally:
-        store.close()
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
-__all__ = ["estimate_seconds", "load_results", "plan_tasks", "run_study", "run_task"]
+@contextmanager
+def ignored_signals() -> Iterator[None]:
+    """Hold off SIGINT and SIGTERM while finished runs are being saved."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+__all__ = [
+    "StudyStopped",
+    "estimate_seconds",
+    "load_results",
+    "plan_tasks",
+    "run_study",
+    "run_task",
+]

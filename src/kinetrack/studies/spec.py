@@ -31,6 +31,8 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -40,6 +42,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from kinetrack.config import (
     FIELD_NAMES,
     PROTOCOLS,
+    SEED_LIMIT,
     ConfigError,
     Scenario,
     _nearest,
@@ -70,20 +73,36 @@ class Condition:
     scenario: Scenario
 
 
+FULL_CHECK_LIMIT = 20_000
+"""Studies with at most this many conditions have every condition validated when loaded;
+larger grids are checked on every level and every corner (see :meth:`Study.validate`)."""
+
+
 class Study(BaseModel):
-    """A validated study definition (see the module docstring for the file format)."""
+    """A validated study definition (see the module docstring for the file format).
+
+    Conditions are expanded lazily (:meth:`iter_conditions`), so a grid of millions of
+    conditions costs memory only for the ones being run.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     name: str = Field("custom", min_length=1)
     description: str = ""
-    seed: int = Field(2026, ge=0)
+    seed: int = Field(2026, ge=0, lt=SEED_LIMIT)
     replicates: int = Field(10, ge=1)
     protocols: tuple[str, ...] = ("pairwise",)
     base: dict[str, Any] = Field(default_factory=dict)
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     conditions: list[dict[str, Any]] = Field(default_factory=list)
     sweeps: dict[str, list[Any]] = Field(default_factory=dict)
+
+    @field_validator("seed", "replicates", mode="before")
+    @classmethod
+    def _whole_numbers(cls, value: Any, info) -> Any:
+        if isinstance(value, bool):
+            raise ValueError(f"{info.field_name} must be a whole number, not a boolean")
+        return value
 
     @field_validator("protocols")
     @classmethod
@@ -101,34 +120,116 @@ class Study(BaseModel):
         return value
 
     # ---- expansion ---------------------------------------------------------------------
-    def condition_overrides(self) -> list[tuple[str, dict[str, Any]]]:
-        """``(group, fields)`` of every condition, in index order."""
-        out: list[tuple[str, dict[str, Any]]] = []
+    def iter_overrides(self) -> Iterator[tuple[str, dict[str, Any]]]:
+        """``(group, fields)`` of every condition, in index order, one at a time."""
         if self.grid:
             names = list(self.grid)
             for combo in itertools.product(*self.grid.values()):
-                out.append(("grid", dict(zip(names, combo, strict=True))))
-        out += [("list", dict(item)) for item in self.conditions]
+                yield "grid", dict(zip(names, combo, strict=True))
+        yield from self._listed_overrides()
+        if not (self.grid or self.conditions or self.sweeps):
+            yield "base", {}
+
+    def _listed_overrides(self) -> Iterator[tuple[str, dict[str, Any]]]:
+        """The explicit conditions, then the sweeps (a file's worth, never huge)."""
+        for item in self.conditions:
+            yield "list", dict(item)
         for name, values in self.sweeps.items():
-            out += [(f"sweep:{name}", {name: value}) for value in values]
-        if not out:
-            out.append(("base", {}))
-        return out
+            for value in values:
+                yield f"sweep:{name}", {name: value}
+
+    def condition_overrides(self) -> list[tuple[str, dict[str, Any]]]:
+        """``(group, fields)`` of every condition, in index order (a list: small studies)."""
+        return list(self.iter_overrides())
+
+    @property
+    def n_conditions(self) -> int:
+        """Number of conditions, counted without expanding them."""
+        grid = math.prod(len(v) for v in self.grid.values()) if self.grid else 0
+        count = grid + len(self.conditions) + sum(len(v) for v in self.sweeps.values())
+        return max(count, 1)
+
+    @property
+    def varied_fields(self) -> list[str]:
+        """Scenario fields that differ between conditions, sorted."""
+        keys = set(self.grid) | set(self.sweeps)
+        keys |= {k for item in self.conditions for k in item}
+        return sorted(keys)
+
+    def _condition(self, index: int, group: str, fields: dict[str, Any], where: str) -> Condition:
+        label = group if group in ("base", "grid", "list") else group.replace(":", ".")
+        scenario = make_scenario({**self.base, **fields}, where=f"{where}{label}: ")
+        return Condition(index, group, scenario)
+
+    def iter_conditions(self, where: str = "") -> Iterator[Condition]:
+        """Every condition as a validated scenario (protocol set per run), lazily."""
+        where = where or f"study {self.name!r}: "
+        for index, (group, fields) in enumerate(self.iter_overrides()):
+            yield self._condition(index, group, fields, where)
 
     def expand(self, where: str = "") -> list[Condition]:
-        """Every condition as a validated scenario (protocol set per run)."""
+        """Every condition as a validated scenario, as a list (small studies)."""
+        return list(self.iter_conditions(where))
+
+    def _corner_conditions(self, where: str) -> Iterator[Condition]:
+        """The grid's corners (each numeric level at its minimum and maximum, every other
+        level as given) joined with the explicit conditions and sweeps."""
+        levels = []
+        for values in self.grid.values():
+            numbers = [v for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)]
+            others = [v for v in values if v not in numbers]
+            corners = [min(numbers), max(numbers)] if numbers else []
+            levels.append(others + [v for i, v in enumerate(corners) if v not in corners[:i]])
+        names = list(self.grid)
+        for combo in itertools.product(*levels):
+            yield self._condition(0, "grid", dict(zip(names, combo, strict=True)), where)
+        overrides = self._listed_overrides()
+        for group, fields in overrides:
+            yield self._condition(0, group, fields, where)
+
+    def check_conditions(self, where: str = "") -> list[Condition]:
+        """Validate the conditions and return those that bound the study's cost.
+
+        Up to :data:`FULL_CHECK_LIMIT` conditions, every one is built. A larger grid is
+        checked on each level against the base, on every pair of ``duration`` and ``dt``
+        levels (whole steps), and on every corner: the scenario's other constraints
+        (``v dt < L``, coverage > 0) and the run's cost are monotone in each field, so the
+        corners bound them. Returns the conditions checked.
+        """
         where = where or f"study {self.name!r}: "
-        conditions = []
-        for index, (group, fields) in enumerate(self.condition_overrides()):
-            label = group if group in ("base", "grid", "list") else group.replace(":", ".")
-            scenario = make_scenario({**self.base, **fields}, where=f"{where}{label}: ")
-            conditions.append(Condition(index, group, scenario))
-        return conditions
+        if self.n_conditions <= FULL_CHECK_LIMIT:
+            return self.expand(where)
+        for name, values in self.grid.items():
+            for value in values:
+                self._condition(0, f"sweep:{name}", {name: value}, where)
+        steps_levels = [self.grid.get("duration", [None]), self.grid.get("dt", [None])]
+        for duration, step in itertools.product(*steps_levels):
+            fields = {k: v for k, v in (("duration", duration), ("dt", step)) if v is not None}
+            self._condition(0, "grid", fields, where)
+        return list(self._corner_conditions(where))
 
     @property
     def n_runs(self) -> int:
         """Total runs: conditions x protocols x replicates."""
-        return len(self.condition_overrides()) * len(self.protocols) * self.replicates
+        return self.n_conditions * len(self.protocols) * self.replicates
+
+    def robot_steps(self) -> int:
+        """Robot-steps of one replicate of one protocol over every condition (for cost
+        estimates); computed from the grid's levels without expanding a large grid."""
+        if self.n_conditions <= FULL_CHECK_LIMIT:
+            return sum(c.scenario.n_robots * c.scenario.n_steps for c in self.iter_conditions())
+        defaults = Scenario.model_fields
+        sizing = ("n_robots", "duration", "dt")
+        axes = [self.grid.get(k, [self.base.get(k, defaults[k].default)]) for k in sizing]
+        others = math.prod(len(v) for k, v in self.grid.items() if k not in sizing)
+        total = 0
+        for n, duration, step in itertools.product(*axes):
+            total += int(n) * int(round(float(duration) / float(step))) * others
+        rest = self._listed_overrides()
+        for index, (group, fields) in enumerate(rest):
+            scenario = self._condition(index, group, fields, "").scenario
+            total += scenario.n_robots * scenario.n_steps
+        return total
 
     def canonical(self) -> dict[str, Any]:
         """The definition as plain data (what is saved beside the results)."""
@@ -147,12 +248,24 @@ class Study(BaseModel):
 
 
 def _check_scenario_keys(data: dict[str, Any], where: str) -> None:
+    for key in ("base", "grid", "sweeps"):
+        if not isinstance(data.get(key, {}), dict):
+            raise ConfigError(
+                f"{where}{key} must be a table of scenario fields (got {data[key]!r})"
+            )
+    conditions = data.get("conditions", []) or []
+    if not isinstance(conditions, list):
+        raise ConfigError(
+            f"{where}conditions must be a list of tables of scenario fields (got {conditions!r})"
+        )
     tables = [("base", data.get("base", {}))]
     tables += [("grid", data.get("grid", {})), ("sweeps", data.get("sweeps", {}))]
-    tables += [(f"conditions[{i}]", c) for i, c in enumerate(data.get("conditions", []) or [])]
+    tables += [(f"conditions[{i}]", c) for i, c in enumerate(conditions)]
     for table, mapping in tables:
         if not isinstance(mapping, dict):
-            raise ConfigError(f"{where}{table} must be a table of scenario fields")
+            raise ConfigError(
+                f"{where}{table} must be a table of scenario fields (got {mapping!r})"
+            )
         for key, value in mapping.items():
             if key not in FIELD_NAMES:
                 raise ConfigError(
@@ -174,11 +287,11 @@ def make_study(data: dict[str, Any], where: str = "") -> Study:
         study = Study(**data)
     except ValidationError as exc:
         raise ConfigError(describe_validation_error(exc, STUDY_FIELDS, where)) from None
-    study.expand(where=where)  # every condition must be a valid scenario
+    study.check_conditions(where=where)  # every condition must be a valid scenario
     return study
 
 
 def load_study(path: str | Path) -> Study:
     """Load and validate a study file (TOML, YAML or JSON)."""
     path = Path(path)
-    return make_study(read_mapping(path), where=f"{path.name}: ")
+    return make_study(read_mapping(path, "study file"), where=f"{path.name}: ")

@@ -10,11 +10,15 @@ Every file is written to a temporary name in the same directory and then renamed
 killed process never leaves a file that reads as complete but is not; leftovers named
 ``*.tmp`` are ignored and removed. A run is identified by ``run_id =
 "condition/protocol/replicate"``; resuming skips the ids already present in any part, and
-reading drops any duplicate id, so no run is ever counted twice.
+reading drops any duplicate id, so no run is ever counted twice. A part that cannot be
+read (cut short by a full disk or a killed copy) is moved to ``parts/corrupt/`` when the
+study resumes, and its runs are computed again. ``.lock`` is held with ``flock`` by the
+one process that owns the store.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 from pathlib import Path
@@ -25,12 +29,14 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from kinetrack.config import ConfigError
+from kinetrack.outputs import require_writable
 from kinetrack.studies.spec import Study, make_study
 
 STUDY_FILE = "study.json"
 PARTS_DIR = "parts"
 RESULTS_FILE = "results.parquet"
 LOCK_FILE = ".lock"
+CORRUPT_DIR = "corrupt"
 SORT_KEYS = ["condition", "protocol", "replicate"]
 
 
@@ -52,80 +58,124 @@ def _atomic_write_table(path: Path, frame: pd.DataFrame) -> None:
 
 
 class ResultStore:
-    """Resumable, append-only store of one study's run records in ``directory``."""
+    """Resumable, append-only store of one study's run records in ``directory``.
+
+    One process at a time owns a store: :meth:`open` takes an exclusive OS lock
+    (``flock``) on ``DIR/.lock``, which the kernel releases when the owner exits, however
+    it exits; a second process is refused while the first lives.
+    """
 
     def __init__(self, directory: str | Path) -> None:
         self.directory = Path(directory)
         self.parts = self.directory / PARTS_DIR
         self._next_part = 0
-        self._locked = False
+        self._lock_handle = None
+        self.quarantined: list[Path] = []
 
     # ---- opening ----------------------------------------------------------------------
     def open(self, study: Study) -> set[str]:
         """Prepare the directory for ``study``; return the ids of runs already done.
 
         Refuses (``ConfigError``) a non-empty directory that holds another study or
-        files that are not a kinetrack store. Nothing is overwritten.
+        files that are not a kinetrack store, and one that cannot be written. Nothing is
+        overwritten. Parts that cannot be read are moved to ``parts/corrupt/`` (listed in
+        :attr:`quarantined`); their runs are not done and will be computed again.
         """
         d = self.directory
-        if d.exists() and not d.is_dir():
-            raise ConfigError(f"--out {str(d)!r} exists and is not a directory")
-        saved = d / STUDY_FILE
-        if d.exists() and any(d.iterdir()) and not saved.exists():
+        self._check_claimable()
+        try:
+            self.parts.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
             raise ConfigError(
-                f"--out {str(d)!r} is not empty and holds no kinetrack study; "
-                "choose an empty or new directory"
-            )
-        if saved.exists():
-            previous = self.saved_study()
-            if previous.fingerprint() != study.fingerprint():
-                raise ConfigError(
-                    f"--out {str(d)!r} holds study {previous.name!r} with another definition "
-                    f"({_differences(previous, study)}); use a new directory to run "
-                    f"{study.name!r}, nothing was changed"
-                )
-        self.parts.mkdir(parents=True, exist_ok=True)
+                f"directory {str(d)!r} cannot be created ({exc.strerror})", param="directory"
+            ) from None
+        require_writable(d)
         self._lock()
-        if not saved.exists():
-            payload = {"fingerprint": study.fingerprint(), "study": study.canonical()}
-            _atomic_write_bytes(saved, json.dumps(payload, indent=2).encode())
-        for leftover in self.parts.glob("*.tmp"):
-            leftover.unlink()
-        existing = sorted(self.parts.glob("part-*.parquet"))
-        if existing:
-            self._next_part = int(existing[-1].stem.split("-")[1]) + 1
-        return set(self.done_ids())
+        try:
+            self._check_claimable()  # again, now that no other process can change it
+            saved = d / STUDY_FILE
+            if saved.exists():
+                previous = self.saved_study()
+                if previous.fingerprint() != study.fingerprint():
+                    raise ConfigError(
+                        f"directory {str(d)!r} holds study {previous.name!r} with another "
+                        f"definition ({_differences(previous, study)}); use a new directory "
+                        f"to run {study.name!r}, nothing was changed",
+                        param="directory",
+                    )
+            else:
+                payload = {"fingerprint": study.fingerprint(), "study": study.canonical()}
+                _atomic_write_bytes(saved, json.dumps(payload, indent=2).encode())
+            for leftover in self.parts.glob("*.tmp"):
+                leftover.unlink()
+            existing = sorted(self.parts.glob("part-*.parquet"))
+            if existing:
+                self._next_part = int(existing[-1].stem.split("-")[1]) + 1
+            ids, bad = _read_ids(existing)
+            self.quarantined = [_quarantine(path) for path in bad]
+            if self.quarantined:
+                (d / RESULTS_FILE).unlink(missing_ok=True)  # rebuilt from the parts at the end
+            return set(ids)
+        except BaseException:
+            self.close()
+            raise
+
+    def _check_claimable(self) -> None:
+        d = self.directory
+        if d.exists() and not d.is_dir():
+            raise ConfigError(
+                f"directory {str(d)!r} exists and is not a directory", param="directory"
+            )
+        if d.exists() and not (d / STUDY_FILE).exists():
+            try:
+                foreign = [p for p in d.iterdir() if p.name not in (LOCK_FILE, PARTS_DIR)]
+                if self.parts.is_dir():
+                    foreign += list(self.parts.iterdir())
+            except OSError as exc:
+                raise ConfigError(
+                    f"directory {str(d)!r} cannot be read ({exc.strerror})", param="directory"
+                ) from None
+            if foreign:
+                raise ConfigError(
+                    f"directory {str(d)!r} is not empty and holds no kinetrack study; "
+                    "choose an empty or new directory",
+                    param="directory",
+                )
 
     def saved_study(self) -> Study:
         """The study definition saved in the directory."""
-        payload = json.loads((self.directory / STUDY_FILE).read_text())
-        return make_study(payload["study"], where=f"{self.directory / STUDY_FILE}: ")
+        return saved_study(self.directory)
 
     def _lock(self) -> None:
         path = self.directory / LOCK_FILE
         try:
-            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
-            try:
-                pid = int(path.read_text().strip() or 0)
-            except (OSError, ValueError):
-                pid = 0
-            if pid and _alive(pid) and pid != os.getpid():
-                raise ConfigError(
-                    f"--out {str(self.directory)!r} is in use by process {pid}; "
-                    "wait for it or stop it"
-                ) from None
-            path.unlink(missing_ok=True)
-            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        os.write(fd, str(os.getpid()).encode())
-        os.close(fd)
-        self._locked = True
+            handle = open(path, "a+")
+        except OSError as exc:
+            raise ConfigError(
+                f"directory {str(self.directory)!r} cannot be locked ({exc.strerror})",
+                param="directory",
+            ) from None
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            owner = handle.read().strip() or "another process"
+            handle.close()
+            raise ConfigError(
+                f"directory {str(self.directory)!r} is in use by {owner}; wait for it or stop it",
+                param="directory",
+            ) from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"process {os.getpid()}")
+        handle.flush()
+        self._lock_handle = handle
 
     def close(self) -> None:
         """Release the directory lock."""
-        if self._locked:
-            (self.directory / LOCK_FILE).unlink(missing_ok=True)
-            self._locked = False
+        if self._lock_handle is not None:
+            self._lock_handle.close()  # closing the descriptor releases the flock
+            self._lock_handle = None
 
     # ---- writing ----------------------------------------------------------------------
     def write_batch(self, records: list[dict[str, Any]]) -> None:
@@ -144,21 +194,54 @@ class ResultStore:
         return frame
 
     def done_ids(self) -> list[str]:
-        """Run ids present in the parts."""
-        ids: list[str] = []
-        for path in sorted(self.parts.glob("part-*.parquet")):
-            ids += pq.read_table(path, columns=["run_id"]).column("run_id").to_pylist()
-        return ids
+        """Run ids present in the readable parts."""
+        return _read_ids(sorted(self.parts.glob("part-*.parquet")))[0]
 
 
-def _alive(pid: int) -> bool:
+def saved_study(directory: str | Path) -> Study:
+    """The study definition saved in ``directory``, or one clear error if it is unreadable."""
+    path = Path(directory) / STUDY_FILE
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+        payload = json.loads(path.read_text())
+        definition = payload["study"]
+    except FileNotFoundError:
+        raise ConfigError(
+            f"directory {str(directory)!r} holds no kinetrack study (no {STUDY_FILE})",
+            param="directory",
+        ) from None
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
+        raise ConfigError(
+            f"{path} is damaged or not a kinetrack study file ({type(exc).__name__}); "
+            "move it away to start the study afresh"
+        ) from None
+    if not isinstance(definition, dict):
+        raise ConfigError(f"{path} is damaged: 'study' is not a table")
+    return make_study(definition, where=f"{path}: ")
+
+
+def _read_ids(paths: list[Path]) -> tuple[list[str], list[Path]]:
+    """Run ids of the readable parts, and the parts that cannot be read."""
+    ids: list[str] = []
+    bad: list[Path] = []
+    for path in paths:
+        try:
+            ids += pq.read_table(path, columns=["run_id"]).column("run_id").to_pylist()
+        except (pa.ArrowException, OSError, KeyError):
+            bad.append(path)
+    return ids, bad
+
+
+def _quarantine(path: Path) -> Path:
+    """Move an unreadable part to ``parts/corrupt/`` (never delete a user's bytes)."""
+    folder = path.parent / CORRUPT_DIR
+    folder.mkdir(exist_ok=True)
+    target = folder / path.name
+    counter = 1
+    while target.exists():
+        target = folder / f"{path.stem}.{counter}{path.suffix}"
+        counter += 1
+    path.replace(target)
+    return target
 
 
 def _differences(old: Study, new: Study) -> str:
@@ -167,25 +250,48 @@ def _differences(old: Study, new: Study) -> str:
     return "differs in " + ", ".join(keys) if keys else "differs"
 
 
-def read_parts(directory: str | Path) -> pd.DataFrame:
-    """Every run recorded in ``directory``'s parts, one row per run id, sorted."""
+def read_parts(directory: str | Path, unreadable: list[Path] | None = None) -> pd.DataFrame:
+    """Every run recorded in ``directory``'s parts, one row per run id, sorted.
+
+    Parts that cannot be read are skipped and appended to ``unreadable`` when given.
+    """
     parts = sorted((Path(directory) / PARTS_DIR).glob("part-*.parquet"))
-    if not parts:
+    frames = []
+    for path in parts:
+        try:
+            frames.append(pq.read_table(path).to_pandas())
+        except (pa.ArrowException, OSError):
+            if unreadable is not None:
+                unreadable.append(path)
+    if not frames:
         return pd.DataFrame()
-    frame = pd.concat([pq.read_table(p).to_pandas() for p in parts], ignore_index=True)
+    frame = pd.concat(frames, ignore_index=True)
     frame = frame.drop_duplicates("run_id", keep="first")
     return frame.sort_values(SORT_KEYS, kind="stable").reset_index(drop=True)
 
 
-def load_results(directory: str | Path) -> pd.DataFrame:
+def load_results(directory: str | Path, unreadable: list[Path] | None = None) -> pd.DataFrame:
     """The run table of a study directory (complete or not), one row per run.
 
-    Reads ``results.parquet`` when the study completed, else the parts written so far.
+    Reads ``results.parquet`` when the study completed (and it is readable), else the
+    parts written so far; unreadable files are skipped and listed in ``unreadable``.
     """
     directory = Path(directory)
+    if not directory.is_dir():
+        raise ConfigError(
+            f"directory {str(directory)!r} does not exist or is not a directory",
+            param="directory",
+        )
     if not (directory / STUDY_FILE).exists():
-        raise ConfigError(f"{str(directory)!r} holds no kinetrack study (no {STUDY_FILE})")
+        raise ConfigError(
+            f"directory {str(directory)!r} holds no kinetrack study (no {STUDY_FILE})",
+            param="directory",
+        )
     final = directory / RESULTS_FILE
     if final.exists():
-        return pq.read_table(final).to_pandas()
-    return read_parts(directory)
+        try:
+            return pq.read_table(final).to_pandas()
+        except (pa.ArrowException, OSError):
+            if unreadable is not None:
+                unreadable.append(final)
+    return read_parts(directory, unreadable)
