@@ -39,7 +39,7 @@ def test_run_json_has_every_parameter_and_metric(cli):
         "error_informed",
         "aoi_informed",
     ):
-        assert set(payload[name]) == {"mean", "se"}
+        assert set(payload[name]) == {"mean", "se", "unit"}
     assert payload["coverage"]["mean"] == pytest.approx(25 * math.pi * 100 / 1e4)
 
 

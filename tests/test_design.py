@@ -12,10 +12,11 @@ from PIL import Image
 
 from kinetrack import make_scenario, simulate, theory
 from kinetrack.config import ConfigError
-from kinetrack.diagnose import GEOMETRY_STALENESS, binding_limit, design, diagnose
+from kinetrack.design import surrogate as surrogate_module
+from kinetrack.design.diagnose import GEOMETRY_STALENESS, binding_limit, design, diagnose
+from kinetrack.design.surrogate import Surrogate, fit_gamma
+from kinetrack.design.tracks import analyze_tracks, write_tracks
 from kinetrack.engine.simulate import Run, simulate_run
-from kinetrack.surrogate import Surrogate, fit_gamma
-from kinetrack.tracks import analyze_tracks, write_tracks
 
 
 # ------------------------------------------------------------------------------ theory
@@ -60,11 +61,11 @@ def test_shipped_gamma_model_predicts_aoi(seed):
     """The Gamma model's AoI is within its stated fit quality of simulation."""
     surrogate = Surrogate.load()
     for motion in ("crw", "lawnmower"):
-        quality = theory.gamma_fit_quality(motion)
+        quality = surrogate_module.gamma_fit_quality(motion)
         assert quality["conditions"] == 256 and 0 < quality["r2_log_gamma"] <= 1
         sc = make_scenario(robot_motion=motion)
         measured = simulate(sc, replicates=10, seed=seed)["aoi"].mean()
-        predicted = theory.predicted_aoi(2.0, 10.0, sc.coverage, motion)
+        predicted = surrogate_module.predicted_aoi(2.0, 10.0, sc.coverage, motion)
         assert predicted == pytest.approx(surrogate.predict(sc).aoi)
         assert abs(predicted / measured - 1) < 2 * quality["rms_relative_aoi_error"]
 
@@ -221,7 +222,7 @@ def test_tracks_cli_json(tmp_path, cli, seed):
     payload = json.loads(out)
     assert code == 0 and payload["n_robots"] == 10
     assert payload["regime"] in ("access", "staleness", "geometry")
-    assert {"mean", "se"} == set(payload["aoi"])
+    assert {"mean", "se", "unit"} == set(payload["aoi"]) and payload["aoi"]["unit"] == "s"
 
 
 # ---------------------------------------------------------------------------- animation
@@ -247,7 +248,7 @@ def test_animate_mp4_needs_ffmpeg(tmp_path, cli):
     else:
         assert code == 2 and "needs ffmpeg" in err and not out.exists()
     code, _, err = cli("animate", "--out", str(tmp_path / "run.avi"))
-    assert code == 2 and "out must end in .gif or .mp4" in err
+    assert code == 2 and "--out must be a .gif or .mp4 file" in err
 
 
 def test_surrogate_rebuild_command(tmp_path, cli):

@@ -16,6 +16,8 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from kinetrack import theory
+
 RobotMotion = Literal["crw", "lawnmower"]
 TargetMotion = Literal["crw", "billiard", "waypoint"]
 Protocol = Literal["pairwise", "flood", "none", "oracle"]
@@ -83,7 +85,7 @@ class Scenario(BaseModel):
         extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False
     )
 
-    n_robots: int = Field(40, ge=1, description="team size N")
+    n_robots: int = Field(40, ge=1, le=10**15, description="team size N")
     arena_side: float = Field(
         100.0, gt=0, le=LENGTH_LIMIT, description="side L of the square arena [m]"
     )
@@ -172,12 +174,12 @@ class Scenario(BaseModel):
     @property
     def d_max(self) -> float:
         """Largest separation in the arena, L * sqrt(2) [m]."""
-        return self.arena_side * math.sqrt(2.0)
+        return theory.diagonal(self.arena_side)
 
     @property
     def coverage(self) -> float:
         """Communication coverage Lambda = N pi r_c^2 / A (dimensionless)."""
-        return self.n_robots * math.pi * self.comm_radius**2 / self.area
+        return float(theory.coverage(self.n_robots, self.comm_radius, self.arena_side))
 
     @property
     def fresh_threshold(self) -> float:
@@ -192,6 +194,36 @@ class Scenario(BaseModel):
 
 
 FIELD_NAMES: tuple[str, ...] = tuple(Scenario.model_fields)
+TRACK_SETTINGS: tuple[str, ...] = (
+    "comm_radius",
+    "sense_radius",
+    "robot_speed",
+    "target_speed",
+    "protocol",
+    "prior",
+    "uninformed_error",
+    "estimator",
+    "obs_noise",
+    "steady_fraction",
+    "tau_fresh",
+)
+"""Fields a replay of logged tracks may set (the others come from the data)."""
+PARAMETER_UNITS: dict[str, str] = {
+    "n_robots": "robots",
+    "arena_side": "m",
+    "comm_radius": "m",
+    "sense_radius": "m",
+    "robot_speed": "m/s",
+    "target_speed": "m/s",
+    "dt": "s",
+    "duration": "s",
+    "turn_noise": "rad/sqrt(s)",
+    "uninformed_error": "d_max",
+    "obs_noise": "m",
+    "steady_fraction": "1",
+    "tau_fresh": "s",
+}
+"""Unit of every numeric scenario field ("1": dimensionless)."""
 
 
 def require_count(name: str, value: int | None, minimum: int = 1) -> None:

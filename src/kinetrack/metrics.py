@@ -11,6 +11,7 @@ import math
 import numpy as np
 from numba import njit
 
+from kinetrack import theory
 from kinetrack.models.estimator import predicted_position
 
 ACC_ERROR = 0  # sum over window robot-steps of error [d_max], uninformed counted
@@ -39,6 +40,22 @@ METRIC_NAMES: tuple[str, ...] = (
     "staleness",
 )
 SERIES_NAMES: tuple[str, ...] = ("aoi", "error", "informed_fraction")
+METRIC_UNITS: dict[str, str] = {
+    "error": "d_max",
+    "error_informed": "d_max",
+    "aoi": "s",
+    "aoi_informed": "s",
+    "informed_fraction": "1",
+    "fresh_fraction": "1",
+    "neighbors": "robots",
+    "encounter_rate": "1/s",
+    "pair_encounter_rate": "1/s",
+    "coverage": "1",
+    "staleness": "1",
+    "onsets": "onsets",
+}
+"""Unit of every metric ("1": dimensionless; d_max: fractions of the arena diagonal).
+The CLI, its JSON output and the report all read this table."""
 
 
 @njit(cache=True, error_model="numpy")
@@ -120,7 +137,12 @@ def fresh_steps(tau_fresh: float, dt: float) -> int:
 
 
 def summarize(
-    acc: np.ndarray, n_robots: int, dt: float, target_speed: float, d_max: float, coverage: float
+    acc: np.ndarray,
+    n_robots: int,
+    dt: float,
+    target_speed: float,
+    arena_side: float,
+    coverage: float,
 ) -> dict[str, float]:
     """Run metrics from the window sums ``acc`` (MODEL.md section 4 names).
 
@@ -147,6 +169,6 @@ def summarize(
             acc[ACC_ONSETS] / (pairs_possible * window_seconds) if pairs_possible else math.nan
         ),
         "coverage": coverage,
-        "staleness": target_speed * aoi / d_max,
+        "staleness": float(theory.staleness(target_speed, aoi, arena_side)),
         "onsets": acc[ACC_ONSETS],
     }

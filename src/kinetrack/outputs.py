@@ -73,3 +73,12 @@ def claim_directory(out: str | Path, marker: str, what: str, param: str = "direc
     require_writable(out, param)
     (out / marker).write_text(f"written by kinetrack ({what})\n")
     return out
+
+
+def write_csv(frame, path: Path) -> Path:
+    """Write a table as CSV atomically (a temporary file beside it, then a rename)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    frame.to_csv(tmp, index=False)
+    tmp.replace(path)
+    return path

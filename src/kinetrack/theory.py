@@ -54,6 +54,11 @@ def per_robot_encounter_rate(
     )
 
 
+def diagonal(arena_side):
+    """d_max = L sqrt(2) [m]: the largest separation in the square arena."""
+    return arena_side * math.sqrt(2.0)
+
+
 def coverage(n_robots, comm_radius, arena_side):
     """Communication coverage Lambda = N pi r_c^2 / A."""
     return (
@@ -74,33 +79,5 @@ def ideal_aoi(robot_speed, comm_radius, coverage_value):
 
 
 def staleness(target_speed, aoi, arena_side):
-    """Normalized staleness X = v_t AoI / d_max."""
-    return np.asarray(target_speed) * np.asarray(aoi) / (np.asarray(arena_side) * math.sqrt(2.0))
-
-
-def gamma_model(coverage, motion: str = "crw"):
-    """Propagation inefficiency Gamma(Lambda) fitted from simulation (the shipped surrogate).
-
-    ``log Gamma = a + b u + c u^2`` with ``u = log10 Lambda``, fitted per motion policy
-    (``crw`` or ``lawnmower``) to the factorial's condition means; see
-    :func:`gamma_fit_quality` for how well it fits. Rebuilt by ``kinetrack surrogate``.
-    """
-    from kinetrack.surrogate import Surrogate
-
-    surrogate = Surrogate.load()
-    values = np.vectorize(lambda lam: surrogate.gamma(float(lam), motion))(coverage)
-    return values if np.ndim(values) else float(values)
-
-
-def gamma_fit_quality(motion: str = "crw") -> dict:
-    """Fit quality of :func:`gamma_model`: R^2 of log Gamma, rms relative AoI error,
-    number of conditions and the coverage range fitted."""
-    from kinetrack.surrogate import Surrogate
-
-    fit = Surrogate.load().data["gamma"][motion]
-    return {k: v for k, v in fit.items() if k != "coef"}
-
-
-def predicted_aoi(robot_speed, comm_radius, coverage_value, motion: str = "crw"):
-    """AoI ~ Gamma(Lambda) * pi^2 r_c / (8 v_r Lambda) [s], without simulating."""
-    return gamma_model(coverage_value, motion) * ideal_aoi(robot_speed, comm_radius, coverage_value)
+    """Normalized staleness X = v_t AoI / d_max (the one formula the engine also uses)."""
+    return np.asarray(target_speed) * np.asarray(aoi) / diagonal(np.asarray(arena_side))

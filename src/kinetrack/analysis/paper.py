@@ -26,10 +26,11 @@ TABLE3 = {  # group-CV RMSE of staleness families: all conditions, Lambda > 0.60
     "piecewise linear": (0.246, 0.130),
 }
 ACCESS_BAND = {"midpoint": 0.367, "lower": 0.226, "upper": 0.597}
-STALENESS_GAIN = {
+STALENESS_GAIN = {  # subset -> (best family, RMSE reduction over linear, 95% CI)
     "all": ("square-root", 0.0136, 0.0101, 0.0168),
-    "Lambda > 0.6": ("piecewise linear", 0.0089, 0.0056, 0.0120),
+    "connected": ("piecewise linear", 0.0089, 0.0056, 0.0120),
 }
+CONNECTED_THRESHOLD = 0.60  # the paper's connected subset is Lambda > 0.60
 MOTION = {
     "rho": -0.734,
     "rho_lower": -0.842,

@@ -17,6 +17,8 @@ import pandas as pd
 from scipy.optimize import curve_fit
 from sklearn.model_selection import GroupKFold
 
+from kinetrack.config import ConfigError
+
 
 def _linear(x, e0, a):
     return e0 + a * x
@@ -131,6 +133,14 @@ def _oof_predictions(family: Family, x, y, groups, n_splits: int) -> np.ndarray:
     return pred
 
 
+MIN_CONDITIONS = 5  # a subset needs this many conditions for its grouped 5-fold CV
+
+
+def subset_kind(label: str) -> str:
+    """``"all"`` or ``"connected"``: which of the two subsets a ``subset`` label names."""
+    return "all" if label == "all" else "connected"
+
+
 def staleness_families(
     runs: pd.DataFrame,
     coverage_threshold: float = 0.60,
@@ -146,10 +156,17 @@ def staleness_families(
     runs : run table with ``staleness``, ``error``, ``coverage`` and ``condition``
     coverage_threshold : Lambda above which runs form the connected subset (paper: 0.60)
     """
-    subsets = {
-        "all": runs,
-        f"Lambda > {coverage_threshold:g}": runs[runs["coverage"] > coverage_threshold],
-    }
+    connected = runs[runs["coverage"] > coverage_threshold]
+    n_connected = connected["condition"].nunique()
+    if n_connected < MIN_CONDITIONS:
+        raise ConfigError(
+            f"coverage_threshold must leave at least {MIN_CONDITIONS} conditions above it "
+            f"(got {coverage_threshold:g}: {n_connected} of {runs['condition'].nunique()} "
+            f"conditions have Lambda above it; the largest Lambda is "
+            f"{runs['coverage'].max():.3g})",
+            param="coverage_threshold",
+        )
+    subsets = {"all": runs, f"Lambda > {coverage_threshold:g}": connected}
     rng = np.random.default_rng(seed)
     score_rows, gain_rows, curves = [], [], {}
     for label, data in subsets.items():

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 import pandas as pd
 
 from kinetrack.config import FIELD_NAMES
-from kinetrack.metrics import METRIC_NAMES
+from kinetrack.metrics import METRIC_NAMES, METRIC_UNITS
 
 
 def condition_means(
@@ -32,3 +33,20 @@ def condition_means(
     out = out.join(means).join(ses.add_suffix("_se"))
     out["runs"] = grouped.size()
     return out.reset_index()
+
+
+def replicate_summary(records: pd.DataFrame) -> dict[str, dict[str, float | str | None]]:
+    """Per-metric ``{"mean", "se", "unit"}`` over replicate rows; the standard error is
+    None for a single run and a value over no runs is None (JSON-safe)."""
+
+    def finite(value: float) -> float | None:
+        return value if math.isfinite(value) else None
+
+    out: dict[str, dict[str, float | str | None]] = {}
+    for name in METRIC_NAMES:
+        column = records[name].astype(float)
+        count = int(column.notna().sum())
+        mean = float(column.mean()) if count else math.nan
+        se = float(column.std(ddof=1) / math.sqrt(count)) if count > 1 else math.nan
+        out[name] = {"mean": finite(mean), "se": finite(se), "unit": METRIC_UNITS[name]}
+    return out

@@ -216,7 +216,7 @@ class Run:
     def metrics(self) -> dict[str, float]:
         """The run's metrics (MODEL.md section 4) from the window so far."""
         sc = self.scenario
-        return summarize(self.acc, sc.n_robots, sc.dt, sc.target_speed, sc.d_max, sc.coverage)
+        return summarize(self.acc, sc.n_robots, sc.dt, sc.target_speed, sc.arena_side, sc.coverage)
 
 
 def simulate_run(
@@ -248,11 +248,16 @@ def simulate_run(
 
 
 def iterate_run(
-    scenario: Scenario, seed: int = DEFAULT_SEED, condition: int = 0, replicate: int = 0
+    scenario: Scenario,
+    seed: int = DEFAULT_SEED,
+    condition: int = 0,
+    replicate: int = 0,
+    series: bool = False,
 ) -> Iterator[Run]:
-    """Yield the :class:`Run` after each step (state at ``run.step``); for inspection,
-    animation and tests. Same draws and results as :func:`simulate_run`."""
-    run = Run(scenario, seed, condition, replicate, series=False)
+    """Yield the :class:`Run` after each step (state at ``run.step``; with ``series``,
+    ``run.series[step - 1]`` is the engine's team AoI, error and informed fraction); for
+    inspection, animation and tests. Same draws and results as :func:`simulate_run`."""
+    run = Run(scenario, seed, condition, replicate, series=series)
     while run.step < scenario.n_steps:
         run.advance(1)
         yield run
@@ -263,6 +268,28 @@ def scenario_record(scenario: Scenario) -> dict[str, Any]:
     record = scenario.model_dump()
     record["tau_fresh"] = scenario.fresh_threshold
     return record
+
+
+def run_record(
+    scenario: Scenario,
+    seed: int,
+    condition: int,
+    replicate: int,
+    metrics: dict[str, float],
+    **labels: Any,
+) -> dict[str, Any]:
+    """One run as a table row, the same for :func:`simulate` and study workers: ``labels``
+    (``run_id``, ``study``, ``group`` ...), then ``condition``, ``replicate``, ``seed``,
+    ``seed_key``, every parameter, every metric."""
+    return {
+        **labels,
+        "condition": condition,
+        "replicate": replicate,
+        "seed": seed,
+        "seed_key": seed_key(seed, condition, replicate),
+        **scenario_record(scenario),
+        **metrics,
+    }
 
 
 def simulate(
@@ -312,18 +339,7 @@ def simulate(
         results = [] if run_steps.signatures else [one(0)]
         with ThreadPoolExecutor(max_workers=workers) as pool:
             results += list(pool.map(one, range(len(results), replicates)))
-    params = scenario_record(scenario)
-    rows = [
-        {
-            "condition": condition,
-            "replicate": r,
-            "seed": seed,
-            "seed_key": seed_key(seed, condition, r),
-            **params,
-            **res.metrics,
-        }
-        for r, res in enumerate(results)
-    ]
+    rows = [run_record(scenario, seed, condition, r, res.metrics) for r, res in enumerate(results)]
     import pandas as pd  # here, not at import: study workers never need it
 
     records = pd.DataFrame(rows)

@@ -7,8 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from kinetrack.config import Scenario
-from kinetrack.engine.simulate import scenario_record, simulate_run
-from kinetrack.random import seed_key
+from kinetrack.engine.simulate import run_record, simulate_run
 
 
 def run_id(condition: int, protocol: str, replicate: int) -> str:
@@ -36,18 +35,15 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     for protocol, replicate in task.runs:
         scenario = task.scenario.replace(protocol=protocol)
         metrics = simulate_run(scenario, task.seed, task.condition, replicate).metrics
-        records.append(
-            {
-                "run_id": run_id(task.condition, protocol, replicate),
-                "study": task.study_name,
-                "condition": task.condition,
-                "group": task.group,
-                "replicate": replicate,
-                "seed": task.seed,
-                "seed_key": seed_key(task.seed, task.condition, replicate),
-                **scenario_record(scenario),
-                **metrics,
-                "kinetrack_version": __version__,
-            }
+        record = run_record(
+            scenario,
+            task.seed,
+            task.condition,
+            replicate,
+            metrics,
+            run_id=run_id(task.condition, protocol, replicate),
+            study=task.study_name,
+            group=task.group,
         )
+        records.append({**record, "kinetrack_version": __version__})
     return records

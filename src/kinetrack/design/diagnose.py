@@ -18,13 +18,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 from kinetrack import theory
 from kinetrack.config import ConfigError, Scenario
-from kinetrack.surrogate import Prediction, Surrogate
-
-LIMITS = ("access", "staleness", "geometry")
+from kinetrack.design.surrogate import Prediction, Surrogate
 
 REASONS = {
     "access": "coverage Lambda = {lam:.3g} is below {edge:.3g}, the upper edge of the access "
@@ -204,6 +203,31 @@ def regime_points(surrogate: Surrogate | None = None):
 
     surrogate = surrogate or Surrogate.load()
     return pd.DataFrame(surrogate.data["factorial_points"])
+
+
+def regime_of(coverage: float, staleness: float) -> str:
+    """The binding limit at (Lambda, X) on the shipped surrogate's access band."""
+    return binding_limit(coverage, staleness, Surrogate.load().access_band["interval_high"])
+
+
+def plot_design(result: Diagnosis, path: str | Path) -> Path:
+    """Write the regime map with the design marked (PNG)."""
+    import matplotlib.pyplot as plt
+
+    from kinetrack import plots
+
+    band = Surrogate.load().access_band
+    fig, ax = plt.subplots(figsize=(6, 4.4), constrained_layout=True)
+    plots.regime_map(
+        regime_points(),
+        (band["interval_low"], band["interval_high"]),
+        ax=ax,
+        title=f"design: {result.limit}-limited",
+    )
+    plots.mark_design(ax, result.coverage, result.staleness, f"design (error {result.error:.2f})")
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return Path(path)
 
 
 DESIGN_PARAMETERS = ("n_robots", "comm_radius", "arena_side", "sense_radius")

@@ -10,33 +10,27 @@ from pathlib import Path
 
 import numpy as np
 
-from kinetrack.config import ConfigError, Scenario
+from kinetrack.config import ConfigError, Scenario, check_seed
 from kinetrack.engine.simulate import iterate_run
+from kinetrack.memory import require_memory, run_bytes
+from kinetrack.outputs import check_output_file
 
 
 def record_frames(scenario: Scenario, seed: int, every: int) -> dict[str, np.ndarray]:
-    """Positions, ages and team series every ``every`` steps of one run."""
+    """Positions, ages and the engine's own team AoI and error every ``every`` steps."""
     pos, ages, target, times, aoi, error = [], [], [], [], [], []
-    for run in iterate_run(scenario, seed):
+    for run in iterate_run(scenario, seed, series=True):
         if run.step % every:
             continue
         k = run.step
-        stamp = run.state.stamp
-        age = (k - np.maximum(stamp, 0)) * scenario.dt
-        tx, ty = run.target_pos[k]
-        held = stamp >= 0
-        est = run.state.estimate[:, :2]
-        err = np.where(
-            held,
-            np.hypot(est[:, 0] - tx, est[:, 1] - ty) / scenario.d_max,
-            scenario.uninformed_error,
-        )
+        age = (k - np.maximum(run.state.stamp, 0)) * scenario.dt
         pos.append(run.state.pos.copy())
         ages.append(age)
-        target.append((tx, ty))
+        target.append(tuple(run.target_pos[k]))
         times.append(k * scenario.dt)
-        aoi.append(age.mean())
-        error.append(err.mean())
+        team_aoi, team_error, _ = run.series[k - 1]
+        aoi.append(team_aoi)
+        error.append(team_error)
     return {
         "pos": np.array(pos),
         "age": np.array(ages),
@@ -63,6 +57,7 @@ def animate(
     One frame every ``every`` steps (default: about ``MAX_DEFAULT_FRAMES`` frames in all;
     matplotlib renders roughly 4 frames per second here).
     """
+    check_seed(seed)
     if every is None:
         every = max(1, -(-scenario.n_steps // MAX_DEFAULT_FRAMES))
     import matplotlib
@@ -74,10 +69,14 @@ def animate(
     from matplotlib.lines import Line2D
     from matplotlib.patches import Circle, Patch
 
-    out = Path(out)
+    out = check_output_file(Path(out), (".gif", ".mp4"), "out")
     suffix = out.suffix.lower()
-    if suffix not in (".gif", ".mp4"):
-        raise ConfigError(f"out must end in .gif or .mp4 (got {out.name!r})")
+    frames_kept = -(-scenario.n_steps // max(every, 1))
+    require_memory(
+        "the animation",
+        run_bytes(scenario, series=True) + frames_kept * scenario.n_robots * 24,
+        "use fewer robots or a larger --every",
+    )
     if every < 1:
         raise ConfigError(f"every must be >= 1 (got {every})")
     if fps < 1:

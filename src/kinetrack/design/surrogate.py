@@ -26,16 +26,10 @@ import pandas as pd
 from sklearn.model_selection import KFold, cross_val_predict
 
 from kinetrack import theory
-from kinetrack.analysis.access import access_band
 from kinetrack.analysis.predictive import FEATURE_SETS, design_matrix, quadratic_ridge
 from kinetrack.config import Scenario
 
 SURROGATE_FILE = "surrogate.json"
-SURROGATE_STUDIES = {  # surrogate part -> (bundled study, changes to its base)
-    "crw": ("factorial", {}),
-    "lawnmower": ("factorial-lawnmower", {}),
-    "constant_velocity": ("factorial", {"estimator": "constant_velocity"}),
-}
 
 
 def fit_gamma(means: pd.DataFrame) -> dict[str, Any]:
@@ -148,53 +142,27 @@ class Surrogate:
         return Prediction(lam, aoi, x, err, low, high, gamma)
 
 
-def build_surrogate(
-    out: str | Path,
-    store: str | Path,
-    workers: int | None = None,
-    replicates: int | None = None,
-    progress: bool = True,
-) -> dict[str, Any]:
-    """Run (or reuse, under ``store``) the factorial studies and write the surrogate JSON."""
-    from kinetrack import __version__
-    from kinetrack.analysis.tables import condition_means
-    from kinetrack.studies.catalog import get_study
-    from kinetrack.studies.runner import run_study
-    from kinetrack.studies.spec import make_study
+def gamma_model(coverage, motion: str = "crw"):
+    """Propagation inefficiency Gamma(Lambda) fitted from simulation (the shipped surrogate).
 
-    means = {}
-    for part, (name, changes) in SURROGATE_STUDIES.items():
-        data = get_study(name).canonical()
-        data["base"] = {**data["base"], **changes}
-        if changes:
-            data["name"] = f"{name}-{part}"
-        if replicates is not None:
-            data["replicates"] = replicates
-        study = make_study(data)
-        runs = run_study(study, Path(store) / study.name, workers=workers, progress=progress)
-        means[part] = condition_means(runs)
-    band = access_band(means["crw"], n_boot=200)
-    points = means["crw"][
-        ["n_robots", "arena_side", "comm_radius", "target_speed", "coverage", "staleness", "error"]
-    ]
-    payload = {
-        "kinetrack_version": __version__,
-        "built_from": {p: SURROGATE_STUDIES[p][0] for p in SURROGATE_STUDIES},
-        "replicates": int(replicates or get_study("factorial").replicates),
-        "gamma": {"crw": fit_gamma(means["crw"]), "lawnmower": fit_gamma(means["lawnmower"])},
-        "error": {
-            "crw": fit_error_model(means["crw"]),
-            "constant_velocity": fit_error_model(means["constant_velocity"]),
-        },
-        "access_band": {
-            "midpoint": band.midpoint,
-            "band_low": band.band[0],
-            "band_high": band.band[1],
-            "interval_low": band.interval[0],
-            "interval_high": band.interval[1],
-        },
-        "factorial_points": points.round(6).to_dict(orient="list"),
-    }
-    Path(out).parent.mkdir(parents=True, exist_ok=True)
-    Path(out).write_text(json.dumps(payload, indent=1))
-    return payload
+    ``log Gamma = a + b u + c u^2`` with ``u = log10 Lambda``, fitted per motion policy
+    (``crw`` or ``lawnmower``) to the factorial's condition means; see
+    :func:`gamma_fit_quality` for how well it fits. Rebuilt by ``kinetrack surrogate``.
+    """
+    surrogate = Surrogate.load()
+    values = np.vectorize(lambda lam: surrogate.gamma(float(lam), motion))(coverage)
+    return values if np.ndim(values) else float(values)
+
+
+def gamma_fit_quality(motion: str = "crw") -> dict:
+    """Fit quality of :func:`gamma_model`: R^2 of log Gamma, rms relative AoI error,
+    number of conditions and the coverage range fitted."""
+    fit = Surrogate.load().data["gamma"][motion]
+    return {k: v for k, v in fit.items() if k != "coef"}
+
+
+def predicted_aoi(robot_speed, comm_radius, coverage_value, motion: str = "crw"):
+    """AoI ~ Gamma(Lambda) * pi^2 r_c / (8 v_r Lambda) [s], without simulating."""
+    return gamma_model(coverage_value, motion) * theory.ideal_aoi(
+        robot_speed, comm_radius, coverage_value
+    )

@@ -48,6 +48,41 @@ class Tracks:
     target_speed: float
 
 
+def _shown(value) -> str:
+    """A cell's value as a person would write it (``nan``, not ``np.float64(nan)``)."""
+    if isinstance(value, str):
+        return repr(value)
+    if hasattr(value, "item"):
+        value = value.item()
+    return str(value)
+
+
+def _seconds(times: pd.Series, name: str) -> pd.Series:
+    """A ``t`` column of datetimes (or datetime text) as seconds since its first sample;
+    numbers are kept as they are."""
+    if pd.api.types.is_datetime64_any_dtype(times) or pd.api.types.is_timedelta64_dtype(times):
+        values = times
+    elif times.dtype == object and len(times) and not _numeric_text(times.iloc[0]):
+        try:
+            values = pd.to_datetime(times, utc=True, format="ISO8601")
+        except (ValueError, TypeError):
+            return times  # reported below as a non-number
+    else:
+        return times
+    if values.isna().any():
+        row = int(np.flatnonzero(values.isna().to_numpy())[0])
+        raise ConfigError(f"{name}: column 't' has no time at row {row + 2}")
+    return (values - values.min()).dt.total_seconds()
+
+
+def _numeric_text(value) -> bool:
+    try:
+        float(value)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
 def read_tracks(path: str | Path) -> pd.DataFrame:
     """Read and check a track file (CSV or Parquet); one clear error per problem."""
     path = Path(path)
@@ -72,6 +107,7 @@ def read_tracks(path: str | Path) -> pd.DataFrame:
             f"(need t, id, x, y; got {', '.join(map(str, frame.columns))})"
         )
     frame = frame[list(REQUIRED)].copy()
+    frame["t"] = _seconds(frame["t"], name)
     for column in ("t", "x", "y"):
         values = pd.to_numeric(frame[column], errors="coerce")
         bad = values.isna() | ~np.isfinite(values.to_numpy(float, na_value=np.nan))
@@ -79,7 +115,7 @@ def read_tracks(path: str | Path) -> pd.DataFrame:
             row = int(np.flatnonzero(bad.to_numpy())[0])
             raise ConfigError(
                 f"{name}: column '{column}' must hold finite numbers (row {row + 2}"
-                f" has {frame[column].iloc[row]!r})"
+                f" has {_shown(frame[column].iloc[row])})"
             )
         frame[column] = values.astype(float)
     if frame["id"].isna().any():

@@ -1,0 +1,195 @@
+"""Design tools: ``diagnose``, ``design``, ``animate`` and ``surrogate``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import click
+
+from kinetrack.cli.options import (
+    COUNT,
+    FINITE,
+    clean_json,
+    friendly_errors,
+    json_option,
+    processes_option,
+    replicates_option,
+    scenario_from_flags,
+    scenario_options,
+    seed_option,
+)
+
+
+@click.command("diagnose")
+@scenario_options
+@click.option("--aoi", type=FINITE, default=None, help="a measured AoI [s]")
+@click.option(
+    "--simulate",
+    "do_simulate",
+    is_flag=True,
+    help="measure AoI and error by simulation and confirm every intervention",
+)
+@replicates_option
+@seed_option
+@json_option
+@click.option(
+    "--plot",
+    "plot_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    default=None,
+    help="mark the design on the regime map (PNG)",
+)
+@friendly_errors()
+def diagnose_command(
+    aoi: float | None,
+    do_simulate: bool,
+    replicates: int,
+    seed: int,
+    as_json: bool,
+    plot_path: Path | None,
+    **options: Any,
+) -> None:
+    """Place a design on the (Lambda, X) map; name its limit; rank interventions."""
+    from kinetrack.design.diagnose import diagnose, plot_design
+    from kinetrack.outputs import check_output_file
+
+    scenario = scenario_from_flags(options)
+    if plot_path is not None:
+        check_output_file(plot_path, (".png",), "plot")
+    result = diagnose(scenario, aoi=aoi, simulate=do_simulate, replicates=replicates, seed=seed)
+    if plot_path is not None:
+        plot_design(result, plot_path)
+    if as_json:
+        click.echo(json.dumps(clean_json(result.to_dict()), indent=2))
+        return
+    click.echo(f"coverage Lambda = {result.coverage:.4g}")
+    click.echo(f"AoI = {result.aoi:.4g} s ({result.aoi_source}; Gamma = {result.gamma:.3g})")
+    click.echo(f"staleness X = {result.staleness:.4g}")
+    click.echo(
+        f"predicted error = {result.error:.3f} d_max (10-90% interval {result.error_low:.3f}"
+        f" to {result.error_high:.3f}, surrogate)"
+    )
+    if result.simulated_error is not None:
+        click.echo(
+            f"simulated error = {result.simulated_error:.4f} +- "
+            f"{result.simulated_error_se:.4f} d_max ({replicates} replicates)"
+        )
+    click.echo(f"binding limit: {result.limit}: {result.reason}")
+    ranked_by = "simulated" if do_simulate else "predicted"
+    for heading, wanted in (
+        (f"interventions for the {result.limit} limit", True),
+        ("other interventions", False),
+    ):
+        items = [i for i in result.interventions if (result.limit in i.addresses) == wanted]
+        if not items:
+            continue
+        click.echo(f"{heading}, by {ranked_by} gain:")
+        for item in items:
+            line = (
+                f"  {item.name:<30} predicted error {item.predicted_error:.3f} "
+                f"(gain {item.predicted_gain:+.3f})"
+            )
+            if item.simulated_gain is not None:
+                line += f"; simulated {item.simulated_error:.3f} (gain {item.simulated_gain:+.3f})"
+            if item.note:
+                line += f"  note: {item.note}"
+            click.echo(line)
+    if plot_path is not None:
+        click.echo(f"regime map written to {plot_path}")
+
+
+@click.command("design")
+@scenario_options
+@click.option("--target-error", type=FINITE, required=True, help="error to reach [d_max]")
+@click.option(
+    "--vary",
+    type=click.Choice(["n_robots", "comm_radius", "arena_side", "sense_radius"]),
+    required=True,
+)
+@replicates_option
+@seed_option
+@json_option
+@friendly_errors()
+def design_command(
+    target_error: float, vary: str, replicates: int, seed: int, as_json: bool, **options: Any
+) -> None:
+    """Smallest (largest for arena_side) value of --vary reaching --target-error."""
+    from kinetrack.design.diagnose import design
+
+    scenario = scenario_from_flags(options)
+    result = design(scenario, target_error, vary, replicates=replicates, seed=seed)
+    if as_json:
+        click.echo(json.dumps(clean_json(result.to_dict()), indent=2))
+        return
+    if result.surrogate_value is not None:
+        click.echo(
+            f"surrogate: {vary} = {result.surrogate_value:g} (predicted error "
+            f"{result.surrogate_error:.3f})"
+        )
+    else:
+        click.echo(
+            f"surrogate: no {vary} in [{result.allowed_range[0]:g}, "
+            f"{result.allowed_range[1]:g}] reaches {target_error:g}"
+        )
+    for sim in result.simulations:
+        click.echo(
+            f"  simulated {vary} = {sim['value']:g}: error {sim['error']:.4f} +- "
+            f"{sim['error_se']:.4f}"
+        )
+    click.echo(result.message)
+
+
+@click.command("animate")
+@scenario_options
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="run.gif or run.mp4",
+)
+@seed_option
+@click.option("--every", type=COUNT, default=None, help="steps per frame (default ~120 frames)")
+@click.option("--fps", type=COUNT, default=20, show_default=True, help="frames per second")
+@friendly_errors({"out": "--out"})
+def animate_command(out: Path, seed: int, every: int | None, fps: int, **options: Any) -> None:
+    """Animate one run: robots coloured by AoI, target, disks, links, live AoI."""
+    from kinetrack.design.animate import animate
+
+    scenario = scenario_from_flags(options)
+    path = animate(scenario, out, seed=seed, every=every, fps=fps)
+    click.echo(f"animation written to {path}")
+
+
+@click.command("surrogate")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="surrogate JSON to write (the shipped one is kinetrack/data/surrogate.json)",
+)
+@click.option(
+    "--store",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=Path("surrogate-store"),
+    show_default=True,
+    help="study stores (reused when present)",
+)
+@processes_option
+@click.option("--replicates", type=COUNT, default=None, help="override the factorial's 10")
+@friendly_errors({"out": "--out", "directory": "--store"})
+def surrogate_command(out: Path, store: Path, workers: int | None, replicates: int | None) -> None:
+    """Rebuild the design surrogate from the factorial studies (crw, lawnmower, CV)."""
+    from kinetrack.pipelines import build_surrogate
+
+    payload = build_surrogate(out, store, workers=workers, replicates=replicates)
+    gamma = payload["gamma"]
+    click.echo(
+        f"surrogate written to {out}: Gamma fit R^2 (log) crw "
+        f"{gamma['crw']['r2_log_gamma']:.3f}, lawnmower "
+        f"{gamma['lawnmower']['r2_log_gamma']:.3f}; error model CV RMSE "
+        f"{payload['error']['crw']['cv_rmse']:.3f}"
+    )

@@ -1,0 +1,82 @@
+"""``kinetrack analyze`` and ``kinetrack reproduce``: analyses, figures and the report."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import click
+
+from kinetrack.cli.options import (
+    analysis_options,
+    analysis_settings,
+    apply,
+    executor_options,
+    friendly_errors,
+    out_dir_option,
+    processes_option,
+    quiet_option,
+)
+
+
+@click.command("analyze")
+@click.argument("dirs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@out_dir_option("report directory")
+@apply(*analysis_options)
+@friendly_errors({"directory": "store", "report directory": "--out"})
+def analyze_command(dirs: tuple[Path, ...], out: Path, **settings: Any) -> None:
+    """Analyse study stores DIR... and write figures, tables and the report to --out."""
+    from kinetrack.report import analyze_stores
+
+    start = time.monotonic()
+    options = analysis_settings(**settings)
+    report = analyze_stores(dirs, out, options=options, started=start)
+    print_report_summary(report)
+
+
+@click.command("reproduce")
+@out_dir_option("report directory (its store/ is reused on a re-run)")
+@click.option("--quick", is_flag=True, help="2 replicates, 100 s runs, coarser sweeps")
+@processes_option
+@apply(*executor_options)
+@quiet_option
+@apply(*analysis_options)
+@friendly_errors({"report directory": "--out", "directory": "store"})
+def reproduce_command(
+    out: Path,
+    quick: bool,
+    workers: int | None,
+    executor: str,
+    scheduler: str | None,
+    quiet: bool,
+    **settings: Any,
+) -> None:
+    """Run every study the paper needs, every analysis; write report.html and report.md."""
+    from kinetrack.pipelines import reproduce
+
+    report = reproduce(
+        out,
+        quick=quick,
+        workers=workers,
+        executor=executor,
+        scheduler=scheduler,
+        progress=not quiet,
+        options=analysis_settings(**settings),
+    )
+    print_report_summary(report)
+
+
+def print_report_summary(report) -> None:
+    click.echo(
+        f"report: {report.out / 'report.html'} and {report.out / 'report.md'} "
+        f"({len(report.files)} files)"
+    )
+    for line in report.warnings:
+        click.echo(f"warning: {line}")
+    if report.differences:
+        click.echo(f"{len(report.differences)} numbers differ from the paper's (both shown):")
+        for line in report.differences:
+            click.echo(f"  - {line}")
+    else:
+        click.echo("every compared number agrees with the paper within tolerance")

@@ -1,0 +1,139 @@
+"""Pipelines: the only code that drives studies from above. ``reproduce`` (every study the
+paper needs, then the report), its quick variant, and the rebuild of the design surrogate.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from kinetrack.report import PAPER_STUDIES, AnalysisOptions, Report, build_report, claim_report_dir
+from kinetrack.studies.catalog import get_study
+from kinetrack.studies.executors import make_executor
+from kinetrack.studies.runner import check_study_memory, run_study
+from kinetrack.studies.spec import Study, make_study
+
+QUICK_REPLICATES = 2
+QUICK_DURATION = 100.0
+
+
+def quick_variant(study: Study) -> Study:
+    """A cheaper version of a study for smoke runs: 2 replicates, 100 s runs, every other
+    sweep value (the factorial grid keeps its 4 levels, which held-out validation needs)."""
+    data = study.canonical()
+    data["replicates"] = QUICK_REPLICATES
+    data["base"] = {**data["base"], "duration": QUICK_DURATION}
+    data["sweeps"] = {k: (v[::2] if len(v) > 3 else v) for k, v in data["sweeps"].items()}
+    data["description"] = "(quick) " + data["description"]
+    return make_study(data, where=f"quick {study.name}: ")
+
+
+def reproduce(
+    out: str | Path,
+    *,
+    quick: bool = False,
+    workers: int | None = None,
+    executor: str = "local",
+    scheduler: str | None = None,
+    progress: bool = True,
+    options: AnalysisOptions | None = None,
+) -> Report:
+    """Run (or reuse) every study the paper needs under ``out/store`` and build the report.
+
+    Every check (options, executor, scheduler, the report directory, memory) is made
+    before the first study starts.
+    """
+    start = time.monotonic()
+    options = options or AnalysisOptions()
+    pool = make_executor(executor, workers, scheduler)
+    studies = [get_study(name) for name in PAPER_STUDIES]
+    if quick:
+        studies = [quick_variant(study) for study in studies]
+    for study in studies:
+        check_study_memory(study, getattr(pool, "workers", None) or 1)
+    out = claim_report_dir(out)
+    tables = {}
+    for study in studies:
+        store = out / "store" / (f"{study.name}-quick" if quick else study.name)
+        tables[study.name] = run_study(study, store, pool, progress=progress)
+    notes = [
+        f"Studies run into {out / 'store'}: "
+        + ", ".join(f"{n} ({len(t)} runs)" for n, t in tables.items())
+        + "."
+    ]
+    if quick:
+        notes.append(
+            f"QUICK MODE: {QUICK_REPLICATES} replicates, {QUICK_DURATION:g} s runs and "
+            "every other sweep value; numbers are noisier than the full study's."
+        )
+    return build_report(
+        tables,
+        out,
+        started=start,
+        options=replace(options, n_boot=200) if quick else options,
+        notes=notes,
+    )
+
+
+SURROGATE_STUDIES = {  # surrogate part -> (bundled study, changes to its base)
+    "crw": ("factorial", {}),
+    "lawnmower": ("factorial-lawnmower", {}),
+    "constant_velocity": ("factorial", {"estimator": "constant_velocity"}),
+}
+
+
+def build_surrogate(
+    out: str | Path,
+    store: str | Path,
+    workers: int | None = None,
+    replicates: int | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run (or reuse, under ``store``) the factorial studies and write the surrogate JSON."""
+    from kinetrack import __version__
+    from kinetrack.analysis.access import access_band
+    from kinetrack.analysis.tables import condition_means
+    from kinetrack.design.surrogate import fit_error_model, fit_gamma
+    from kinetrack.outputs import check_output_file
+
+    out = check_output_file(Path(out), (".json",), "out")
+    studies = {}
+    for part, (name, changes) in SURROGATE_STUDIES.items():
+        data = get_study(name).canonical()
+        data["base"] = {**data["base"], **changes}
+        if changes:
+            data["name"] = f"{name}-{part}"
+        if replicates is not None:
+            data["replicates"] = replicates
+        studies[part] = make_study(data)
+    means = {}
+    for part, study in studies.items():
+        runs = run_study(study, Path(store) / study.name, workers=workers, progress=progress)
+        means[part] = condition_means(runs)
+    band = access_band(means["crw"], n_boot=200)
+    points = means["crw"][
+        ["n_robots", "arena_side", "comm_radius", "target_speed", "coverage", "staleness", "error"]
+    ]
+    payload = {
+        "kinetrack_version": __version__,
+        "built_from": {p: SURROGATE_STUDIES[p][0] for p in SURROGATE_STUDIES},
+        "replicates": int(replicates or get_study("factorial").replicates),
+        "gamma": {"crw": fit_gamma(means["crw"]), "lawnmower": fit_gamma(means["lawnmower"])},
+        "error": {
+            "crw": fit_error_model(means["crw"]),
+            "constant_velocity": fit_error_model(means["constant_velocity"]),
+        },
+        "access_band": {
+            "midpoint": band.midpoint,
+            "band_low": band.band[0],
+            "band_high": band.band[1],
+            "interval_low": band.interval[0],
+            "interval_high": band.interval[1],
+        },
+        "factorial_points": points.round(6).to_dict(orient="list"),
+    }
+    out.write_text(json.dumps(payload, indent=1))
+    return payload

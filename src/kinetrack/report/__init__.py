@@ -1,0 +1,169 @@
+"""The report: every analysis of MODEL.md section 8 the available study tables allow,
+with figures (PNG and SVG), Tables 1 to 3 (CSV and Markdown, the paper's values beside
+ours), ``report.md`` and a self-contained ``report.html``.
+
+Data flow: run tables -> condition means -> analyses -> tidy results -> figures/tables.
+:mod:`~kinetrack.report.sections` has one function per study;
+:mod:`~kinetrack.report.render` writes the files.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import pandas as pd
+
+from kinetrack.config import ConfigError
+from kinetrack.outputs import claim_directory
+from kinetrack.report.render import Report, Section, write_documents
+from kinetrack.report.sections import (
+    SUMMARY_COLUMNS,
+    AnalysisOptions,
+    factorial_sections,
+    generic_section,
+    geometry_section,
+    motion_section,
+    sweep_section,
+)
+
+MARKER = ".kinetrack-report"
+PAPER_STUDIES = ("factorial", "factorial-lawnmower", "geometry", "base-sweeps", "coverage-sweep")
+
+
+def claim_report_dir(out: str | Path) -> Path:
+    """Make ``out`` a report directory, refusing one that holds anything else."""
+    return claim_directory(out, MARKER, "report", param="report directory")
+
+
+def build_report(
+    tables: dict[str, pd.DataFrame],
+    out: str | Path,
+    *,
+    started: float | None = None,
+    options: AnalysisOptions | None = None,
+    notes: list[str] | None = None,
+    partial: dict[str, str] | None = None,
+) -> Report:
+    """Run every analysis the available studies allow and write the report under ``out``.
+
+    ``tables`` maps a study name (``factorial``, ``factorial-lawnmower``, ``geometry``,
+    ``base-sweeps``, ``coverage-sweep``, or any other) to its run table. ``partial``
+    maps the name of an incomplete study to a description (``"120 of 2560 runs"``); every
+    section, table and figure built from it is marked. ``started`` is a
+    ``time.monotonic()`` reading; the report's wall time runs from it to the writing.
+    """
+    from kinetrack import __version__
+
+    opts = options or AnalysisOptions()
+    partial = partial or {}
+    report = Report(claim_report_dir(out))
+    report.warnings += [f"study {name} is incomplete: {text}" for name, text in partial.items()]
+
+    def mark(*names: str) -> str | None:
+        texts = [f"{n}: {partial[n]}" for n in names if n in partial]
+        return "; ".join(texts) or None
+
+    if "factorial" in tables:
+        factorial_sections(report, tables["factorial"], opts, mark("factorial"))
+    if "factorial" in tables and "factorial-lawnmower" in tables:
+        motion_section(
+            report,
+            tables["factorial"],
+            tables["factorial-lawnmower"],
+            opts,
+            mark("factorial", "factorial-lawnmower"),
+        )
+    if "geometry" in tables:
+        geometry_section(report, tables["geometry"], mark("geometry"))
+    for name, stem, title in (
+        ("base-sweeps", "mechanism_sweeps", "Mechanism sweeps around the base condition"),
+        ("coverage-sweep", "coverage_sweep", "Coverage sweep through the access transition"),
+    ):
+        if name in tables:
+            sweep_section(report, tables[name], stem, title, mark(name))
+    for name, runs in tables.items():
+        if name not in PAPER_STUDIES:
+            generic_section(report, name, runs, mark(name))
+    wall = time.monotonic() - started if started is not None else None
+    write_documents(report, tables, __version__, wall, notes or [])
+    return report
+
+
+def analyze_stores(
+    directories: Sequence[str | Path],
+    out: str | Path,
+    *,
+    options: AnalysisOptions | None = None,
+    started: float | None = None,
+) -> Report:
+    """Analyse study stores (complete or not) and write the report to ``out``.
+
+    Refuses two stores of the same study name, a store with no finished run, and a store
+    named like a bundled study that holds another definition. Incomplete stores are
+    analysed and marked; unreadable part files are skipped and listed as warnings.
+    """
+    from kinetrack.studies.store import load_results, saved_study
+
+    tables: dict[str, pd.DataFrame] = {}
+    partial: dict[str, str] = {}
+    where: dict[str, Path] = {}
+    warnings: list[str] = []
+    for directory in map(Path, directories):
+        study = saved_study(directory)
+        if study.name in where:
+            raise ConfigError(
+                f"directory {str(directory)!r} holds study {study.name!r}, as does "
+                f"{str(where[study.name])!r}; analyse one store per study",
+                param="directory",
+            )
+        _check_bundled(study, directory)
+        unreadable: list[Path] = []
+        table = load_results(directory, unreadable)
+        warnings += [f"{path} cannot be read and was skipped" for path in unreadable]
+        if table.empty:
+            raise ConfigError(
+                f"directory {str(directory)!r} holds no finished runs yet", param="directory"
+            )
+        where[study.name] = directory
+        tables[study.name] = table
+        if len(table) < study.n_runs:
+            partial[study.name] = f"{len(table)} of {study.n_runs} runs"
+    report = build_report(tables, out, started=started, options=options, partial=partial)
+    report.warnings += warnings
+    return report
+
+
+def _check_bundled(study, directory: Path) -> None:
+    """A store named like a bundled study must hold it (or its quick or replicate
+    variant): its sections assume the bundled design."""
+    from kinetrack.pipelines import quick_variant
+    from kinetrack.studies.catalog import BUNDLED, get_study
+
+    if study.name not in BUNDLED:
+        return
+    bundled = get_study(study.name)
+    variants = (bundled, quick_variant(bundled))
+    same = [
+        v.with_replicates(study.replicates).canonical() | {"description": study.description}
+        == study.canonical()
+        for v in variants
+    ]
+    if not any(same):
+        raise ConfigError(
+            f"directory {str(directory)!r} holds a study named {study.name!r} that is not "
+            "the bundled one; its sections need the bundled design",
+            param="directory",
+        )
+
+
+__all__ = [
+    "SUMMARY_COLUMNS",
+    "AnalysisOptions",
+    "Report",
+    "Section",
+    "analyze_stores",
+    "build_report",
+    "claim_report_dir",
+]
