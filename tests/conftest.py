@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+import textwrap
 from pathlib import Path
 
 import pytest
@@ -29,6 +30,35 @@ def cli(capsys):
         return info.value.code, out, err
 
     return run
+
+
+SMALL = textwrap.dedent("""
+    name = "small"
+    seed = {seed}
+    replicates = 3
+    protocols = ["none", "pairwise"]
+    [base]
+    duration = {duration}
+    [grid]
+    n_robots = [20, 60]
+    comm_radius = [5.0, 10.0, 15.0]
+    [sweeps]
+    target_speed = [1.0, 4.0]
+""")
+
+
+@pytest.fixture
+def small_study(tmp_path, seed):
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL.format(seed=seed, duration=60.0))
+    return path
+
+
+@pytest.fixture
+def reference_table(small_study, tmp_path):
+    from kinetrack.studies.runner import run_study
+
+    return run_study(small_study, tmp_path / "reference", workers=1, progress=False)
 
 
 def pytest_report_header(config):

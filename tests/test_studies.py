@@ -7,7 +7,6 @@ import random
 import signal
 import subprocess
 import sys
-import textwrap
 import time
 
 import pandas as pd
@@ -19,32 +18,6 @@ from kinetrack.studies.executors import DaskExecutor
 from kinetrack.studies.runner import run_study
 from kinetrack.studies.spec import load_study, make_study
 from kinetrack.studies.store import RESULTS_FILE, load_results
-
-SMALL = textwrap.dedent("""
-    name = "small"
-    seed = {seed}
-    replicates = 3
-    protocols = ["none", "pairwise"]
-    [base]
-    duration = {duration}
-    [grid]
-    n_robots = [20, 60]
-    comm_radius = [5.0, 10.0, 15.0]
-    [sweeps]
-    target_speed = [1.0, 4.0]
-""")
-
-
-@pytest.fixture
-def small_study(tmp_path, seed):
-    path = tmp_path / "small.toml"
-    path.write_text(SMALL.format(seed=seed, duration=60.0))
-    return path
-
-
-@pytest.fixture
-def reference_table(small_study, tmp_path):
-    return run_study(small_study, tmp_path / "reference", workers=1, progress=False)
 
 
 def test_bundled_studies_parse_with_right_sizes():

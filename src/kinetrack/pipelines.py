@@ -11,24 +11,10 @@ from pathlib import Path
 from typing import Any
 
 from kinetrack.report import PAPER_STUDIES, AnalysisOptions, Report, build_report, claim_report_dir
-from kinetrack.studies.catalog import get_study
+from kinetrack.studies.catalog import QUICK_DURATION, QUICK_REPLICATES, get_study, quick_variant
 from kinetrack.studies.executors import make_executor
 from kinetrack.studies.runner import check_study_memory, run_study
-from kinetrack.studies.spec import Study, make_study
-
-QUICK_REPLICATES = 2
-QUICK_DURATION = 100.0
-
-
-def quick_variant(study: Study) -> Study:
-    """A cheaper version of a study for smoke runs: 2 replicates, 100 s runs, every other
-    sweep value (the factorial grid keeps its 4 levels, which held-out validation needs)."""
-    data = study.canonical()
-    data["replicates"] = QUICK_REPLICATES
-    data["base"] = {**data["base"], "duration": QUICK_DURATION}
-    data["sweeps"] = {k: (v[::2] if len(v) > 3 else v) for k, v in data["sweeps"].items()}
-    data["description"] = "(quick) " + data["description"]
-    return make_study(data, where=f"quick {study.name}: ")
+from kinetrack.studies.spec import make_study
 
 
 def reproduce(

@@ -78,11 +78,12 @@ def main(argv: list[str] | None = None) -> None:
     except click.ClickException as exc:
         click.echo(f"error: {exc.format_message()}", err=True)
         sys.exit(exc.exit_code)
-    except StudyStopped as stop:
-        click.echo(stop.describe(), err=True)
-        sys.exit(128 + stop.signum)
-    except (click.Abort, KeyboardInterrupt):
-        click.echo("interrupted: finished study runs are saved; the same command resumes", err=True)
+    except (click.Abort, KeyboardInterrupt) as exc:
+        stop = exc if isinstance(exc, StudyStopped) else exc.__cause__  # click wraps it
+        if isinstance(stop, StudyStopped):
+            click.echo(stop.describe(), err=True)
+            sys.exit(128 + stop.signum)
+        click.echo("interrupted", err=True)
         sys.exit(130)
     except EngineError as exc:
         click.echo(f"error: {exc} (a kinetrack bug: please report it)", err=True)

@@ -62,7 +62,11 @@ def _seconds(times: pd.Series, name: str) -> pd.Series:
     numbers are kept as they are."""
     if pd.api.types.is_datetime64_any_dtype(times) or pd.api.types.is_timedelta64_dtype(times):
         values = times
-    elif times.dtype == object and len(times) and not _numeric_text(times.iloc[0]):
+    elif (
+        (times.dtype == object or pd.api.types.is_string_dtype(times))
+        and len(times)
+        and not _numeric_text(times.iloc[0])
+    ):
         try:
             values = pd.to_datetime(times, utc=True, format="ISO8601")
         except (ValueError, TypeError):

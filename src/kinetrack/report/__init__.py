@@ -138,8 +138,7 @@ def analyze_stores(
 def _check_bundled(study, directory: Path) -> None:
     """A store named like a bundled study must hold it (or its quick or replicate
     variant): its sections assume the bundled design."""
-    from kinetrack.pipelines import quick_variant
-    from kinetrack.studies.catalog import BUNDLED, get_study
+    from kinetrack.studies.catalog import BUNDLED, get_study, quick_variant
 
     if study.name not in BUNDLED:
         return

@@ -7,7 +7,7 @@ from importlib import resources
 from pathlib import Path
 
 from kinetrack.config import ConfigError, _nearest
-from kinetrack.studies.spec import Study, load_study
+from kinetrack.studies.spec import Study, load_study, make_study
 
 BUNDLED = ("base-sweeps", "coverage-sweep", "factorial", "factorial-lawnmower", "geometry")
 
@@ -46,3 +46,18 @@ def factorial_levels() -> Iterator[dict[str, float]]:
     """The factorial's 256 conditions as field dicts, in condition order."""
     for _, fields in get_study("factorial").iter_overrides():
         yield fields
+
+
+QUICK_REPLICATES = 2
+QUICK_DURATION = 100.0
+
+
+def quick_variant(study: Study) -> Study:
+    """A cheaper version of a study for smoke runs: 2 replicates, 100 s runs, every other
+    sweep value (the factorial grid keeps its 4 levels, which held-out validation needs)."""
+    data = study.canonical()
+    data["replicates"] = QUICK_REPLICATES
+    data["base"] = {**data["base"], "duration": QUICK_DURATION}
+    data["sweeps"] = {k: (v[::2] if len(v) > 3 else v) for k, v in data["sweeps"].items()}
+    data["description"] = "(quick) " + data["description"]
+    return make_study(data, where=f"quick {study.name}: ")

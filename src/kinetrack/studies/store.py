@@ -201,6 +201,11 @@ class ResultStore:
 def saved_study(directory: str | Path) -> Study:
     """The study definition saved in ``directory``, or one clear error if it is unreadable."""
     path = Path(directory) / STUDY_FILE
+    if not Path(directory).is_dir():
+        raise ConfigError(
+            f"directory {str(directory)!r} does not exist or is not a directory",
+            param="directory",
+        )
     try:
         payload = json.loads(path.read_text())
         definition = payload["study"]

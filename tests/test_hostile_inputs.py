@@ -1,0 +1,320 @@
+"""Hostile input through every route: one clear error (or a valid run), never a traceback.
+
+Property-based: hypothesis draws hostile values for every Scenario field and every study
+key; each must give a valid object or one single-line :class:`ConfigError`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tracemalloc
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from kinetrack.config import FIELD_NAMES, ConfigError, check_seed, make_scenario
+from kinetrack.engine.simulate import simulate, simulate_run
+from kinetrack.studies.spec import STUDY_FIELDS, make_study
+
+HOSTILE = st.one_of(
+    st.sampled_from(
+        [
+            math.inf,
+            -math.inf,
+            math.nan,
+            True,
+            False,
+            None,
+            0,
+            -1,
+            -0.0,
+            1e-320,
+            1e-300,
+            1e300,
+            1.7e308,
+            10**30,
+            2**63,
+            -(2**63),
+            "",
+            "inf",
+            "nan",
+            "-1",
+            "1e400",
+            "ten",
+            [],
+            [1],
+            {},
+            {"a": 1},
+            "crw",
+            "pairwise",
+        ]
+    ),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-(2**70), max_value=2**70),
+    st.text(max_size=8),
+)
+
+
+def assert_one_line(exc: BaseException) -> None:
+    text = str(exc)
+    assert text and "\n" not in text and "Traceback" not in text
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(field=st.sampled_from(FIELD_NAMES), value=HOSTILE)
+def test_every_field_gives_a_scenario_or_one_clear_error(field, value):
+    try:
+        scenario = make_scenario({field: value})
+    except ConfigError as exc:
+        assert_one_line(exc)
+        assert field in str(exc) or "coverage" in str(exc) or "steps" in str(exc)
+        return
+    for name in FIELD_NAMES:  # every accepted number is finite and not a boolean
+        got = getattr(scenario, name)
+        assert not isinstance(got, bool)
+        assert not isinstance(got, float) or math.isfinite(got)
+    assert scenario.coverage > 0 and math.isfinite(scenario.coverage)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(field=st.sampled_from(FIELD_NAMES), value=HOSTILE)
+def test_an_accepted_hostile_value_runs_or_is_refused_cleanly(field, value):
+    """Short runs with one hostile field: valid finite metrics or one clear error."""
+    base = {"duration": 2.0, "n_robots": 8}
+    try:
+        scenario = make_scenario({**base, field: value})
+    except ConfigError:
+        return
+    if scenario.n_robots * scenario.n_steps > 200_000:
+        return  # valid but long: not what this test is about
+    try:
+        metrics = simulate_run(scenario, seed=3).metrics
+    except ConfigError as exc:
+        assert_one_line(exc)
+        return
+    for name in ("error", "aoi", "informed_fraction", "coverage", "staleness"):
+        assert math.isfinite(metrics[name]), (field, value, name)
+
+
+STUDY_VALUES = st.one_of(
+    HOSTILE,
+    st.lists(HOSTILE, max_size=3),
+    st.dictionaries(st.sampled_from(["n_robots", "dt", "bogus"]), HOSTILE, max_size=2),
+    st.dictionaries(
+        st.sampled_from(["n_robots", "comm_radius"]), st.lists(HOSTILE, max_size=3), max_size=2
+    ),
+)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(key=st.sampled_from(STUDY_FIELDS), value=STUDY_VALUES)
+def test_every_study_key_gives_a_study_or_one_clear_error(key, value):
+    data = {"name": "hostile", "base": {"duration": 1.0}}
+    data[key] = value
+    try:
+        study = make_study(data)
+    except ConfigError as exc:
+        assert_one_line(exc)
+        return
+    assert 0 <= study.seed < 2**63 and study.replicates >= 1
+    assert study.n_runs == study.n_conditions * len(study.protocols) * study.replicates
+
+
+@pytest.mark.parametrize("seed", [-1, 2**63, 2**64, True, 1.5, "7"])
+def test_seeds_outside_the_range_are_refused(seed):
+    with pytest.raises(ConfigError, match="seed must be"):
+        check_seed(seed)
+    with pytest.raises(ConfigError, match="seed"):
+        simulate({"duration": 1.0}, replicates=1, seed=seed)
+    if not isinstance(seed, str):  # a study file's "7" reads as 7, as pydantic does
+        with pytest.raises(ConfigError, match="seed"):
+            make_study({"name": "s", "seed": seed})
+
+
+def test_largest_seed_works_and_is_stored(tmp_path):
+    from kinetrack.studies.runner import run_study
+
+    study = make_study(
+        {"name": "big-seed", "seed": 2**63 - 1, "replicates": 1, "base": {"duration": 1.0}}
+    )
+    table = run_study(study, tmp_path / "store", workers=1, progress=False)
+    assert int(table["seed"].iloc[0]) == 2**63 - 1
+
+
+@pytest.mark.parametrize(
+    ("values", "needle"),
+    [
+        ({"comm_radius": True}, "comm_radius must be a number, not a boolean"),
+        ({"n_robots": False}, "n_robots must be a number, not a boolean"),
+        ({"comm_radius": math.inf}, "comm_radius must be a finite number"),
+        ({"duration": "inf"}, "duration must be a finite number"),
+        ({"tau_fresh": math.nan}, "tau_fresh must be a finite number"),
+        ({"arena_side": 1e12}, "arena_side must be <= 1e+09"),
+        ({"comm_radius": 1e-300}, "coverage"),
+        ({"dt": 1e-320}, "dt must be large enough"),
+        ({"n_robots": 10**30}, "n_robots must be <= "),
+    ],
+)
+def test_non_finite_boolean_and_absurd_values(values, needle):
+    with pytest.raises(ConfigError, match=re.escape(needle)):
+        make_scenario(values)
+
+
+def test_memory_is_checked_before_allocation(monkeypatch):
+    tracemalloc.start()
+    with pytest.raises(ConfigError, match=r"needs about .* of memory, more than the .* available"):
+        simulate({"n_robots": 10**12}, replicates=1)
+    with pytest.raises(ConfigError, match="needs about"):
+        simulate({"duration": 1e9}, replicates=1)
+    with pytest.raises(ConfigError, match="needs about"):
+        simulate({"duration": 1.0}, replicates=10**10)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 50e6  # refused before anything large was allocated
+    monkeypatch.setenv("KINETRACK_MEMORY_LIMIT", "1M")
+    with pytest.raises(ConfigError, match="1 MiB available"):
+        simulate({"duration": 10.0}, replicates=1)
+
+
+def test_a_huge_grid_is_expanded_lazily():
+    """10 million conditions: defining, counting, costing and listing a few stay small."""
+    from kinetrack.studies.runner import estimate_seconds
+
+    levels = [float(v) for v in range(1, 11)]
+    grid = {
+        "n_robots": list(range(1, 11)),
+        "comm_radius": levels,
+        "arena_side": [50.0 + 10 * v for v in levels],
+        "target_speed": levels,
+        "robot_speed": levels,
+        "sense_radius": levels,
+        "turn_noise": [v / 10 for v in levels],
+    }
+    tracemalloc.start()
+    study = make_study({"name": "huge", "replicates": 1, "grid": grid})
+    assert study.n_conditions == 10**7 and study.n_runs == 10**7
+    assert estimate_seconds(study) > 0
+    first = next(study.iter_conditions())
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert first.index == 0 and peak < 100e6
+
+
+def test_a_huge_grid_with_a_bad_corner_is_refused_before_running():
+    grid = {"n_robots": list(range(1, 201)), "dt": [0.1, 0.3], "duration": [10.0, 20.0]}
+    grid["arena_side"] = [float(v) for v in range(100, 200)]
+    with pytest.raises(ConfigError, match="whole number"):
+        make_study({"name": "bad", "grid": grid})  # 20.0 / 0.3 is not whole
+    grid["dt"] = [0.1, 0.2]
+    grid["robot_speed"] = [1.0, 2000.0]  # 2000 * 0.2 >= 100 at the smallest arena
+    with pytest.raises(ConfigError, match="robot_speed must be <"):
+        make_study({"name": "bad", "grid": grid})
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ('name = "x"\nconditions = 5\n', "conditions must be a list of tables"),
+        ('name = "x"\nconditions = [5]\n', "conditions[0] must be a table"),
+        ('name = "x"\nbase = 5\n', "base must be a table"),
+        ('name = "x"\nseed = true\n', "seed must be a whole number, not a boolean"),
+        ('name = "x"\nreplicates = true\n', "replicates must be a whole number, not a boolean"),
+        ('name = "x"\nseed = 9223372036854775807\n[base]\nduration = 1.0\n', None),
+        ('name = "x"\n[grid]\ncomm_radius = [true]\n', "not a boolean"),
+        ('name = "x"\n[sweeps]\ncomm_radius = [inf]\n', "finite number"),
+        ('name = "factorial"\n[grid]\nn_robots = [5]\n', "belongs to a bundled study"),
+    ],
+)
+def test_bad_study_files(tmp_path, text, needle):
+    from kinetrack.studies.catalog import get_study
+
+    path = tmp_path / "study.toml"
+    path.write_text(text)
+    if needle is None:
+        assert get_study(path).seed == 2**63 - 1
+        return
+    with pytest.raises(ConfigError) as info:
+        get_study(path)
+    assert needle in str(info.value)
+    assert_one_line(info.value)
+
+
+@pytest.mark.parametrize(
+    ("content", "needle"),
+    [
+        (b"\x00\xff\xfe\x00binary", "is not UTF-8 text"),
+        (b"\xe9t\xe9 = 1\n", "is not UTF-8 text"),
+        (b"n_robots = = 3", "cannot parse TOML"),
+    ],
+)
+def test_binary_and_broken_files(tmp_path, content, needle, cli):
+    for name in ("scenario.toml", "study.toml"):
+        (tmp_path / name).write_bytes(content)
+    code, _, err = cli("run", "--config", tmp_path / "scenario.toml")
+    assert code == 2 and needle in err and err.count("\n") == 1
+    code, _, err = cli("study", "show", tmp_path / "study.toml")
+    assert code == 2 and needle in err and err.count("\n") == 1
+
+
+def test_a_folder_as_a_file(tmp_path, cli):
+    code, _, err = cli("run", "--config", tmp_path)
+    assert code == 2 and err.count("\n") == 1
+    code, _, err = cli("study", "show", str(tmp_path) + ".toml")
+    assert code == 2 and "does not exist" in err
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["run", "--seed", "-1"], "--seed must be >= 0 and < 2**63 (got -1)"),
+        (["run", "--seed", str(2**63)], "--seed must be >= 0 and < 2**63"),
+        (["run", "--comm-radius", "inf"], "comm_radius must be a finite number"),
+        (["run", "--comm-radius", "true"], "comm_radius"),
+        (["run", "--replicates", "0"], "--replicates must be >= 1 (got 0)"),
+        (["run", "--workers", "-3"], "--workers must be >= 1 (got -3)"),
+        (["run", "--n-robots", "100000000000"], "needs about"),
+        (["diagnose", "--aoi", "inf"], "--aoi must be a finite number"),
+        (["design", "--target-error", "nan", "--vary", "n_robots"], "finite number"),
+        (["animate", "--out", "x.gif", "--fps", "0"], "--fps must be >= 1"),
+        (["study", "show", "factorial", "--replicates", "0"], "--replicates must be >= 1"),
+        (["analyze", "/nonexistent/store", "--out", "r"], "does not exist"),
+        (["reproduce", "--out", "r", "--band-quantiles", "0.9", "0.1"], "0 < low < high < 1"),
+        (["reproduce", "--out", "r", "--connected-threshold", "-1"], "must be > 0"),
+        (["tracks", "x.csv", "--target-id", "t", "--dt", "inf"], "--dt must be a finite"),
+    ],
+)
+def test_cli_refusals_are_one_line_exit_2(cli, tmp_path, monkeypatch, args, needle):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = cli(*args)
+    assert code == 2, (out, err)
+    assert needle in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "r").exists()  # refused before anything was written
+
+
+def test_unwritable_outputs_are_refused_before_the_work(cli, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    code, _, err = cli("run", "--duration", "1", "--series", blocker / "s.csv")
+    assert code == 2 and "--series" in err and err.count("\n") == 1
+    code, _, err = cli("run", "--duration", "1", "--series", tmp_path)
+    assert code == 2 and "--series" in err
+    code, _, err = cli("diagnose", "--plot", blocker / "map.png")
+    assert code == 2 and "--plot" in err
+    code, _, err = cli("study", "run", "geometry", "--out", blocker)
+    assert code == 2 and "--out" in err and "is a file" in err
+    code, _, err = cli("reproduce", "--out", blocker)
+    assert code == 2 and "--out" in err
+
+
+def test_read_only_store_is_refused(tmp_path, small_study, cli):
+    import os
+
+    if os.geteuid() == 0:
+        pytest.skip("root writes into read-only folders; checked for ordinary users")
+    store = tmp_path / "store"
+    store.mkdir()
+    store.chmod(0o500)
+    code, _, err = cli("study", "run", small_study, "--out", store)
+    assert code == 2 and "cannot be written" in err
