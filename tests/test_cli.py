@@ -96,3 +96,46 @@ def test_bad_series_path_writes_nothing(cli, tmp_path):
     target.write_text("precious\n")
     code, _, err = cli("run", "--series", str(target), "--n-robots", "-3")
     assert code == 2 and target.read_text() == "precious\n"
+
+
+def test_no_arguments_prints_the_help(cli):
+    code, out, err = cli()
+    assert code == 0 and "Usage: kinetrack" in out and not err
+    commands = out.split("Commands:")[1]
+    assert "..." not in commands.replace("DIR...", "")  # whole first lines, not cut
+    assert "Simulate one scenario; print metric means with standard errors" in out
+
+
+def test_flags_show_their_types_and_choices(cli):
+    code, out, _ = cli("run", "--help")
+    assert code == 0
+    assert "--n-robots INTEGER" in out and "--comm-radius FLOAT" in out
+    assert "[pairwise|flood|none|oracle]" in out and "[crw|lawnmower]" in out
+    assert "(default None)" not in out and "--seed SEED" in out
+    code, out, _ = cli("study", "--help")
+    assert "..." not in out.split("Commands:")[1]
+
+
+def test_json_carries_units(cli):
+    code, out, _ = cli("run", "--json", "--replicates", "1", "--duration", "5")
+    payload = json.loads(out)
+    assert payload["aoi"]["unit"] == "s" and payload["error"]["unit"] == "d_max"
+    assert payload["encounter_rate"]["unit"] == "1/s" and payload["units"]["comm_radius"] == "m"
+
+
+def test_first_progress_line_does_not_guess_an_eta(monkeypatch):
+    """The first result arrives after start-up (spawning, loading the engine): no ETA from
+    it; later lines use the rate since then."""
+    import io
+
+    from kinetrack.studies import runner
+
+    clock = iter([10.0, 10.0, 10.0, 11.0, 11.0])
+    monkeypatch.setattr(runner.time, "monotonic", lambda: next(clock))
+    stream = io.StringIO()
+    reporter = runner.ProgressReporter(100, 0, "s", stream=stream, every_seconds=0.0)
+    reporter.advance(10)  # t = 10 s: start-up included, no rate yet
+    reporter.advance(10)  # t = 11 s: 10 runs in 1 s since the first result
+    first, second = stream.getvalue().splitlines()
+    assert "ETA after the next results" in first
+    assert "10.0 runs/s" in second and "ETA 8 s" in second

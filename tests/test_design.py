@@ -275,3 +275,32 @@ def test_surrogate_rebuild_command(tmp_path, cli):
     assert 0 <= prediction.error <= 1 and prediction.aoi > 0
     # one replicate is noisier, but it describes the same physics as the shipped one
     assert prediction.error == pytest.approx(shipped.predict(make_scenario()).error, abs=0.1)
+
+
+def test_tracks_with_datetime_times_equal_seconds(tmp_path, seed):
+    sc = make_scenario(duration=10.0, n_robots=6)
+    times, robots, target, _ = engine_tracks(sc, seed)
+    seconds = tmp_path / "seconds.csv"
+    write_tracks(seconds, times, robots, target)
+    frame = pd.read_csv(seconds)
+    start = pd.Timestamp("2026-03-01T12:00:00Z")
+    frame["t"] = (start + pd.to_timedelta(frame["t"], unit="s")).dt.strftime(
+        "%Y-%m-%dT%H:%M:%S.%fZ"
+    )
+    stamped = tmp_path / "stamped.csv"
+    frame.to_csv(stamped, index=False)
+    frame["t"] = pd.to_datetime(frame["t"])
+    native = tmp_path / "native.parquet"
+    frame.to_parquet(native)
+    settings = {"target_speed": 2.0, "robot_speed": 2.0}
+    want = analyze_tracks(seconds, "target", settings, dt=0.1, arena_side=100.0)[1].metrics
+    for path in (stamped, native):
+        got = analyze_tracks(path, "target", settings, dt=0.1, arena_side=100.0)[1].metrics
+        assert got == pytest.approx(want, rel=1e-12, nan_ok=True)
+
+
+def test_tracks_messages_show_values_plainly(tmp_path, cli):
+    path = tmp_path / "bad.csv"
+    path.write_text("t,id,x,y\n0,a,nan,1\n1,a,2,2\n")
+    code, _, err = cli("tracks", path, "--target-id", "a")
+    assert code == 2 and "has nan" in err and "np." not in err

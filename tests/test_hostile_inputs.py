@@ -308,13 +308,26 @@ def test_unwritable_outputs_are_refused_before_the_work(cli, tmp_path):
     assert code == 2 and "--out" in err
 
 
-def test_read_only_store_is_refused(tmp_path, small_study, cli):
-    import os
+def test_read_only_store_is_refused(tmp_path, small_study, cli, monkeypatch):
+    """A read-only store (here: every write probe fails as on a read-only mount, since
+    root may write anywhere) is refused before any run, with nothing changed."""
+    import errno
+    from pathlib import Path
 
-    if os.geteuid() == 0:
-        pytest.skip("root writes into read-only folders; checked for ordinary users")
     store = tmp_path / "store"
-    store.mkdir()
-    store.chmod(0o500)
+    code, _, _ = cli("study", "run", small_study, "--out", store, "--workers", "1", "--quiet")
+    assert code == 0
+    before = sorted(p.name for p in (store / "parts").iterdir())
+    real = Path.write_bytes
+
+    def read_only(self, data):
+        if self.name.startswith(".kinetrack-write-test"):
+            raise OSError(errno.EROFS, "Read-only file system")
+        return real(self, data)
+
+    monkeypatch.setattr(Path, "write_bytes", read_only)
     code, _, err = cli("study", "run", small_study, "--out", store)
+    assert code == 2 and "--out" in err and "cannot be written (Read-only file system)" in err
+    code, _, err = cli("reproduce", "--out", tmp_path / "report")
     assert code == 2 and "cannot be written" in err
+    assert sorted(p.name for p in (store / "parts").iterdir()) == before

@@ -32,6 +32,7 @@ TABLES = (
     "coverage_sweep",
     "encounters",
     "scenarios",
+    "units",
 )
 
 

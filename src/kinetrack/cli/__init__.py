@@ -45,7 +45,10 @@ def _full_short_help(group: click.Group) -> None:
     """Command lists show each command's whole first line (click cuts at 45 characters)."""
     for command in group.commands.values():
         if command.help and not command.short_help:
-            command.short_help = command.help.strip().splitlines()[0].rstrip(".")
+            text = command.help.strip().splitlines()[0].rstrip(".")
+            command.short_help = text
+            # click cuts even a given short help to the terminal; wrapping it is enough
+            command.get_short_help_str = lambda limit=45, text=text: text
         if isinstance(command, click.Group):
             _full_short_help(command)
 
