@@ -282,6 +282,7 @@ def test_a_folder_as_a_file(tmp_path, cli):
         (["analyze", "/nonexistent/store", "--out", "r"], "does not exist"),
         (["reproduce", "--out", "r", "--band-quantiles", "0.9", "0.1"], "0 < low < high < 1"),
         (["reproduce", "--out", "r", "--connected-threshold", "-1"], "must be > 0"),
+        (["reproduce", "--out", "r", "--connected-threshold", "50"], "--connected-threshold must"),
         (["tracks", "x.csv", "--target-id", "t", "--dt", "inf"], "--dt must be a finite"),
     ],
 )

@@ -101,7 +101,25 @@ def test_analyze_existing_stores(quick_report, tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         main(["analyze", str(tmp_path / "nothing-here"), "--out", str(out)])
     assert info.value.code == 2
+    assert "store " in (err := capsys.readouterr().err) and "does not exist" in err
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(SystemExit) as info:
+        main(["analyze", str(tmp_path / "empty"), "--out", str(out)])
+    assert info.value.code == 2
     assert "holds no kinetrack study" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:  # checked before any file is written
+        main(
+            [
+                "analyze",
+                str(stores / "factorial-quick"),
+                "--out",
+                str(tmp_path / "t"),
+                "--connected-threshold",
+                "50",
+            ]
+        )
+    assert info.value.code == 2 and not (tmp_path / "t").exists()
+    assert "--connected-threshold must leave at least 5" in capsys.readouterr().err
 
 
 def test_report_refuses_a_foreign_directory(tmp_path, cli):

@@ -10,6 +10,9 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
+from kinetrack.analysis.staleness import check_connected_threshold
 from kinetrack.report import PAPER_STUDIES, AnalysisOptions, Report, build_report, claim_report_dir
 from kinetrack.studies.catalog import QUICK_DURATION, QUICK_REPLICATES, get_study, quick_variant
 from kinetrack.studies.executors import make_executor
@@ -40,6 +43,11 @@ def reproduce(
         studies = [quick_variant(study) for study in studies]
     for study in studies:
         check_study_memory(study, getattr(pool, "workers", None) or 1)
+    factorial = pd.DataFrame(
+        [(c.index, c.scenario.coverage) for c in studies[0].iter_conditions()],
+        columns=["condition", "coverage"],
+    )
+    check_connected_threshold(factorial, options.coverage_threshold)
     out = claim_report_dir(out)
     tables = {}
     for study in studies:

@@ -141,6 +141,22 @@ def subset_kind(label: str) -> str:
     return "all" if label == "all" else "connected"
 
 
+def check_connected_threshold(conditions: pd.DataFrame, coverage_threshold: float) -> None:
+    """Refuse a threshold that leaves fewer than ``MIN_CONDITIONS`` conditions above it.
+
+    ``conditions`` has ``condition`` and ``coverage`` columns (runs or conditions).
+    """
+    above = conditions.loc[conditions["coverage"] > coverage_threshold, "condition"].nunique()
+    if above < MIN_CONDITIONS:
+        raise ConfigError(
+            f"coverage_threshold must leave at least {MIN_CONDITIONS} conditions above it "
+            f"(got {coverage_threshold:g}: {above} of {conditions['condition'].nunique()} "
+            f"conditions have Lambda above it; the largest Lambda is "
+            f"{conditions['coverage'].max():.3g})",
+            param="coverage_threshold",
+        )
+
+
 def staleness_families(
     runs: pd.DataFrame,
     coverage_threshold: float = 0.60,
@@ -156,16 +172,8 @@ def staleness_families(
     runs : run table with ``staleness``, ``error``, ``coverage`` and ``condition``
     coverage_threshold : Lambda above which runs form the connected subset (paper: 0.60)
     """
+    check_connected_threshold(runs[["condition", "coverage"]], coverage_threshold)
     connected = runs[runs["coverage"] > coverage_threshold]
-    n_connected = connected["condition"].nunique()
-    if n_connected < MIN_CONDITIONS:
-        raise ConfigError(
-            f"coverage_threshold must leave at least {MIN_CONDITIONS} conditions above it "
-            f"(got {coverage_threshold:g}: {n_connected} of {runs['condition'].nunique()} "
-            f"conditions have Lambda above it; the largest Lambda is "
-            f"{runs['coverage'].max():.3g})",
-            param="coverage_threshold",
-        )
     subsets = {"all": runs, f"Lambda > {coverage_threshold:g}": connected}
     rng = np.random.default_rng(seed)
     score_rows, gain_rows, curves = [], [], {}

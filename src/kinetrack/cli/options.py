@@ -155,7 +155,13 @@ def apply(*decorators: Callable) -> Callable:
     return wrap
 
 
-FLAGS = {"scheduler": "--scheduler", "series": "--series", "plot": "--plot"}
+FLAGS = {
+    "scheduler": "--scheduler",
+    "series": "--series",
+    "plot": "--plot",
+    "coverage_threshold": "--connected-threshold",
+    "band quantiles": "--band-quantiles",
+}
 
 
 def friendly_errors(flags: dict[str, str] | None = None) -> Callable:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from kinetrack.analysis.staleness import check_connected_threshold
 from kinetrack.config import ConfigError
 from kinetrack.outputs import claim_directory
 from kinetrack.report.render import Report, Section, write_documents
@@ -58,6 +59,8 @@ def build_report(
 
     opts = options or AnalysisOptions()
     partial = partial or {}
+    if "factorial" in tables:  # before anything is written
+        check_connected_threshold(tables["factorial"], opts.coverage_threshold)
     report = Report(claim_report_dir(out))
     report.warnings += [f"study {name} is incomplete: {text}" for name, text in partial.items()]
 
