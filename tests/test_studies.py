@@ -127,7 +127,7 @@ def test_mismatched_directory_is_refused(reference_table, tmp_path, small_study)
     foreign = tmp_path / "foreign"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("mine")
-    with pytest.raises(ConfigError, match="not empty and holds no kinetrack study"):
+    with pytest.raises(ConfigError, match="not empty and is not a kinetrack study store"):
         run_study(other, foreign, workers=1, progress=False)
 
 

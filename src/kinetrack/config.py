@@ -18,13 +18,18 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from kinetrack import theory
 
-RobotMotion = Literal["crw", "lawnmower"]
-TargetMotion = Literal["crw", "billiard", "waypoint"]
-Protocol = Literal["pairwise", "flood", "none", "oracle"]
-Prior = Literal["uninformed", "briefed", "uniform"]
-Estimator = Literal["last", "constant_velocity"]
-
+# The option families: each name's position is its integer code in the kernels.
 PROTOCOLS: tuple[str, ...] = ("pairwise", "flood", "none", "oracle")
+ROBOT_MOTIONS: tuple[str, ...] = ("crw", "lawnmower")
+TARGET_MOTIONS: tuple[str, ...] = ("crw", "billiard", "waypoint")
+PRIORS: tuple[str, ...] = ("uninformed", "briefed", "uniform")
+ESTIMATORS: tuple[str, ...] = ("last", "constant_velocity")
+
+RobotMotion = Literal[ROBOT_MOTIONS]
+TargetMotion = Literal[TARGET_MOTIONS]
+Protocol = Literal[PROTOCOLS]
+Prior = Literal[PRIORS]
+Estimator = Literal[ESTIMATORS]
 NUMERIC_FIELDS = frozenset(
     {
         "n_robots",

@@ -42,18 +42,19 @@ def check_output_file(path: Path, suffixes: tuple[str, ...], param: str) -> Path
     return path
 
 
-def claim_directory(out: str | Path, marker: str, what: str, param: str = "directory") -> Path:
-    """Make ``out`` a directory of ours, refusing one that holds anything else.
-
-    A directory is ours when it does not exist, is empty, or carries ``marker`` (a file
-    written here the first time). Anything else is refused so that no file of the
-    user's is overwritten; an unwritable directory is refused before any work.
-    """
-    out = Path(out)
+def check_claimable(
+    out: Path, marker: str, what: str, param: str = "directory", leftovers: tuple[str, ...] = ()
+) -> None:
+    """Refuse ``out`` unless it is missing, empty, or ours: it holds ``marker``. Entries
+    named in ``leftovers`` (empty folders, lock files a first attempt left) do not count."""
     if out.exists() and not out.is_dir():
         raise ConfigError(f"{param} {str(out)!r} exists and is not a directory", param=param)
+    if not out.exists() or (out / marker).exists():
+        return
     try:
-        foreign = out.exists() and any(out.iterdir()) and not (out / marker).exists()
+        foreign = [
+            p for p in out.iterdir() if p.name not in leftovers or (p.is_dir() and any(p.iterdir()))
+        ]
     except OSError as exc:
         raise ConfigError(
             f"{param} {str(out)!r} cannot be read ({exc.strerror})", param=param
@@ -64,6 +65,17 @@ def claim_directory(out: str | Path, marker: str, what: str, param: str = "direc
             "choose a new or empty one (nothing was written)",
             param=param,
         )
+
+
+def claim_directory(out: str | Path, marker: str, what: str, param: str = "directory") -> Path:
+    """Make ``out`` a directory of ours, refusing one that holds anything else.
+
+    A directory is ours when it does not exist, is empty, or carries ``marker`` (a file
+    written here the first time). Anything else is refused so that no file of the
+    user's is overwritten; an unwritable directory is refused before any work.
+    """
+    out = Path(out)
+    check_claimable(out, marker, what, param)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

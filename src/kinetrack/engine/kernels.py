@@ -15,18 +15,26 @@ from numba import njit
 
 from kinetrack.metrics import ACC_ONSETS, ACC_PAIRS, measure_step
 from kinetrack.models.exchange import (
+    FLOOD,
+    NONE,
+    ORACLE,
+    PAIRWISE,
     adopt,
     choose_in_groups,
     offer,
     reset_sources,
     sense,
 )
-from kinetrack.models.motion import crw_step, lawnmower_positions, replay_positions
+from kinetrack.models.motion import (
+    ROBOT_CRW,
+    ROBOT_REPLAY,
+    crw_step,
+    lawnmower_positions,
+    replay_positions,
+)
 
 STATUS_OK = 0
 STATUS_ESCAPED = 1  # a robot ended a step outside the arena (reflection failed)
-
-PAIRWISE, FLOOD, NONE, ORACLE = 0, 1, 2, 3
 
 
 @njit(cache=True, error_model="numpy")
@@ -231,9 +239,9 @@ def run_steps(
             prev_pos[i, 0] = pos[i, 0]
             prev_pos[i, 1] = pos[i, 1]
         # 1. move
-        if robot_motion == 0:
+        if robot_motion == ROBOT_CRW:
             crw_step(pos, heading, turn_draws[row], robot_speed, turn_noise, dt, side)
-        elif robot_motion == 2:
+        elif robot_motion == ROBOT_REPLAY:
             replay_positions(pos, replay_pos, k)
         else:
             lawnmower_positions(

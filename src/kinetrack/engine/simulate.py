@@ -14,13 +14,20 @@ if TYPE_CHECKING:
 
 import numpy as np
 
-from kinetrack.config import Scenario, check_seed, make_scenario, require_count
+from kinetrack.config import (
+    ROBOT_MOTIONS,
+    TARGET_MOTIONS,
+    Scenario,
+    check_seed,
+    make_scenario,
+    require_count,
+)
 from kinetrack.engine.kernels import STATUS_OK, run_steps
 from kinetrack.engine.state import TeamState
 from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, fresh_steps, summarize
 from kinetrack.models.estimator import ESTIMATOR_CODES
 from kinetrack.models.exchange import PROTOCOL_CODES
-from kinetrack.models.motion import TARGET_MOTIONS, target_path
+from kinetrack.models.motion import ROBOT_CRW, ROBOT_REPLAY, target_path
 from kinetrack.random import RunStreams, seed_key
 
 DRAWS_PER_BLOCK = 1 << 19  # noise values drawn at a time: bounds memory for any N
@@ -124,10 +131,10 @@ class Run:
             scenario, self.streams, self.target_pos[0], self.target_vel[0]
         )
         n = scenario.n_robots
-        self._motion = {"crw": 0, "lawnmower": 1}[scenario.robot_motion]
+        self._motion = ROBOT_MOTIONS.index(scenario.robot_motion)
         self._replay_pos = np.zeros((1, 1, 2))
         if replay is not None:
-            self._motion = 2
+            self._motion = ROBOT_REPLAY
             self._replay_pos = replay.robot_pos
             self.state.pos[:] = replay.robot_pos[0]
         self.per_side, self.cell_size = grid_shape(scenario)
@@ -135,7 +142,7 @@ class Run:
         self.series = np.zeros((scenario.n_steps if series else 0, len(SERIES_NAMES)))
         self.prev_pos = self.state.pos.copy()
         self.step = 0
-        self._crw = self._motion == 0
+        self._crw = self._motion == ROBOT_CRW
         self._no_turns = np.zeros((1, n))
         self._no_obs = np.zeros((1, n, 2))
         ints = lambda: np.empty(n, dtype=np.int64)  # noqa: E731

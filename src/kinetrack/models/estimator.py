@@ -8,14 +8,17 @@ from __future__ import annotations
 
 from numba import njit
 
-ESTIMATOR_CODES = {"last": 0, "constant_velocity": 1}
+from kinetrack.config import ESTIMATORS
+
+ESTIMATOR_CODES = {name: code for code, name in enumerate(ESTIMATORS)}
+CONSTANT_VELOCITY = ESTIMATOR_CODES["constant_velocity"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def predicted_position(x, y, vx, vy, age_seconds, kind, side):
     """Estimated target position [m] from a held estimate ``(x, y, vx, vy)`` of a given age
     (scalars only, so the per-robot call costs nothing in the measurement loop)."""
-    if kind == 1:
+    if kind == CONSTANT_VELOCITY:
         x = min(max(x + vx * age_seconds, 0.0), side)
         y = min(max(y + vy * age_seconds, 0.0), side)
     return x, y

@@ -14,7 +14,10 @@ from __future__ import annotations
 
 from numba import njit
 
-PROTOCOL_CODES = {"pairwise": 0, "flood": 1, "none": 2, "oracle": 3}
+from kinetrack.config import PROTOCOLS
+
+PROTOCOL_CODES = {name: code for code, name in enumerate(PROTOCOLS)}
+PAIRWISE, FLOOD, NONE, ORACLE = (PROTOCOL_CODES[p] for p in ("pairwise", "flood", "none", "oracle"))
 
 
 @njit(cache=True, error_model="numpy")

@@ -11,7 +11,13 @@ import math
 import numpy as np
 from numba import njit
 
-TARGET_MOTIONS = ("crw", "billiard", "waypoint")
+from kinetrack.config import ROBOT_MOTIONS, TARGET_MOTIONS
+
+TARGET_CRW, TARGET_BILLIARD, TARGET_WAYPOINT = (
+    TARGET_MOTIONS.index(m) for m in ("crw", "billiard", "waypoint")
+)
+ROBOT_CRW, ROBOT_LAWNMOWER = (ROBOT_MOTIONS.index(m) for m in ("crw", "lawnmower"))
+ROBOT_REPLAY = len(ROBOT_MOTIONS)  # positions copied from logged tracks
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -134,13 +140,13 @@ def target_path(kind, start, heading0, turn_noise_draws, waypoints, speed, turn_
     x, y, h = start[0], start[1], heading0
     pos[0, 0], pos[0, 1] = x, y
     goal = 0
-    if kind == 2:
+    if kind == TARGET_WAYPOINT:
         h = math.atan2(waypoints[0, 1] - y, waypoints[0, 0] - x)
     vel[0, 0], vel[0, 1] = speed * math.cos(h), speed * math.sin(h)
     kick = turn_noise * math.sqrt(dt)
     step = speed * dt
     for k in range(1, steps + 1):
-        if kind == 2:
+        if kind == TARGET_WAYPOINT:
             gx, gy = waypoints[goal, 0], waypoints[goal, 1]
             dist = math.hypot(gx - x, gy - y)
             if dist <= step:
@@ -152,7 +158,7 @@ def target_path(kind, start, heading0, turn_noise_draws, waypoints, speed, turn_
                 x += step * math.cos(h)
                 y += step * math.sin(h)
         else:
-            if kind == 0:
+            if kind == TARGET_CRW:
                 h += kick * turn_noise_draws[k - 1]
             x += step * math.cos(h)
             y += step * math.sin(h)

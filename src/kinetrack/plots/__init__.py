@@ -15,13 +15,10 @@ import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from kinetrack.config import PROTOCOLS  # noqa: E402
+
 OKABE_ITO = ("#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442", "#000000")
-PROTOCOL_COLOURS = {
-    "none": "#D55E00",
-    "pairwise": "#0072B2",
-    "oracle": "#009E73",
-    "flood": "#CC79A7",
-}
+PROTOCOL_COLOURS = dict(zip(PROTOCOLS, ("#0072B2", "#CC79A7", "#D55E00", "#009E73"), strict=True))
 CMAP = "cividis"
 LAMBDA = r"coverage $\Lambda = N\pi r_c^2/A$"
 STALENESS = r"staleness $\mathcal{X} = v_t\,\overline{\mathrm{AoI}}/d_{\max}$"

@@ -29,7 +29,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from kinetrack.config import ConfigError
-from kinetrack.outputs import require_writable
+from kinetrack.outputs import check_claimable, require_writable
 from kinetrack.studies.spec import Study, make_study
 
 STUDY_FILE = "study.json"
@@ -121,26 +121,7 @@ class ResultStore:
             raise
 
     def _check_claimable(self) -> None:
-        d = self.directory
-        if d.exists() and not d.is_dir():
-            raise ConfigError(
-                f"directory {str(d)!r} exists and is not a directory", param="directory"
-            )
-        if d.exists() and not (d / STUDY_FILE).exists():
-            try:
-                foreign = [p for p in d.iterdir() if p.name not in (LOCK_FILE, PARTS_DIR)]
-                if self.parts.is_dir():
-                    foreign += list(self.parts.iterdir())
-            except OSError as exc:
-                raise ConfigError(
-                    f"directory {str(d)!r} cannot be read ({exc.strerror})", param="directory"
-                ) from None
-            if foreign:
-                raise ConfigError(
-                    f"directory {str(d)!r} is not empty and holds no kinetrack study; "
-                    "choose an empty or new directory",
-                    param="directory",
-                )
+        check_claimable(self.directory, STUDY_FILE, "study store", leftovers=(LOCK_FILE, PARTS_DIR))
 
     def saved_study(self) -> Study:
         """The study definition saved in the directory."""
