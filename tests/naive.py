@@ -64,19 +64,19 @@ def lawnmower_at(vertices, phase, arc):
     return np.array([np.interp(s, cum, vertices[:, 0]), np.interp(s, cum, vertices[:, 1])])
 
 
-def target_path(sc: Scenario, rng: np.random.Generator):
+def target_path(sc: Scenario, rng: np.random.Generator, steps: int):
     side, step = sc.arena_side, sc.target_speed * sc.dt
     start = rng.uniform(0, side, 2)
     h = rng.uniform(0, 2 * math.pi)
-    turns = rng.standard_normal(sc.n_steps)
-    way = rng.uniform(0, side, (sc.n_steps + 1, 2)) if sc.target_motion == "waypoint" else None
+    turns = rng.standard_normal(steps)
+    way = rng.uniform(0, side, (steps + 1, 2)) if sc.target_motion == "waypoint" else None
     p = start.copy()
     pos, vel = [p.copy()], []
     goal = 0
     if way is not None:
         h = math.atan2(way[0, 1] - p[1], way[0, 0] - p[0])
     vel.append(sc.target_speed * np.array([math.cos(h), math.sin(h)]))
-    for k in range(sc.n_steps):
+    for k in range(steps):
         if way is not None:
             d = way[goal] - p
             if math.hypot(*d) <= step:
@@ -110,11 +110,28 @@ def freshest(stamp: np.ndarray, candidates: np.ndarray) -> np.ndarray:
     return np.where(take, best, np.arange(n))
 
 
+def derived(sc: Scenario) -> dict[str, float]:
+    """Steps, window, freshness threshold, d_max and area from the raw fields, written
+    here from MODEL.md rather than taken from the Scenario's own properties."""
+    steps = int(round(sc.duration / sc.dt))
+    window = min(steps, max(1, math.ceil(round(sc.steady_fraction * steps, 9))))
+    tau = sc.tau_fresh if sc.tau_fresh is not None else sc.sense_radius / sc.target_speed
+    return {
+        "steps": steps,
+        "window": window,
+        "tau_fresh": tau,
+        "d_max": math.hypot(sc.arena_side, sc.arena_side),
+        "area": sc.arena_side * sc.arena_side,
+    }
+
+
 def run(sc: Scenario, seed=2026, condition=0, replicate=0, series=False):
     """Simulate one run; returns a metrics dict (and the series array if asked)."""
     streams = RunStreams.for_run(seed, condition, replicate)
-    tpos, tvel = target_path(sc, streams.target)
-    n, side, steps = sc.n_robots, sc.arena_side, sc.n_steps
+    facts = derived(sc)
+    steps = facts["steps"]
+    tpos, tvel = target_path(sc, streams.target, steps)
+    n, side = sc.n_robots, sc.arena_side
     rng = streams.robot_init
     if sc.robot_motion == "crw":
         pos = rng.uniform(0, side, (n, 2))
@@ -137,8 +154,8 @@ def run(sc: Scenario, seed=2026, condition=0, replicate=0, series=False):
         stamp[:] = 0
     turns = streams.robot_turn.standard_normal((steps, n)) if sc.robot_motion == "crw" else None
     obs = streams.observation.standard_normal((steps, n, 2)) if sc.obs_noise > 0 else None
-    first = steps - sc.window_steps + 1
-    fresh_steps = math.floor(sc.fresh_threshold / sc.dt + 1e-9)
+    first = steps - facts["window"] + 1
+    d_max = facts["d_max"]
     rows = []
     out = []
     eye = np.eye(n, dtype=bool)
@@ -175,7 +192,7 @@ def run(sc: Scenario, seed=2026, condition=0, replicate=0, series=False):
         guess = est[:, :2].copy()
         if sc.estimator == "constant_velocity":
             guess = np.clip(guess + est[:, 2:] * (age * sc.dt)[:, None], 0, side)
-        e = np.where(held, np.linalg.norm(guess - t, axis=1) / sc.d_max, sc.uninformed_error)
+        e = np.where(held, np.linalg.norm(guess - t, axis=1) / d_max, sc.uninformed_error)
         onsets = int(np.triu(close & ~prev_close).sum())
         if k >= first:
             rows.append(
@@ -186,17 +203,17 @@ def run(sc: Scenario, seed=2026, condition=0, replicate=0, series=False):
                     age=age.sum(),
                     age_held=age[held].sum(),
                     informed=(stamp > 0).sum(),
-                    fresh=(age <= fresh_steps).sum(),
+                    fresh=(age * sc.dt <= facts["tau_fresh"] * (1 + 1e-12)).sum(),
                     pairs=np.triu(close).sum(),
                     onsets=onsets,
                 )
             )
         out.append((age.mean() * sc.dt, e.mean(), (stamp > 0).mean()))
         prev_close = close
-    return _summary(sc, rows), (np.array(out) if series else None)
+    return _summary(sc, rows, facts), (np.array(out) if series else None)
 
 
-def _summary(sc: Scenario, rows):
+def _summary(sc: Scenario, rows, facts):
     n = sc.n_robots
     m = len(rows)
     tot = {key: sum(r[key] for r in rows) for key in rows[0]}
@@ -212,6 +229,6 @@ def _summary(sc: Scenario, rows):
         "neighbors": 2 * tot["pairs"] / (m * n),
         "encounter_rate": 2 * tot["onsets"] / (n * secs),
         "pair_encounter_rate": tot["onsets"] / (n * (n - 1) / 2 * secs) if n > 1 else math.nan,
-        "coverage": n * math.pi * sc.comm_radius**2 / sc.area,
-        "staleness": sc.target_speed * aoi / sc.d_max,
+        "coverage": n * math.pi * sc.comm_radius**2 / facts["area"],
+        "staleness": sc.target_speed * aoi / facts["d_max"],
     }

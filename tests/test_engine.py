@@ -16,7 +16,12 @@ import naive
 from kinetrack import make_scenario, simulate, simulate_run
 from kinetrack.engine.simulate import iterate_run
 from kinetrack.models.motion import crw_step, lawnmower_point
-from kinetrack.theory import GEOMETRY_ERROR, finite_box_factor, pair_encounter_rate
+from kinetrack.theory import (
+    GEOMETRY_ERROR,
+    finite_box_factor,
+    pair_encounter_rate,
+    per_robot_encounter_rate,
+)
 
 SHORT = {"duration": 20.0}
 
@@ -129,27 +134,33 @@ def test_protocol_ordering_on_base_scenario(seed):
     assert p + 2 * math.hypot(sp, sz) < z
 
 
+def _mean_se(values) -> tuple[float, float]:
+    values = np.asarray(values, dtype=float)
+    return float(values.mean()), float(values.std(ddof=1) / math.sqrt(len(values)))
+
+
 def test_encounter_lemma_on_sparse_arena(seed):
-    """Measured pair encounter rate matches c * 8 v_r r_c / (pi A) within 10%.
+    """Measured pair and per-robot encounter rates match c * 8 v_r r_c / (pi A) and
+    (N - 1) times it, within 4 standard errors of the replicate mean.
 
     Large sparse arena (L = 1000 m, r_c = 10 m, Lambda ~ 0.06), whole run as the window.
     """
     sc = make_scenario(n_robots=200, arena_side=1000.0, comm_radius=10.0, steady_fraction=1.0)
-    df = simulate(sc, replicates=6, seed=seed)
-    measured = df["pair_encounter_rate"].mean()
-    predicted = pair_encounter_rate(sc.robot_speed, sc.comm_radius, sc.arena_side)
+    df = simulate(sc, replicates=24, seed=seed)
     assert finite_box_factor(10.0, 1000.0) == pytest.approx(1 - 4 * 0.01 / math.pi + 1e-4 / math.pi)
-    assert measured == pytest.approx(predicted, rel=0.10)
-    # The per-robot rate is the pair rate times N - 1, by definition of both metrics.
-    assert df["encounter_rate"].mean() == pytest.approx(measured * (sc.n_robots - 1), rel=1e-9)
+    mean, se = _mean_se(df["pair_encounter_rate"])
+    assert abs(mean - pair_encounter_rate(2.0, 10.0, 1000.0)) <= 4 * se
+    mean, se = _mean_se(df["encounter_rate"])
+    assert abs(mean - per_robot_encounter_rate(200, 2.0, 10.0, 1000.0)) <= 4 * se
 
 
 def test_encounter_rate_with_finite_box_at_base(seed):
-    """At the base condition the finite-box factor (0.87) is needed to explain the rate."""
+    """At the base condition the finite-box factor (0.87) is needed to explain the rate:
+    with it the rate agrees within 4 SE, without it the lemma is off by far more."""
     df = simulate(make_scenario(steady_fraction=1.0), replicates=20, seed=seed)
-    measured = df["pair_encounter_rate"].mean()
-    assert measured == pytest.approx(pair_encounter_rate(2.0, 10.0, 100.0), rel=0.08)
-    assert measured < 0.95 * pair_encounter_rate(2.0, 10.0, 100.0, finite_box=False)
+    mean, se = _mean_se(df["pair_encounter_rate"])
+    assert abs(mean - pair_encounter_rate(2.0, 10.0, 100.0)) <= 4 * se
+    assert pair_encounter_rate(2.0, 10.0, 100.0, finite_box=False) - mean > 8 * se
 
 
 def test_geometry_reference(seed):
@@ -157,7 +168,69 @@ def test_geometry_reference(seed):
     assert GEOMETRY_ERROR == pytest.approx(0.36869, abs=1e-5)
     sc = make_scenario(protocol="none", prior="uniform", target_speed=50.0)
     df = simulate(sc, replicates=10, seed=seed)
-    assert df["error"].mean() == pytest.approx(GEOMETRY_ERROR, abs=0.02)
+    mean, se = _mean_se(df["error"])
+    assert abs(mean - GEOMETRY_ERROR) <= 4 * se + 0.005
+
+
+def test_geometry_limit_under_pairwise_sharing(seed):
+    """With sharing, error rises with target speed and saturates toward e_inf: the faster
+    the target, the less a shared estimate of any age is worth (the speed-driven limit)."""
+    stats = {
+        speed: _mean_se(
+            simulate(make_scenario(target_speed=speed), replicates=20, seed=seed)["error"]
+        )
+        for speed in (0.5, 2.0, 8.0, 64.0)
+    }
+    means = [stats[speed][0] for speed in sorted(stats)]
+    assert means == sorted(means)  # error rises with the target's speed
+    (low, se_low), (high, se_high) = stats[0.5], stats[8.0]
+    assert high - low > 4 * math.hypot(se_low, se_high)
+    gap_8 = GEOMETRY_ERROR - stats[8.0][0]
+    gap_64 = GEOMETRY_ERROR - stats[64.0][0]
+    assert gap_64 < gap_8 - 2 * math.hypot(stats[8.0][1], stats[64.0][1])  # closing in
+    assert -4 * stats[64.0][1] <= gap_64 < 0.06  # near e_inf, not above it
+
+
+def test_seeding_is_the_seed_sequence_of_the_run(seed):
+    """Run (i, r) draws from SeedSequence(seed, spawn_key=(i, r)): its robots start where
+    that sequence's first child stream puts them, its target where the third does."""
+    sc = make_scenario(n_robots=7, duration=1.0)
+    for condition, replicate in ((0, 0), (3, 1), (12, 9)):
+        children = np.random.SeedSequence(seed, spawn_key=(condition, replicate)).spawn(5)
+        robots = np.random.default_rng(children[0]).uniform(0.0, 100.0, (7, 2))
+        target = np.random.default_rng(children[2]).uniform(0.0, 100.0, 2)
+        run = engine.Run(sc, seed, condition, replicate, series=False)
+        np.testing.assert_array_equal(run.state.pos, robots)
+        np.testing.assert_array_equal(run.target_pos[0], target)
+    other = engine.Run(sc, seed + 1, 0, 0, series=False)
+    assert not np.array_equal(other.state.pos, engine.Run(sc, seed, 0, 0, False).state.pos)
+
+
+def _chain(protocol: str, robots: int = 6) -> np.ndarray:
+    """Informed fraction per step for a still chain of robots 9 m apart (r_c = 10 m, so
+    only neighbours talk), the target parked on robot 0 (r_s = 5 m: only it senses)."""
+    sc = make_scenario(
+        n_robots=robots, duration=1.0, protocol=protocol, robot_speed=1.0, target_speed=1.0
+    )
+    steps = sc.n_steps
+    line = np.stack([5.0 + 9.0 * np.arange(robots), np.full(robots, 50.0)], axis=1)
+    replay = engine.Replay(
+        robot_pos=np.broadcast_to(line, (steps + 1, robots, 2)).copy(),
+        target_pos=np.tile([5.0, 50.0], (steps + 1, 1)),
+        target_vel=np.zeros((steps + 1, 2)),
+    )
+    return engine.replay_run(sc, replay, series=True).series[:, 2]
+
+
+def test_pairwise_moves_one_hop_per_step_and_flood_all_hops():
+    robots = 6
+    pairwise = _chain("pairwise", robots)
+    # Step 1: robot 0 senses and robot 1 copies it; then one more robot per step.
+    expected = np.minimum(np.arange(2, len(pairwise) + 2), robots) / robots
+    np.testing.assert_allclose(pairwise, expected)
+    np.testing.assert_allclose(_chain("flood", robots), 1.0)
+    np.testing.assert_allclose(_chain("none", robots), 1 / robots)
+    np.testing.assert_allclose(_chain("oracle", robots), 1.0)
 
 
 def test_regime_coordinates(seed):
