@@ -215,3 +215,11 @@ def test_study_cli_list_show_run(tmp_path, small_study, cli):
         "study", "run", str(small_study), "--out", str(tmp_path / "x"), "--workers", "0"
     )
     assert code == 2 and "workers must be >= 1 (got 0)" in err
+
+
+def test_load_results_on_the_top_level_api(reference_table, small_study, tmp_path):
+    import kinetrack
+
+    out = tmp_path / "store"
+    run_study(small_study, out, workers=1, progress=False)
+    pd.testing.assert_frame_equal(kinetrack.load_results(out), reference_table)

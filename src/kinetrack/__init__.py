@@ -15,8 +15,18 @@ __all__ = [
     "RunResult",
     "Scenario",
     "__version__",
+    "load_results",
     "load_scenario",
     "make_scenario",
     "simulate",
     "simulate_run",
 ]
+
+
+def __getattr__(name: str):
+    # load_results needs pandas and pyarrow: imported on first use, not with the engine.
+    if name == "load_results":
+        from kinetrack.studies.store import load_results
+
+        return load_results
+    raise AttributeError(f"module 'kinetrack' has no attribute {name!r}")

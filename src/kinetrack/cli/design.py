@@ -14,6 +14,7 @@ from kinetrack.cli.options import (
     clean_json,
     friendly_errors,
     json_option,
+    out_file_option,
     processes_option,
     replicates_option,
     scenario_from_flags,
@@ -34,13 +35,7 @@ from kinetrack.cli.options import (
 @replicates_option
 @seed_option
 @json_option
-@click.option(
-    "--plot",
-    "plot_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="mark the design on the regime map (PNG)",
-)
+@out_file_option("--plot", "plot_path", "mark the design on the regime map (PNG)")
 @friendly_errors()
 def diagnose_command(
     aoi: float | None,
@@ -143,13 +138,7 @@ def design_command(
 
 @click.command("animate")
 @scenario_options
-@click.option(
-    "--out",
-    "out",
-    type=click.Path(dir_okay=False, path_type=Path),
-    required=True,
-    help="run.gif or run.mp4",
-)
+@out_file_option("--out", "out", "run.gif or run.mp4", required=True)
 @seed_option
 @click.option("--every", type=COUNT, default=None, help="steps per frame (default ~120 frames)")
 @click.option("--fps", type=COUNT, default=20, show_default=True, help="frames per second")
@@ -164,12 +153,11 @@ def animate_command(out: Path, seed: int, every: int | None, fps: int, **options
 
 
 @click.command("surrogate")
-@click.option(
+@out_file_option(
     "--out",
     "out",
-    type=click.Path(dir_okay=False, path_type=Path),
+    "surrogate JSON to write (the shipped one is kinetrack/data/surrogate.json)",
     required=True,
-    help="surrogate JSON to write (the shipped one is kinetrack/data/surrogate.json)",
 )
 @click.option(
     "--store",

@@ -134,6 +134,18 @@ def analysis_settings(band_quantiles, raw_coverage: bool, connected_threshold: f
     )
 
 
+def out_file_option(flag: str, dest: str, help_text: str, required: bool = False) -> Callable:
+    """An output file flag (``--series``, ``--plot``, ``--out``)."""
+    return click.option(
+        flag,
+        dest,
+        type=click.Path(dir_okay=False, path_type=Path),
+        required=required,
+        default=None,
+        help=help_text,
+    )
+
+
 def out_dir_option(help_text: str) -> Callable:
     return click.option(
         "--out",

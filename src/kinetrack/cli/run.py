@@ -16,6 +16,7 @@ from kinetrack.cli.options import (
     friendly_errors,
     given_flags,
     json_option,
+    out_file_option,
     replicates_option,
     scenario_from_flags,
     scenario_options,
@@ -79,12 +80,8 @@ def _regime(summary: dict) -> str | None:
 @seed_option
 @click.option("--workers", type=COUNT, default=None, help="threads (default: all cores)")
 @json_option
-@click.option(
-    "--series",
-    "series_path",
-    type=click.Path(dir_okay=False, path_type=Path),
-    default=None,
-    help="write per-step team AoI, error, informed fraction (CSV)",
+@out_file_option(
+    "--series", "series_path", "write per-step team AoI, error, informed fraction (CSV)"
 )
 @friendly_errors()
 def run_command(
