@@ -260,7 +260,7 @@ def _allowed(scenario: Scenario, parameter: str) -> tuple[float, float, int]:
     if parameter == "n_robots":
         return 1, 2000, 1
     if parameter == "comm_radius":
-        return side / 1000.0, side * math.sqrt(2.0), 1
+        return side / 1000.0, scenario.d_max, 1
     if parameter == "sense_radius":
         return side / 1000.0, side / 2.0, 1
     step = max(scenario.robot_speed, scenario.target_speed) * scenario.dt

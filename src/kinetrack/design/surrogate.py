@@ -137,7 +137,7 @@ class Surrogate:
         if aoi is None:
             aoi = gamma * float(theory.ideal_aoi(scenario.robot_speed, scenario.comm_radius, lam))
             aoi = min(aoi, scenario.duration)
-        x = scenario.target_speed * aoi / scenario.d_max
+        x = float(theory.staleness(scenario.target_speed, aoi, scenario.arena_side))
         err, low, high = self.error(lam, x, scenario.estimator)
         return Prediction(lam, aoi, x, err, low, high, gamma)
 

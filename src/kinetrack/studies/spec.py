@@ -244,7 +244,7 @@ class Study(BaseModel):
         """A copy with another replicate count (None keeps this one)."""
         if replicates is None:
             return self
-        return make_study({**self.canonical(), "replicates": replicates}, where="--replicates: ")
+        return make_study({**self.canonical(), "replicates": replicates}, where="replicates: ")
 
 
 def _check_scenario_keys(data: dict[str, Any], where: str) -> None:
