@@ -27,7 +27,7 @@ seed = {seed}
 replicates = 2
 protocols = ["none", "pairwise"]
 [base]
-duration = 1500.0
+duration = 4000.0
 [grid]
 n_robots = [20, 40]
 comm_radius = [5.0, 10.0, 15.0]
