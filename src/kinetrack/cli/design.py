@@ -111,7 +111,7 @@ def design_command(
     target_error: float, vary: str, replicates: int, seed: int, as_json: bool, **options: Any
 ) -> None:
     """Smallest (largest for arena_side) value of --vary reaching --target-error."""
-    from kinetrack.design.diagnose import design
+    from kinetrack.design.inverse import design
 
     scenario = scenario_from_flags(options)
     result = design(scenario, target_error, vary, replicates=replicates, seed=seed)

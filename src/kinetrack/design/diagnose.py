@@ -113,7 +113,7 @@ class Diagnosis:
         return asdict(self)
 
 
-def _simulate_mean(scenario: Scenario, replicates: int, seed: int) -> tuple[float, float, float]:
+def simulate_mean(scenario: Scenario, replicates: int, seed: int) -> tuple[float, float, float]:
     from kinetrack.engine.simulate import simulate
 
     runs = simulate(scenario, replicates=replicates, seed=seed)
@@ -145,7 +145,7 @@ def diagnose(
     edge = surrogate.access_band["interval_high"]
     sim_error = sim_se = None
     if simulate:
-        sim_error, sim_se, sim_aoi = _simulate_mean(scenario, replicates, seed)
+        sim_error, sim_se, sim_aoi = simulate_mean(scenario, replicates, seed)
         aoi = sim_aoi if aoi is None else aoi
         source = "simulated" if aoi == sim_aoi else "measured"
     else:
@@ -186,7 +186,7 @@ def diagnose(
             name, list(spec["limit"]), after.error, before.error - after.error, note=note
         )
         if simulate:
-            err, se, _ = _simulate_mean(changed, replicates, seed)
+            err, se, _ = simulate_mean(changed, replicates, seed)
             item.simulated_error = err
             item.simulated_gain = sim_error - err
             # Common seeds make the paired difference far tighter than this bound.
@@ -228,133 +228,3 @@ def plot_design(result: Diagnosis, path: str | Path) -> Path:
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return Path(path)
-
-
-DESIGN_PARAMETERS = ("n_robots", "comm_radius", "arena_side", "sense_radius")
-MAX_CONFIRM_STEPS = 12
-CONFIRM_STEP = 1.15
-
-
-@dataclass
-class DesignResult:
-    """Outcome of an inverse design search for one parameter."""
-
-    parameter: str
-    target_error: float
-    allowed_range: tuple[float, float]
-    surrogate_value: float | None
-    surrogate_error: float | None
-    confirmed_value: float | None
-    simulated_error: float | None
-    simulated_error_se: float | None
-    simulations: list[dict[str, float]]
-    message: str
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-
-def _allowed(scenario: Scenario, parameter: str) -> tuple[float, float, int]:
-    """(low, high, direction): direction +1 when a larger value lowers error."""
-    side = scenario.arena_side
-    if parameter == "n_robots":
-        return 1, 2000, 1
-    if parameter == "comm_radius":
-        return side / 1000.0, scenario.d_max, 1
-    if parameter == "sense_radius":
-        return side / 1000.0, side / 2.0, 1
-    step = max(scenario.robot_speed, scenario.target_speed) * scenario.dt
-    return max(scenario.comm_radius, 2.0 * step), 20.0 * side, -1
-
-
-def _value(parameter: str, value: float) -> float:
-    return int(round(value)) if parameter == "n_robots" else float(value)
-
-
-def design(
-    scenario: Scenario,
-    target_error: float,
-    vary: str,
-    *,
-    replicates: int = 10,
-    seed: int = 2026,
-    surrogate: Surrogate | None = None,
-) -> DesignResult:
-    """Smallest ``vary`` (largest for ``arena_side``) that reaches ``target_error``.
-
-    Searched on the surrogate over the allowed range, then confirmed by simulation with
-    ``replicates``; if the simulated mean misses the target, the value is pushed in the
-    helpful direction in steps of 15% until it is met or the range ends.
-    """
-    if vary not in DESIGN_PARAMETERS:
-        raise ConfigError(f"vary must be one of {', '.join(DESIGN_PARAMETERS)} (got {vary!r})")
-    if not 0 < target_error < 1:
-        raise ConfigError(f"target_error must be > 0 and < 1 (got {target_error})")
-    surrogate = surrogate or Surrogate.load()
-    low, high, direction = _allowed(scenario, vary)
-    grid = sorted(
-        {
-            _value(vary, v)
-            for v in (
-                10 ** (math.log10(low) + (math.log10(high) - math.log10(low)) * i / 400)
-                for i in range(401)
-            )
-        }
-    )
-    if direction < 0:
-        grid = grid[::-1]
-    found = found_error = None
-    for value in grid:
-        err = surrogate.predict(scenario.replace(**{vary: value})).error
-        if err <= target_error:
-            found, found_error = value, err
-            break
-    sims: list[dict[str, float]] = []
-    start = found if found is not None else (high if direction > 0 else low)
-    value = _value(vary, start)
-    confirmed = None
-    sim_err = sim_se = None
-    for _ in range(MAX_CONFIRM_STEPS):
-        sim_err, sim_se, _ = _simulate_mean(scenario.replace(**{vary: value}), replicates, seed)
-        sims.append({"value": value, "error": sim_err, "error_se": sim_se})
-        if sim_err <= target_error:
-            confirmed = value
-            break
-        nxt = value * CONFIRM_STEP if direction > 0 else value / CONFIRM_STEP
-        nxt = min(max(_value(vary, nxt), low), high)
-        if vary == "n_robots" and nxt == value:
-            nxt = value + 1
-        if nxt == value or not low <= nxt <= high:
-            break
-        value = nxt
-    which = "smallest" if direction > 0 else "largest"
-    if confirmed is not None:
-        message = (
-            f"{which} {vary} reaching error <= {target_error:g}: {confirmed:g} "
-            f"(simulated {sim_err:.4f} +- {sim_se:.4f} over {replicates} replicates)"
-        )
-        if found is None:
-            message += "; the surrogate found no value, simulation did"
-    elif found is None:
-        message = (
-            f"no {vary} in [{low:g}, {high:g}] reaches error <= {target_error:g}: the "
-            f"surrogate finds none and simulation at {start:g} gives {sim_err:.4f}"
-        )
-    else:
-        message = (
-            f"the surrogate suggests {vary} = {found:g}, but simulation does not reach "
-            f"error <= {target_error:g} within [{low:g}, {high:g}] (last: {sims[-1]['value']:g}"
-            f" -> {sim_err:.4f})"
-        )
-    return DesignResult(
-        vary,
-        target_error,
-        (low, high),
-        found,
-        found_error,
-        confirmed,
-        sim_err,
-        sim_se,
-        sims,
-        message,
-    )
