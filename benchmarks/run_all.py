@@ -1,7 +1,7 @@
 """Every benchmark, one after another: ``python benchmarks/run_all.py [--quick]``.
 
 Prints the engine table (ns per robot-step), the factorial study's wall time and peak
-memory, and the full reproduce wall time. ``--quick`` shortens the engine pass and runs
+memory, the full reproduce wall time, and the animation's speed and size. ``--quick`` shortens the engine pass and runs
 ``reproduce --quick``.
 """
 
@@ -16,8 +16,9 @@ HERE = Path(__file__).parent
 
 def main() -> None:
     quick = ["--quick"] if "--quick" in sys.argv[1:] else []
-    for script in ("bench_engine.py", "bench_study.py", "bench_reproduce.py"):
-        flags = quick if script != "bench_study.py" else []
+    scripts = ("bench_engine.py", "bench_study.py", "bench_reproduce.py", "bench_animate.py")
+    for script in scripts:
+        flags = quick if script in ("bench_engine.py", "bench_reproduce.py") else []
         subprocess.run([sys.executable, str(HERE / script), *flags], check=True)
 
 

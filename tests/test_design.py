@@ -248,19 +248,44 @@ def test_animate_writes_a_gif(tmp_path, cli):
         assert image.format == "GIF" and image.n_frames == 5
 
 
-def test_animate_mp4_needs_ffmpeg(tmp_path, cli):
-    from matplotlib import animation
+def test_animate_writes_an_mp4_with_the_bundled_ffmpeg(tmp_path, cli):
+    import imageio_ffmpeg
 
     out = tmp_path / "run.mp4"
     code, _, err = cli(
-        "animate", "--out", str(out), "--duration", "1", "--n-robots", "5", "--every", "5"
+        "animate", "--out", str(out), "--duration", "2", "--n-robots", "5", "--every", "5"
     )
-    if animation.writers.is_available("ffmpeg"):
-        assert code == 0 and out.stat().st_size > 0
-    else:
-        assert code == 2 and "needs ffmpeg" in err and not out.exists()
+    assert code == 0, err
+    frames = imageio_ffmpeg.read_frames(str(out))
+    meta = next(frames)
+    count = sum(1 for _ in frames)
+    assert count == 4 and meta["size"] == (720, 416)
     code, _, err = cli("animate", "--out", str(tmp_path / "run.avi"))
     assert code == 2 and "--out must be a .gif or .mp4 file" in err
+
+
+def test_animation_shows_the_engines_own_error(seed):
+    """Under constant_velocity the drawn error is the engine's (estimator applied)."""
+    from kinetrack.design.animate import record_frames
+
+    sc = make_scenario(duration=20.0, estimator="constant_velocity", prior="briefed")
+    frames = record_frames(sc, seed, every=10)
+    series = simulate(sc, replicates=1, seed=seed, series=True)[1]
+    steps = np.arange(10, sc.n_steps + 1, 10)
+    chosen = series.set_index("step").loc[steps]
+    np.testing.assert_array_equal(frames["error"], chosen["error"].to_numpy())
+    np.testing.assert_array_equal(frames["aoi"], chosen["aoi"].to_numpy())
+
+
+def test_the_legend_does_not_cover_the_arena(seed):
+    from kinetrack.design.animate import _figure, record_frames
+
+    sc = make_scenario(duration=2.0)
+    fig, _, _ = _figure(sc, record_frames(sc, seed, every=10), dpi=80)
+    fig.canvas.draw()
+    arena = fig.axes[0].get_window_extent()
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    assert legends and not any(arena.overlaps(g.get_window_extent()) for g in legends)
 
 
 def test_surrogate_rebuild_command(tmp_path, cli):

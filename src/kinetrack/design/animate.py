@@ -1,7 +1,9 @@
 """Animation of one run: robots coloured by AoI, the target, sensing and communication
 disks, encounter links, a clock, and live team AoI and error.
 
-Uses matplotlib's animation writers: Pillow for GIF, ffmpeg for MP4 (when installed).
+Frames are drawn by blitting (the static figure once, then only the moving artists) and
+written with Pillow (GIF, one 64-colour palette) or imageio-ffmpeg (MP4, H.264; its
+wheel ships ffmpeg).
 """
 
 from __future__ import annotations
@@ -64,10 +66,6 @@ def animate(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib import animation
-    from matplotlib.collections import EllipseCollection, LineCollection
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Circle, Patch
 
     out = check_output_file(Path(out), (".gif", ".mp4"), "out")
     suffix = out.suffix.lower()
@@ -81,17 +79,103 @@ def animate(
         raise ConfigError(f"every must be >= 1 (got {every})")
     if fps < 1:
         raise ConfigError(f"fps must be >= 1 (got {fps})")
-    if suffix == ".mp4" and not animation.writers.is_available("ffmpeg"):
-        raise ConfigError(
-            "writing .mp4 needs ffmpeg on PATH (not found); install ffmpeg or write a .gif"
-        )
     frames = record_frames(scenario, seed, every)
+    fig, artists, draw = _figure(scenario, frames, dpi)
+    tmp = out.with_name(out.stem + ".part" + suffix)
+    try:
+        writer = _Mp4Writer(tmp, fig, fps) if suffix == ".mp4" else _GifWriter(tmp, fps)
+        for image in _render(fig, artists, draw, len(frames["t"])):
+            writer.add(image)
+        writer.close()
+    finally:
+        plt.close(fig)
+    tmp.replace(out)
+    return out
+
+
+def _render(fig, artists, draw, count: int):
+    """Frames as (height, width, 3) uint8 arrays: the static figure is drawn once, then
+    each frame restores it and redraws only the artists that move (blitting)."""
+    for artist in artists:
+        artist.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    for i in range(count):
+        canvas.restore_region(background)
+        draw(i)
+        for artist in artists:
+            fig.draw_artist(artist)
+        yield np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+class _GifWriter:
+    """GIF through Pillow, on one adaptive palette of 64 colours (small files)."""
+
+    def __init__(self, path: Path, fps: int) -> None:
+        self.path, self.fps, self.images = path, fps, []
+
+    def add(self, image: np.ndarray) -> None:
+        from PIL import Image
+
+        picture = Image.fromarray(image)
+        if not self.images:
+            self.palette = picture.quantize(colors=64, method=Image.Quantize.MEDIANCUT)
+        self.images.append(picture.quantize(palette=self.palette, dither=Image.Dither.NONE))
+
+    def close(self) -> None:
+        first, *rest = self.images
+        first.save(
+            self.path,
+            format="GIF",
+            save_all=True,
+            append_images=rest,
+            duration=round(1000 / self.fps),
+            loop=0,
+            optimize=True,
+        )
+
+
+class _Mp4Writer:
+    """MP4 (H.264) through imageio-ffmpeg, whose wheel ships its own ffmpeg."""
+
+    def __init__(self, path: Path, fig, fps: int) -> None:
+        import imageio_ffmpeg
+
+        width, height = fig.canvas.get_width_height()
+        self.frames = imageio_ffmpeg.write_frames(
+            str(path),
+            (width, height),
+            fps=fps,
+            codec="libx264",
+            pix_fmt_out="yuv420p",
+            macro_block_size=1,
+            output_params=["-f", "mp4"],
+        )
+        self.frames.send(None)
+
+    def add(self, image: np.ndarray) -> None:
+        self.frames.send(np.ascontiguousarray(image))
+
+    def close(self) -> None:
+        self.frames.close()
+
+
+def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int):
+    """The figure, the artists that move, and the function that updates them to frame i."""
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import EllipseCollection, LineCollection
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle, Patch
+
     side = scenario.arena_side
     fig = plt.figure(figsize=(9, 5.2), dpi=dpi)
-    grid = fig.add_gridspec(2, 2, width_ratios=(1.2, 1))
+    grid = fig.add_gridspec(3, 2, width_ratios=(1.2, 1), height_ratios=(1, 1, 0.55))
     arena = fig.add_subplot(grid[:, 0])
     ax_aoi = fig.add_subplot(grid[0, 1])
     ax_err = fig.add_subplot(grid[1, 1])
+    ax_key = fig.add_subplot(grid[2, 1])
+    ax_key.axis("off")
     arena.set_xlim(0, side)
     arena.set_ylim(0, side)
     arena.set_aspect("equal")
@@ -136,7 +220,7 @@ def animate(
     (target,) = arena.plot([], [], marker="*", ms=14, color="#D55E00", zorder=4, ls="")
     sensing = Circle((0, 0), scenario.sense_radius, fill=False, lw=1.0, color="#D55E00")
     arena.add_patch(sensing)
-    arena.legend(
+    ax_key.legend(
         handles=[
             Line2D([], [], marker="*", ls="", color="#D55E00", ms=10, label="target"),
             Patch(
@@ -151,9 +235,10 @@ def animate(
             ),
             Line2D([], [], color="#009E73", label="encounter link"),
         ],
-        loc="lower right",
+        loc="center",
+        ncol=2,
         fontsize=7,
-        framealpha=0.8,
+        frameon=False,
     )
     clock = arena.text(
         0.02,
@@ -192,14 +277,6 @@ def animate(
         err_line.set_data(frames["t"][: i + 1], frames["error"][: i + 1])
         return robots, links, target, sensing, sensing_disks, clock, aoi_line, err_line
 
-    fig.tight_layout()  # once: constrained layout on every frame is slow
-    movie = animation.FuncAnimation(fig, draw, frames=len(frames["t"]), blit=False)
-    writer = (
-        animation.PillowWriter(fps=fps) if suffix == ".gif" else animation.FFMpegWriter(fps=fps)
-    )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.stem + ".part" + suffix)
-    movie.save(tmp, writer=writer)
-    plt.close(fig)
-    tmp.replace(out)
-    return out
+    fig.tight_layout()  # once, before the background is drawn
+    moving = [comm, sensing_disks, links, robots, target, sensing, clock, aoi_line, err_line]
+    return fig, moving, draw
