@@ -1,8 +1,8 @@
 """Every benchmark, one after another: ``python benchmarks/run_all.py [--quick]``.
 
 Prints the engine table (ns per robot-step), the factorial study's wall time and peak
-memory, the full reproduce wall time, and the animation's speed and size. ``--quick`` shortens the engine pass and runs
-``reproduce --quick``.
+memory, the full reproduce wall time, and the animation's speed and size. ``--quick``
+shortens the engine pass and runs ``reproduce --quick``.
 """
 
 from __future__ import annotations
