@@ -115,8 +115,16 @@ def run_command(
 
 
 @click.command("tracks")
-@click.argument("path", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--target-id", required=True, help="the id of the target's rows")
+@click.argument("path", type=click.Path(path_type=Path))
+@click.option("--target-id", default=None, help="CSV/Parquet: the id of the target's rows")
+@click.option(
+    "--robots",
+    "robot_patterns",
+    multiple=True,
+    help="bag: topics or TF frames of the robots, e.g. '/robot*/odom' (repeatable)",
+)
+@click.option("--target", "target_pattern", default=None, help="bag: the target's topic or frame")
+@click.option("--receive-time", is_flag=True, help="bag: use receive times, not the header stamps")
 @click.option(
     "--arena-side",
     type=FINITE,
@@ -130,14 +138,20 @@ def run_command(
 @friendly_errors()
 def tracks_command(
     path: Path,
-    target_id: str,
+    target_id: str | None,
+    robot_patterns: tuple[str, ...],
+    target_pattern: str | None,
+    receive_time: bool,
     arena_side: float | None,
     dt: float,
     seed: int,
     as_json: bool,
     **options: Any,
 ) -> None:
-    """Replay logged positions (t, id, x, y; CSV or Parquet) through sensing and exchange."""
+    """Replay logged positions (CSV, Parquet or a ROS bag) through sensing and exchange.
+
+    A CSV or Parquet file has columns t, id, x, y (s, m) and --target-id names the
+    target; a bag picks robots with --robots and the target with --target."""
     import pandas as pd
 
     from kinetrack.analysis.tables import replicate_summary
@@ -145,7 +159,17 @@ def tracks_command(
     from kinetrack.engine.simulate import scenario_record
 
     settings = given_flags(options)
-    scenario, result, tracks = analyze_tracks(path, target_id, settings, dt, arena_side, seed)
+    scenario, result, tracks = analyze_tracks(
+        path,
+        target_id,
+        settings,
+        dt,
+        arena_side,
+        seed,
+        robots=robot_patterns,
+        target=target_pattern,
+        receive_time=receive_time,
+    )
     records = pd.DataFrame([{**scenario_record(scenario), **result.metrics}])
     summary = replicate_summary(records)
     if as_json:

@@ -21,6 +21,7 @@ in the data (they set ``tau_fresh`` and X) and may be given instead.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -104,6 +105,11 @@ def read_tracks(path: str | Path) -> pd.DataFrame:
         raise
     except Exception as exc:  # parser errors differ; report them alike
         raise ConfigError(f"{name}: cannot read tracks: {exc}".replace("\n", " ")) from None
+    return check_tracks(frame, name)
+
+
+def check_tracks(frame: pd.DataFrame, name: str) -> pd.DataFrame:
+    """Check a track table (columns ``t, id, x, y``); one clear error per problem."""
     missing = [c for c in REQUIRED if c not in frame.columns]
     if missing:
         raise ConfigError(
@@ -227,19 +233,40 @@ def tracks_scenario(tracks: Tracks, settings: dict[str, Any], dt: float) -> Scen
 
 def analyze_tracks(
     path: str | Path,
-    target_id: str,
+    target_id: str | None,
     settings: dict[str, Any] | None = None,
     dt: float = 0.1,
     arena_side: float | None = None,
     seed: int = 2026,
+    *,
+    robots: Sequence[str] = (),
+    target: str | None = None,
+    receive_time: bool = False,
 ) -> tuple[Scenario, RunResult, Tracks]:
-    """Read, resample and replay a track file; return scenario, metrics and the tracks."""
+    """Read, resample and replay a track file or a ROS bag; return scenario, metrics and
+    the tracks.
+
+    A CSV or Parquet file names the target by ``target_id``; a bag (see
+    :mod:`kinetrack.design.bags`) chooses robots and target by the ``robots`` and
+    ``target`` patterns, with header stamps or, with ``receive_time``, receive times.
+    """
+    from kinetrack.design.bags import is_bag, read_bag
+
     if not dt > 0:
         raise ConfigError(f"dt must be > 0 (got {dt})")
     if arena_side is not None and not arena_side > 0:
         raise ConfigError(f"arena_side must be > 0 (got {arena_side})")
-    frame = read_tracks(path)
-    tracks = resample(frame, target_id, dt, arena_side, Path(path).name)
+    name = Path(path).name
+    if is_bag(path):
+        if target is None:
+            raise ConfigError(f"{name}: a bag needs --target PATTERN (the target's topic)")
+        frame, target_id = read_bag(path, robots, target, receive_time)
+        frame = check_tracks(frame, name)
+    else:
+        if target_id is None:
+            raise ConfigError(f"{name}: a track file needs --target-id (the target's id)")
+        frame = read_tracks(path)
+    tracks = resample(frame, target_id, dt, arena_side, name)
     scenario = tracks_scenario(tracks, dict(settings or {}), dt)
     return scenario, replay_run(scenario, tracks.replay, seed), tracks
 

@@ -1,0 +1,255 @@
+"""Robot logs as they are recorded: ROS 1 bags and ROS 2 bags (sqlite3 or MCAP), read with
+the pure-Python ``rosbags`` library (no ROS install), into the track table ``t, id, x, y``.
+
+Positions come from ``nav_msgs/Odometry`` (``pose.pose.position``),
+``geometry_msgs/PoseStamped`` (``pose.position``), ``geometry_msgs/PoseWithCovarianceStamped``
+(``pose.pose.position``) and ``tf2_msgs/TFMessage`` (each transform's translation, named by
+its ``child_frame_id``). Robots and the target are chosen by shell-style patterns
+(``/robot*/odom``) matched against topic names, and against TF frame names for TF topics.
+Times are the message headers' stamps, or the bag's receive times when asked, in seconds
+since the earliest selected sample (computed from integer nanoseconds).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from fnmatch import fnmatchcase
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from kinetrack.config import ConfigError
+
+POSE_TYPES = {
+    "nav_msgs/msg/Odometry": lambda m: m.pose.pose.position,
+    "geometry_msgs/msg/PoseStamped": lambda m: m.pose.position,
+    "geometry_msgs/msg/PoseWithCovarianceStamped": lambda m: m.pose.pose.position,
+}
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+SUPPORTED = (*POSE_TYPES, TF_TYPE)
+
+
+def is_bag(path: str | Path) -> bool:
+    """A ROS 1 bag (``.bag``), a ROS 2 bag folder (with ``metadata.yaml``), or one of its
+    storage files (``.db3``, ``.mcap``)."""
+    path = Path(path)
+    if path.is_dir():
+        return (path / "metadata.yaml").exists()
+    return path.suffix.lower() in (".bag", ".db3", ".mcap")
+
+
+def _bag_paths(path: Path) -> list[Path]:
+    if path.suffix.lower() in (".db3", ".mcap"):
+        return [path.parent]  # a ROS 2 storage file: the bag is its folder
+    return [path]
+
+
+def _stamp_ns(header) -> int:
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def read_bag(
+    path: str | Path,
+    robots: Sequence[str],
+    target: str,
+    receive_time: bool = False,
+) -> tuple[pd.DataFrame, str]:
+    """Read robot and target positions from a bag as a track table.
+
+    Parameters
+    ----------
+    path : a ``.bag`` file, a ROS 2 bag folder, or its ``.db3``/``.mcap`` file
+    robots : patterns for the robots' topics (or TF frames), e.g. ``["/robot*/odom"]``
+    target : pattern for the target's topic (or TF frame)
+    receive_time : use the bag's receive times instead of the header stamps
+
+    Returns
+    -------
+    (frame, target_id) : columns ``t`` [s since the first sample], ``id``, ``x``, ``y``
+    [m]; ``id`` is the topic (or TF frame) name, and ``target_id`` the target's.
+    """
+    from rosbags.highlevel import AnyReader, AnyReaderError
+    from rosbags.typesys import Stores, get_typestore
+
+    path = Path(path)
+    name = path.name
+    if not path.exists():
+        raise ConfigError(f"bag {str(path)!r} does not exist")
+    if not robots:
+        raise ConfigError(f"{name}: give the robots' topics or frames (--robots PATTERN)")
+    patterns = [*robots, target]
+    rows: list[tuple[int, str, float, float]] = []
+    matched = {p: False for p in patterns}
+
+    def role(ident: str) -> str | None:
+        if fnmatchcase(ident, target):
+            matched[target] = True
+            return "target"
+        for pattern in robots:
+            if fnmatchcase(ident, pattern):
+                matched[pattern] = True
+                return "robot"
+        return None
+
+    try:
+        reader = AnyReader(_bag_paths(path), default_typestore=get_typestore(Stores.LATEST))
+        reader.open()
+    except (AnyReaderError, OSError, ValueError) as exc:
+        raise ConfigError(f"{name}: cannot read the bag ({exc})".replace("\n", " ")) from None
+    try:
+        wanted = []
+        topics = sorted({c.topic for c in reader.connections})
+        for connection in reader.connections:
+            if connection.msgtype == TF_TYPE:
+                wanted.append(connection)
+            elif role(connection.topic) is not None:
+                if connection.msgtype not in POSE_TYPES:
+                    raise ConfigError(
+                        f"{name}: topic {connection.topic!r} has type {connection.msgtype}; "
+                        f"kinetrack reads {', '.join(SUPPORTED)}"
+                    )
+                wanted.append(connection)
+        for connection, received, raw in reader.messages(connections=wanted):
+            message = reader.deserialize(raw, connection.msgtype)
+            if connection.msgtype == TF_TYPE:
+                for transform in message.transforms:
+                    frame = transform.child_frame_id
+                    if role(frame) is None:
+                        continue
+                    when = received if receive_time else _stamp_ns(transform.header)
+                    point = transform.transform.translation
+                    rows.append((when, frame, float(point.x), float(point.y)))
+                continue
+            when = received if receive_time else _stamp_ns(message.header)
+            point = POSE_TYPES[connection.msgtype](message)
+            rows.append((when, connection.topic, float(point.x), float(point.y)))
+    finally:
+        reader.close()
+    shown = ", ".join(topics[:8]) + (" ..." if len(topics) > 8 else "")
+    if not matched[target]:
+        raise ConfigError(
+            f"{name}: the bag has no target: --target {target!r} matches no topic or TF "
+            f"frame (topics: {shown})"
+        )
+    for pattern in robots:
+        if not matched[pattern]:
+            raise ConfigError(
+                f"{name}: --robots {pattern!r} matches no topic or TF frame (topics: {shown})"
+            )
+    times = np.array([r[0] for r in rows], dtype=np.int64)
+    frame = pd.DataFrame(
+        {
+            "t": (times - times.min()) / 1e9,
+            "id": [r[1] for r in rows],
+            "x": [r[2] for r in rows],
+            "y": [r[3] for r in rows],
+        }
+    )
+    frame = frame.sort_values(["id", "t"], kind="stable").drop_duplicates(["id", "t"])
+    target_ids = sorted({i for i in frame["id"] if fnmatchcase(i, target)})
+    if len(target_ids) != 1:
+        raise ConfigError(
+            f"{name}: --target {target!r} must match one topic or frame (got {target_ids})"
+        )
+    return frame.reset_index(drop=True), target_ids[0]
+
+
+def write_bag(
+    path: str | Path,
+    times_ns: np.ndarray,
+    positions: dict[str, np.ndarray],
+    msgtype: str = "nav_msgs/msg/Odometry",
+    storage: str = "sqlite3",
+) -> Path:
+    """Write positions as a bag, one topic per id (or one ``/tf`` topic of frames): for
+    tests and examples. ``times_ns`` (steps,) integer nanoseconds; ``positions`` maps a
+    topic (or frame) to its (steps, 2) positions [m]; ``storage`` is ``ros1``, ``sqlite3``
+    or ``mcap``."""
+    from rosbags.rosbag1 import Writer as Writer1
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as Writer2
+    from rosbags.typesys import Stores, get_typestore
+
+    path = Path(path)
+    ros1 = storage == "ros1"
+    store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    types = store.types
+
+    def header(t: int, frame: str):
+        stamp = types["builtin_interfaces/msg/Time"](sec=t // 10**9, nanosec=t % 10**9)
+        fields = {"stamp": stamp, "frame_id": frame}
+        if ros1:
+            fields["seq"] = 0
+        return types["std_msgs/msg/Header"](**fields)
+
+    def pose(x: float, y: float):
+        point = types["geometry_msgs/msg/Point"](x=x, y=y, z=0.0)
+        turn = types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+        return types["geometry_msgs/msg/Pose"](position=point, orientation=turn)
+
+    def message(t: int, ident: str, x: float, y: float):
+        if msgtype == "nav_msgs/msg/Odometry":
+            zero = types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+            twist = types["geometry_msgs/msg/Twist"](linear=zero, angular=zero)
+            return types[msgtype](
+                header=header(t, "map"),
+                child_frame_id=ident,
+                pose=types["geometry_msgs/msg/PoseWithCovariance"](
+                    pose=pose(x, y), covariance=np.zeros(36)
+                ),
+                twist=types["geometry_msgs/msg/TwistWithCovariance"](
+                    twist=twist, covariance=np.zeros(36)
+                ),
+            )
+        if msgtype == "geometry_msgs/msg/PoseStamped":
+            return types[msgtype](header=header(t, "map"), pose=pose(x, y))
+        if msgtype == "geometry_msgs/msg/PoseWithCovarianceStamped":
+            return types[msgtype](
+                header=header(t, "map"),
+                pose=types["geometry_msgs/msg/PoseWithCovariance"](
+                    pose=pose(x, y), covariance=np.zeros(36)
+                ),
+            )
+        raise ConfigError(f"msgtype must be one of {', '.join(SUPPORTED)} (got {msgtype!r})")
+
+    def serialize(value, typename: str):
+        return (
+            store.serialize_ros1(value, typename) if ros1 else store.serialize_cdr(value, typename)
+        )
+
+    if ros1:
+        writer = Writer1(path)
+    else:
+        plugin = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}[storage]
+        writer = Writer2(path, version=9, storage_plugin=plugin)
+    with writer:
+        if msgtype == TF_TYPE:
+            connection = writer.add_connection("/tf", TF_TYPE, typestore=store)
+            for k, t in enumerate(int(v) for v in times_ns):
+                transforms = []
+                for ident, xy in positions.items():
+                    move = types["geometry_msgs/msg/Vector3"](
+                        x=float(xy[k, 0]), y=float(xy[k, 1]), z=0.0
+                    )
+                    turn = types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+                    transforms.append(
+                        types["geometry_msgs/msg/TransformStamped"](
+                            header=header(t, "map"),
+                            child_frame_id=ident,
+                            transform=types["geometry_msgs/msg/Transform"](
+                                translation=move, rotation=turn
+                            ),
+                        )
+                    )
+                value = types[TF_TYPE](transforms=transforms)
+                writer.write(connection, t, serialize(value, TF_TYPE))
+            return path
+        connections = {
+            ident: writer.add_connection(ident, msgtype, typestore=store) for ident in positions
+        }
+        for k, t in enumerate(int(v) for v in times_ns):
+            for ident, xy in positions.items():
+                value = message(t, ident, float(xy[k, 0]), float(xy[k, 1]))
+                writer.write(connections[ident], t, serialize(value, msgtype))
+    return path
