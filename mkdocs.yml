@@ -1,0 +1,42 @@
+site_name: kinetrack
+site_description: Encounter-based information propagation in multi-robot target tracking
+strict: true
+theme:
+  name: material
+  features:
+    - content.code.copy
+    - navigation.sections
+nav:
+  - Getting started: index.md
+  - The model: model.md
+  - How-to:
+      - Design a team for a target error: howto/design-a-team.md
+      - Import your robots' logs: howto/import-logs.md
+      - Run a study on a Dask cluster: howto/dask-cluster.md
+      - Read results with pandas, polars or DuckDB: howto/read-results.md
+      - Reproduce the paper: howto/reproduce.md
+  - Command line: cli.md
+  - Python API: api.md
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+  - mkdocs-click
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            heading_level: 3
+            merge_init_into_class: true
