@@ -99,42 +99,34 @@ def design(
     search = _Search(scenario, vary, replicates, seed, target_error, low, high, direction)
     answer = search.run(found)
     which = "smallest" if direction > 0 else "largest"
+    below = above = None
     if answer is None:
-        best = search.best()
+        chosen = search.best()
         message = (
             f"no {vary} in [{low:g}, {high:g}] reaches error <= {target_error:g} with "
-            f"{CONFIDENCE:.0%} confidence: the best value tried, {best['value']:g}, simulates "
-            f"to {best['error']:.4f} +- {best['error_se']:.4f}"
+            f"{CONFIDENCE:.0%} confidence: the best value tried, {chosen['value']:g}, "
+            f"simulates to {chosen['error']:.4f} +- {chosen['error_se']:.4f}"
         )
         if found is not None:
             message = (
                 f"the surrogate suggests {vary} = {found:g}, but simulation does not reach it; "
                 + message
             )
-        return DesignResult(
-            vary,
-            target_error,
-            (low, high),
-            found,
-            found_error,
-            None,
-            best["error"],
-            best["error_se"],
-            search.tried(),
-            message,
-            upper_bound=best["upper"],
+    else:
+        chosen = search.results[answer]
+        below, above = search.neighbours(answer)
+        message = (
+            f"{which} {vary} reaching error <= {target_error:g} with {CONFIDENCE:.0%} "
+            f"confidence: {answer:g} (simulated {chosen['error']:.4f} +- "
+            f"{chosen['error_se']:.4f}, upper bound {chosen['upper']:.4f}, {replicates} "
+            "replicates on common seeds)"
         )
-    chosen = search.results[answer]
-    below, above = search.neighbours(answer)
-    message = (
-        f"{which} {vary} reaching error <= {target_error:g} with {CONFIDENCE:.0%} confidence: "
-        f"{answer:g} (simulated {chosen['error']:.4f} +- {chosen['error_se']:.4f}, upper "
-        f"bound {chosen['upper']:.4f}, {replicates} replicates on common seeds)"
-    )
-    if below is not None:
-        message += f"; {below['value']:g} gives {below['error']:.4f} (bound {below['upper']:.4f})"
-    if found is None:
-        message += "; the surrogate found no value, simulation did"
+        if below is not None:
+            message += (
+                f"; {below['value']:g} gives {below['error']:.4f} (bound {below['upper']:.4f})"
+            )
+        if found is None:
+            message += "; the surrogate found no value, simulation did"
     return DesignResult(
         vary,
         target_error,

@@ -262,6 +262,9 @@ class StudyStopped(KeyboardInterrupt):
         self.directory: Path | None = None
 
     def describe(self) -> str:
+        if self.directory is None:  # stopped before or after the runs themselves
+            name = signal.Signals(self.signum).name
+            return f"stopped by {name}; every finished run is saved: the same command resumes"
         return (
             f"stopped by {signal.Signals(self.signum).name}: {self.saved} of {self.total} runs "
             f"are saved in {self.directory}; run the same command again to resume"
