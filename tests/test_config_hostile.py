@@ -332,3 +332,27 @@ def test_read_only_store_is_refused(tmp_path, small_study, cli, monkeypatch):
     code, _, err = cli("reproduce", "--out", tmp_path / "report")
     assert code == 2 and "cannot be written" in err
     assert sorted(p.name for p in (store / "parts").iterdir()) == before
+
+
+def test_long_values_are_cut_so_the_message_stays_readable():
+    with pytest.raises(ConfigError) as info:
+        make_scenario({"n_robots": "9" * 5000})
+    assert len(str(info.value)) < 200 and "(5000 characters)" in str(info.value)
+    with pytest.raises(ConfigError) as info:
+        make_scenario({"protocol": "x" * 500})
+    assert len(str(info.value)) < 250 and "must be one of" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("data", "needle"),
+    [
+        ({"protocols": "pairwise"}, "protocols must be a list (got 'pairwise')"),
+        ({"name": 5}, "name must be non-empty text (got 5)"),
+        ({"name": ""}, "name must be non-empty text"),
+        ({"grid": {"n_robots": 5}}, "grid.n_robots must be a non-empty list"),
+    ],
+)
+def test_study_values_of_the_wrong_kind(data, needle):
+    with pytest.raises(ConfigError) as info:
+        make_study(data)
+    assert needle in str(info.value)

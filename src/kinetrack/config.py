@@ -271,26 +271,41 @@ def describe_validation_error(
     if kind == "literal_error":
         allowed = ctx.get("expected", "")
         options = _literal_options(allowed)
-        return f"{name} must be one of {allowed} (got {shown}){_nearest(got, options)}"
+        return f"{name} must be one of {allowed} (got {shown}){_nearest(str(got)[:100], options)}"
     if kind == "value_error":
         msg = str(ctx.get("error", err["msg"]))
         return f"{where}{msg}" if where else msg
-    if kind in ("int_parsing", "int_from_float", "int_type"):
+    if kind in ("int_parsing", "int_from_float", "int_type", "int_parsing_size"):
         return f"{name} must be a whole number (got {shown})"
+    if kind in ("tuple_type", "list_type"):
+        return f"{name} must be a list (got {shown})"
+    if kind in ("string_type", "string_too_short"):
+        return f"{name} must be non-empty text (got {shown})"
+    if kind in ("dict_type", "model_type"):
+        return f"{name} must be a table (got {shown})"
     if kind in ("float_parsing", "float_type", "finite_number"):
         return f"{name} must be a finite number (got {shown})"
     return f"{name}: {err['msg']} (got {shown})"
 
 
+SHOWN_CHARACTERS = 60
+
+
 def _show(value: Any) -> str:
-    """A given value as the user typed it: numbers bare, other text quoted."""
+    """A given value as the user typed it (numbers bare, other text quoted), cut to
+    ``SHOWN_CHARACTERS`` so that a message stays one readable line."""
     if isinstance(value, str):
         try:
             float(value)
         except ValueError:
-            return repr(value)
-        return value
-    return repr(value)
+            text = repr(value)
+        else:
+            text = value
+    else:
+        text = repr(value)
+    if len(text) > SHOWN_CHARACTERS:
+        text = f"{text[: SHOWN_CHARACTERS - 10]}... ({len(text)} characters)"
+    return text
 
 
 def _literal_options(expected: str) -> list[str]:

@@ -92,8 +92,10 @@ def read_tracks(path: str | Path) -> pd.DataFrame:
     """Read and check a track file (CSV or Parquet); one clear error per problem."""
     path = Path(path)
     name = path.name
-    if not path.is_file():
+    if not path.exists():
         raise ConfigError(f"track file {str(path)!r} does not exist")
+    if not path.is_file():
+        raise ConfigError(f"track file {str(path)!r} is not a file")
     try:
         if path.suffix.lower() in (".parquet", ".pq"):
             frame = pd.read_parquet(path)
