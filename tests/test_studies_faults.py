@@ -319,3 +319,38 @@ def test_damaged_study_json_is_one_clear_error(small_study, tmp_path, cli):
     code, _, err = cli("analyze", out, "--out", tmp_path / "r")
     assert code == 2 and "study.json is damaged" in err
     shutil.rmtree(out / "parts")  # what the message says to do is enough to start afresh
+
+
+def test_a_full_disk_is_one_clear_error_and_the_study_resumes(
+    reference_table, small_study, tmp_path, monkeypatch, cli
+):
+    import errno
+
+    from kinetrack.studies import store as store_module
+
+    real = store_module.pq.write_table
+
+    def full_after(writes: int):
+        calls = {"n": 0}
+
+        def write(table, where, **kwargs):
+            calls["n"] += 1
+            if calls["n"] > writes:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            return real(table, where, **kwargs)
+
+        return write
+
+    out = tmp_path / "store"
+    monkeypatch.setattr(store_module.pq, "write_table", full_after(2))
+    with pytest.raises(ConfigError, match=r"cannot write a part of \d+ finished runs"):
+        run_study(small_study, out, workers=1, progress=False, batch_size=10)
+    assert len(list((out / "parts").glob("*.parquet"))) == 2
+    assert not list((out / "parts").glob("*.tmp"))  # nothing half-written looks complete
+    monkeypatch.setattr(store_module.pq, "write_table", full_after(1))  # the part, not results
+    code, _, err = cli("study", "run", small_study, "--out", out, "--workers", "1", "--quiet")
+    assert code == 2 and err.count("\n") == 1
+    assert "No space left on device" in err and "run the same command to finish" in err
+    monkeypatch.setattr(store_module.pq, "write_table", real)
+    resumed = run_study(small_study, out, workers=1, progress=False)
+    pd.testing.assert_frame_equal(reference_table, resumed)

@@ -51,9 +51,13 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
 
 def _atomic_write_table(path: Path, frame: pd.DataFrame) -> None:
     tmp = path.with_name(path.name + ".tmp")
-    pq.write_table(pa.Table.from_pandas(frame, preserve_index=False), tmp)
-    with open(tmp, "rb") as handle:
-        os.fsync(handle.fileno())
+    try:
+        pq.write_table(pa.Table.from_pandas(frame, preserve_index=False), tmp)
+        with open(tmp, "rb") as handle:
+            os.fsync(handle.fileno())
+    except OSError:
+        tmp.unlink(missing_ok=True)  # a half-written file is never left to look complete
+        raise
     os.replace(tmp, path)
 
 
@@ -165,13 +169,29 @@ class ResultStore:
             return
         frame = pd.DataFrame(records)
         path = self.parts / f"part-{self._next_part:06d}.parquet"
-        _atomic_write_table(path, frame)
+        try:
+            _atomic_write_table(path, frame)
+        except OSError as exc:
+            raise ConfigError(
+                f"directory {str(self.directory)!r}: cannot write a part of {len(records)} "
+                f"finished runs ({exc.strerror or exc}); the parts written before are intact: "
+                "make room and run the same command to resume (those runs are computed again)",
+                param="directory",
+            ) from None
         self._next_part += 1
 
     def finalize(self) -> pd.DataFrame:
         """Write ``results.parquet`` (every run, sorted) and return it."""
         frame = read_parts(self.directory)
-        _atomic_write_table(self.directory / RESULTS_FILE, frame)
+        try:
+            _atomic_write_table(self.directory / RESULTS_FILE, frame)
+        except OSError as exc:
+            raise ConfigError(
+                f"directory {str(self.directory)!r}: cannot write {RESULTS_FILE} "
+                f"({exc.strerror or exc}); every run is saved in {PARTS_DIR}/: make room and "
+                "run the same command to finish",
+                param="directory",
+            ) from None
         return frame
 
     def done_ids(self) -> list[str]:
