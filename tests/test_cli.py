@@ -139,3 +139,19 @@ def test_first_progress_line_does_not_guess_an_eta(monkeypatch):
     first, second = stream.getvalue().splitlines()
     assert "ETA after the next results" in first
     assert "10.0 runs/s" in second and "ETA 8 s" in second
+
+
+def test_a_write_that_fails_late_is_one_line(cli, tmp_path, monkeypatch):
+    """A disk that fills after the checks (here: the series write fails) gives one line."""
+    import errno
+
+    from kinetrack import outputs
+
+    def full(frame, path):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(outputs, "write_csv", full)
+    code, _, err = cli(
+        "run", "--duration", "1", "--replicates", "1", "--series", tmp_path / "s.csv"
+    )
+    assert code == 2 and err.count("\n") == 1 and "No space left on device" in err

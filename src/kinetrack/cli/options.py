@@ -195,6 +195,10 @@ def friendly_errors(flags: dict[str, str] | None = None) -> Callable:
                     message = names[exc.param] + message[len(exc.param) :]
                 click.echo(f"error: {message}", err=True)
                 sys.exit(2)
+            except OSError as exc:  # the machine, not the input: a full disk, a lost mount
+                where = f"{exc.filename}: " if exc.filename else ""
+                click.echo(f"error: {where}{exc.strerror or exc}", err=True)
+                sys.exit(2)
 
         return wrapper
 
