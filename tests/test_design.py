@@ -35,15 +35,18 @@ def test_finite_box_factor_against_monte_carlo(seed):
     a, b = rng.random((2, 4_000_000, 2))
     d = np.linalg.norm(a - b, axis=1)
     r, width = 0.2, 0.01
-    density = ((d > r - width / 2) & (d < r + width / 2)).mean() / width
-    assert density / (2 * math.pi * r) == pytest.approx(theory.finite_box_factor(r, 1.0), rel=0.03)
+    share = ((d > r - width / 2) & (d < r + width / 2)).mean()
+    se = math.sqrt(share * (1 - share) / d.size)  # binomial standard error of the share
+    expected = theory.finite_box_factor(r, 1.0) * 2 * math.pi * r * width
+    assert abs(share - expected) <= 4 * se
 
 
 def test_per_robot_rate_against_simulation(seed):
     sc = make_scenario(n_robots=150, arena_side=800.0, comm_radius=8.0, steady_fraction=1.0)
-    df = simulate(sc, replicates=4, seed=seed)
+    df = simulate(sc, replicates=8, seed=seed)
     predicted = theory.per_robot_encounter_rate(150, 2.0, 8.0, 800.0)
-    assert df["encounter_rate"].mean() == pytest.approx(predicted, rel=0.10)
+    se = df["encounter_rate"].std(ddof=1) / math.sqrt(len(df))
+    assert abs(df["encounter_rate"].mean() - predicted) <= 4 * se
     assert theory.ideal_aoi(2.0, 10.0, 1.0) == pytest.approx(math.pi**2 * 10 / 16)
 
 

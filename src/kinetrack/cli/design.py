@@ -128,11 +128,21 @@ def design_command(
             f"surrogate: no {vary} in [{result.allowed_range[0]:g}, "
             f"{result.allowed_range[1]:g}] reaches {target_error:g}"
         )
+    click.echo(f"simulated on common seeds ({replicates} replicates each):")
     for sim in result.simulations:
+        verdict = "meets" if sim["upper"] <= target_error else "misses"
         click.echo(
-            f"  simulated {vary} = {sim['value']:g}: error {sim['error']:.4f} +- "
-            f"{sim['error_se']:.4f}"
+            f"  {vary} = {sim['value']:g}: error {sim['error']:.4f} +- {sim['error_se']:.4f}, "
+            f"90% upper bound {sim['upper']:.4f} ({verdict})"
         )
+    if result.confirmed_value is not None:
+        sides = [
+            f"{label} {side['value']:g} (bound {side['upper']:.4f})"
+            for label, side in (("below:", result.below), ("beyond:", result.above))
+            if side is not None
+        ]
+        if sides:
+            click.echo("either side: " + ", ".join(sides))
     click.echo(result.message)
 
 
