@@ -344,3 +344,18 @@ def test_tracks_messages_show_values_plainly(tmp_path, cli):
     path.write_text("t,id,x,y\n0,a,nan,1\n1,a,2,2\n")
     code, _, err = cli("tracks", path, "--target-id", "a")
     assert code == 2 and "has nan" in err and "np." not in err
+
+
+def test_tracks_refuse_boolean_columns(tmp_path, cli):
+    path = tmp_path / "bools.csv"
+    path.write_text("t,id,x,y\n0,a,True,1\n1,a,False,2\n")
+    code, _, err = cli("tracks", path, "--target-id", "a")
+    assert code == 2 and "column 'x' must hold numbers, not booleans" in err
+
+
+def test_tracks_too_long_for_memory_are_refused(tmp_path, cli):
+    path = tmp_path / "long.csv"
+    rows = [f"{t},{i},1,1" for i in "abc" for t in (0, 1e10)]
+    path.write_text("t,id,x,y\n" + "\n".join(rows) + "\n")
+    code, _, err = cli("tracks", path, "--target-id", "a")
+    assert code == 2 and "needs about" in err and "--dt" in err

@@ -31,6 +31,7 @@ import pandas as pd
 
 from kinetrack.config import ConfigError, Scenario, make_scenario
 from kinetrack.engine.simulate import Replay, RunResult, replay_run
+from kinetrack.memory import require_memory
 
 REQUIRED = ("t", "id", "x", "y")
 DERIVED_FIELDS = ("n_robots", "duration", "robot_motion", "target_motion", "turn_noise", "dt")
@@ -121,6 +122,8 @@ def check_tracks(frame: pd.DataFrame, name: str) -> pd.DataFrame:
     frame = frame[list(REQUIRED)].copy()
     frame["t"] = _seconds(frame["t"], name)
     for column in ("t", "x", "y"):
+        if pd.api.types.is_bool_dtype(frame[column]):
+            raise ConfigError(f"{name}: column '{column}' must hold numbers, not booleans")
         values = pd.to_numeric(frame[column], errors="coerce")
         bad = values.isna() | ~np.isfinite(values.to_numpy(float, na_value=np.nan))
         if bad.any():
@@ -170,6 +173,11 @@ def resample(
             f"{name}: the tracks share less than one step of dt={dt:g} s "
             f"(common span {max(0.0, end - start):g} s)"
         )
+    require_memory(
+        f"{name}: {len(robots) + 1} tracks on {steps + 1} samples of dt={dt:g} s",
+        (steps + 1) * (len(robots) + 1) * 16 * 4,  # positions on the grid, clipped copies
+        "use a larger --dt or a shorter log",
+    )
     times = start + np.arange(steps + 1) * dt
 
     def on_grid(ident: str) -> np.ndarray:
