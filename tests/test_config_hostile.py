@@ -356,3 +356,18 @@ def test_study_values_of_the_wrong_kind(data, needle):
     with pytest.raises(ConfigError) as info:
         make_study(data)
     assert needle in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "data",
+    [
+        {"base": {"protocol": "flood"}},
+        {"grid": {"protocol": ["flood", "none"]}},
+        {"conditions": [{"protocol": "oracle"}]},
+    ],
+)
+def test_protocol_inside_conditions_is_refused_not_ignored(data):
+    """The study's protocols list sets each run's protocol; one given elsewhere would be
+    silently overridden, so it is refused."""
+    with pytest.raises(ConfigError, match="protocol is set by the study's protocols list"):
+        make_study({"name": "p", **data})

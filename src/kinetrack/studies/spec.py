@@ -267,6 +267,14 @@ def _check_scenario_keys(data: dict[str, Any], where: str) -> None:
                 f"{where}{table} must be a table of scenario fields (got {mapping!r})"
             )
         for key, value in mapping.items():
+            if key == "protocol":
+                raise ConfigError(
+                    f"{where}{table}: protocol is set by the study's protocols list "
+                    f"(got protocol in {table}); list it there, e.g. protocols = [{value!r}]"
+                    if not isinstance(value, list)
+                    else f"{where}{table}: protocol is set by the study's protocols list; "
+                    f"use protocols = {value!r}"
+                )
             if key not in FIELD_NAMES:
                 raise ConfigError(
                     f"{where}{table}: unknown scenario field '{key}'{_nearest(key, FIELD_NAMES)}"
