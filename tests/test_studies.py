@@ -68,7 +68,8 @@ def test_bundled_studies_parse_with_right_sizes():
             "[sweeps]\ncomm_radius = [5, -1]\n",
             "sweep.comm_radius: comm_radius must be > 0 (got -1)",
         ),
-        ("[[conditions]]\nprotocol = 'x'\n", "protocol must be one of"),
+        ("[[conditions]]\nprotocol = 'x'\n", "protocol is set by the study's protocols list"),
+        ("protocols = ['x']\n", "protocols must be among"),
         ("seed = = 1\n", "cannot parse TOML"),
     ],
 )
