@@ -213,32 +213,12 @@ def test_a_huge_grid_with_a_bad_corner_is_refused_before_running():
         make_study({"name": "bad", "grid": grid})
 
 
-@pytest.mark.parametrize(
-    ("text", "needle"),
-    [
-        ('name = "x"\nconditions = 5\n', "conditions must be a list of tables"),
-        ('name = "x"\nconditions = [5]\n', "conditions[0] must be a table"),
-        ('name = "x"\nbase = 5\n', "base must be a table"),
-        ('name = "x"\nseed = true\n', "seed must be a whole number, not a boolean"),
-        ('name = "x"\nreplicates = true\n', "replicates must be a whole number, not a boolean"),
-        ('name = "x"\nseed = 9223372036854775807\n[base]\nduration = 1.0\n', None),
-        ('name = "x"\n[grid]\ncomm_radius = [true]\n', "not a boolean"),
-        ('name = "x"\n[sweeps]\ncomm_radius = [inf]\n', "finite number"),
-        ('name = "factorial"\n[grid]\nn_robots = [5]\n', "belongs to a bundled study"),
-    ],
-)
-def test_bad_study_files(tmp_path, text, needle):
+def test_the_largest_seed_in_a_study_file(tmp_path):
     from kinetrack.studies.catalog import get_study
 
     path = tmp_path / "study.toml"
-    path.write_text(text)
-    if needle is None:
-        assert get_study(path).seed == 2**63 - 1
-        return
-    with pytest.raises(ConfigError) as info:
-        get_study(path)
-    assert needle in str(info.value)
-    assert_one_line(info.value)
+    path.write_text('name = "x"\nseed = 9223372036854775807\n[base]\nduration = 1.0\n')
+    assert get_study(path).seed == 2**63 - 1
 
 
 @pytest.mark.parametrize(

@@ -71,14 +71,23 @@ def test_bundled_studies_parse_with_right_sizes():
         ("[[conditions]]\nprotocol = 'x'\n", "protocol is set by the study's protocols list"),
         ("protocols = ['x']\n", "protocols must be among"),
         ("seed = = 1\n", "cannot parse TOML"),
+        ("conditions = 5\n", "conditions must be a list of tables"),
+        ("conditions = [5]\n", "conditions[0] must be a table"),
+        ("base = 5\n", "base must be a table"),
+        ("seed = true\n", "seed must be a whole number, not a boolean"),
+        ("replicates = true\n", "replicates must be a whole number, not a boolean"),
+        ("[grid]\ncomm_radius = [true]\n", "not a boolean"),
+        ("[sweeps]\ncomm_radius = [inf]\n", "finite number"),
+        ('name = "factorial"\n[grid]\nn_robots = [5]\n', "belongs to a bundled study"),
     ],
 )
 def test_bad_study_files(tmp_path, text, needle):
     path = tmp_path / "bad.toml"
     path.write_text(text)
     with pytest.raises(ConfigError) as info:
-        load_study(path)
-    assert needle in str(info.value) and str(info.value).startswith("bad.toml: ")
+        get_study(path)
+    message = str(info.value)
+    assert needle in message and message.startswith("bad.toml: ") and "\n" not in message
 
 
 def test_unknown_study_name_suggests():
