@@ -30,23 +30,6 @@ TargetMotion = Literal[TARGET_MOTIONS]
 Protocol = Literal[PROTOCOLS]
 Prior = Literal[PRIORS]
 Estimator = Literal[ESTIMATORS]
-NUMERIC_FIELDS = frozenset(
-    {
-        "n_robots",
-        "arena_side",
-        "comm_radius",
-        "sense_radius",
-        "robot_speed",
-        "target_speed",
-        "dt",
-        "duration",
-        "turn_noise",
-        "uninformed_error",
-        "obs_noise",
-        "steady_fraction",
-        "tau_fresh",
-    }
-)
 
 
 SEED_LIMIT = 2**63
@@ -199,6 +182,12 @@ class Scenario(BaseModel):
 
 
 FIELD_NAMES: tuple[str, ...] = tuple(Scenario.model_fields)
+NUMERIC_FIELDS = frozenset(
+    name
+    for name, info in Scenario.model_fields.items()
+    if info.annotation in (int, float, float | None)
+)
+"""Fields that hold numbers (a boolean given for one is refused)."""
 TRACK_SETTINGS: tuple[str, ...] = (
     "comm_radius",
     "sense_radius",
@@ -325,9 +314,6 @@ def make_scenario(
         Prefix for messages (for example ``"study.toml: base."``).
     """
     data = {**(values or {}), **kwargs}
-    for key, value in data.items():
-        if isinstance(value, float) and not math.isfinite(value):
-            raise ConfigError(f"{where}{key} must be a finite number (got {value!r})")
     try:
         return Scenario(**data)
     except ValidationError as exc:
