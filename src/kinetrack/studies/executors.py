@@ -55,22 +55,24 @@ class LocalExecutor:
             self.workers, mp_context=context, initializer=worker_init, initargs=(os.getpid(),)
         )
         pending: set = set()
+        ready: list = []  # finished, not yet handed to the caller
         try:
             in_flight = 4 * self.workers
             for task in tasks:
                 pending.add(pool.submit(func, task))
                 if len(pending) >= in_flight:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    for future in done:
-                        yield future.result()
+                    ready += done
+                    while ready:
+                        yield ready.pop().result()
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    yield future.result()
+                ready += done
+                while ready:
+                    yield ready.pop().result()
         except BaseException:
-            self.leftovers = [
-                f.result() for f in pending if f.done() and not f.cancelled() and not f.exception()
-            ]
+            finished = ready + [f for f in pending if f.done() and not f.cancelled()]
+            self.leftovers = [f.result() for f in finished if f.exception() is None]
             _terminate(pool)
             raise
         pool.shutdown(wait=True)
