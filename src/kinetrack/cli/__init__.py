@@ -6,6 +6,7 @@ Bad input anywhere gives one line ``error: ...`` on stderr and exit status 2, no
 
 from __future__ import annotations
 
+import os
 import sys
 
 import click
@@ -88,6 +89,11 @@ def main(argv: list[str] | None = None) -> None:
             sys.exit(128 + stop.signum)
         click.echo("interrupted", err=True)
         sys.exit(130)
+    except BrokenPipeError:
+        # The reader (`| head`) is gone: stop quietly, as command-line tools do.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        sys.exit(141)
     except EngineError as exc:
         click.echo(f"error: {exc} (a kinetrack bug: please report it)", err=True)
         sys.exit(1)

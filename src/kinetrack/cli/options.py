@@ -195,6 +195,8 @@ def friendly_errors(flags: dict[str, str] | None = None) -> Callable:
                     message = names[exc.param] + message[len(exc.param) :]
                 click.echo(f"error: {message}", err=True)
                 sys.exit(2)
+            except BrokenPipeError:
+                raise  # a reader such as `head` closed the pipe: not an error to report
             except OSError as exc:  # the machine, not the input: a full disk, a lost mount
                 where = f"{exc.filename}: " if exc.filename else ""
                 click.echo(f"error: {where}{exc.strerror or exc}", err=True)

@@ -58,16 +58,8 @@ def save_table(report: Report, section: Section, name: str, table: pd.DataFrame)
 
 def save_figure(report: Report, section: Section, fig, name: str) -> None:
     """Write ``figures/NAME.png`` and ``.svg``; a partial section's figures say so."""
-    if section.partial:
-        fig.text(
-            0.5,
-            0.995,
-            f"PARTIAL DATA: {section.partial}",
-            ha="center",
-            va="top",
-            color="#D55E00",
-            fontsize=9,
-        )
+    if section.partial:  # a figure title, so the layout makes room for it
+        fig.suptitle(f"PARTIAL DATA: {section.partial}", color="#D55E00", fontsize=9)
     paths = plots.save(fig, report.out / FIGURES / name)
     report.files += paths
     section.figures.append(paths[0])
