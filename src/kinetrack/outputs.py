@@ -43,18 +43,21 @@ def check_output_file(path: Path, suffixes: tuple[str, ...], param: str) -> Path
 
 
 def check_claimable(
-    out: Path, marker: str, what: str, param: str = "directory", leftovers: tuple[str, ...] = ()
+    out: Path,
+    marker: str,
+    what: str,
+    param: str = "directory",
+    leftovers: dict[str, str] | None = None,
 ) -> None:
     """Refuse ``out`` unless it is missing, empty, or ours: it holds ``marker``. Entries
-    named in ``leftovers`` (empty folders, lock files a first attempt left) do not count."""
+    named in ``leftovers`` (``{name: "folder" | "file"}``: an empty folder or a lock file
+    that a first attempt left) do not count."""
     if out.exists() and not out.is_dir():
         raise ConfigError(f"{param} {str(out)!r} exists and is not a directory", param=param)
     if not out.exists() or (out / marker).exists():
         return
     try:
-        foreign = [
-            p for p in out.iterdir() if p.name not in leftovers or (p.is_dir() and any(p.iterdir()))
-        ]
+        foreign = [p for p in out.iterdir() if not _leftover(p, leftovers or {})]
     except OSError as exc:
         raise ConfigError(
             f"{param} {str(out)!r} cannot be read ({exc.strerror})", param=param
@@ -65,6 +68,14 @@ def check_claimable(
             "choose a new or empty one (nothing was written)",
             param=param,
         )
+
+
+def _leftover(entry: Path, leftovers: dict[str, str]) -> bool:
+    """An entry a first attempt may leave: an empty ``"folder"`` or a ``"file"``, by name."""
+    kind = leftovers.get(entry.name)
+    if kind == "folder":
+        return entry.is_dir() and not any(entry.iterdir())
+    return kind == "file" and entry.is_file()
 
 
 def claim_directory(out: str | Path, marker: str, what: str, param: str = "directory") -> Path:

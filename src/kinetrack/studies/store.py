@@ -125,7 +125,8 @@ class ResultStore:
             raise
 
     def _check_claimable(self) -> None:
-        check_claimable(self.directory, STUDY_FILE, "study store", leftovers=(LOCK_FILE, PARTS_DIR))
+        leftovers = {LOCK_FILE: "file", PARTS_DIR: "folder"}
+        check_claimable(self.directory, STUDY_FILE, "study store", leftovers=leftovers)
 
     def saved_study(self) -> Study:
         """The study definition saved in the directory."""
