@@ -351,3 +351,43 @@ def test_protocol_inside_conditions_is_refused_not_ignored(data):
     silently overridden, so it is refused."""
     with pytest.raises(ConfigError, match="protocol is set by the study's protocols list"):
         make_study({"name": "p", **data})
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(values=st.dictionaries(st.sampled_from(FIELD_NAMES), HOSTILE, min_size=2, max_size=4))
+def test_several_hostile_fields_at_once(values):
+    try:
+        scenario = make_scenario(values)
+    except ConfigError as exc:
+        assert_one_line(exc)
+        return
+    assert math.isfinite(scenario.coverage) and scenario.n_steps >= 1
+
+
+FLAG_TEXT = st.one_of(
+    st.sampled_from(["inf", "-inf", "nan", "true", "1e400", "-1", "0", "1e-320", "", "x"]),
+    st.floats(allow_nan=False, allow_infinity=False).map(repr),
+    st.integers(-(10**20), 10**20).map(str),
+)
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(field=st.sampled_from(FIELD_NAMES), text=FLAG_TEXT)
+def test_every_flag_gives_a_run_or_one_line_exit_2(field, text):
+    from kinetrack.cli import main
+
+    flag = "--" + field.replace("_", "-")
+    base = {"--duration": "2", "--n-robots": "6"}
+    base.pop(flag, None)
+    args = ["run", "--replicates", "1", *[a for pair in base.items() for a in pair], flag, text]
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        with pytest.raises(SystemExit) as info:
+            main(args)
+    code = info.value.code
+    assert code in (0, 2), (args, err.getvalue())
+    if code == 2:
+        assert err.getvalue().count("\n") == 1 and "Traceback" not in err.getvalue()
