@@ -26,20 +26,6 @@ ACC_ONSETS = 8  # encounter onsets counted at window steps
 ACC_STEPS = 9  # window steps measured
 ACC_SIZE = 10
 
-METRIC_NAMES: tuple[str, ...] = (
-    "error",
-    "error_informed",
-    "aoi",
-    "aoi_informed",
-    "informed_fraction",
-    "fresh_fraction",
-    "neighbors",
-    "encounter_rate",
-    "pair_encounter_rate",
-    "coverage",
-    "staleness",
-)
-SERIES_NAMES: tuple[str, ...] = ("aoi", "error", "informed_fraction")
 METRIC_UNITS: dict[str, str] = {
     "error": "d_max",
     "error_informed": "d_max",
@@ -54,8 +40,12 @@ METRIC_UNITS: dict[str, str] = {
     "staleness": "1",
     "onsets": "onsets",
 }
-"""Unit of every metric ("1": dimensionless; d_max: fractions of the arena diagonal).
-The CLI, its JSON output and the report all read this table."""
+"""Every metric of a run and its unit ("1": dimensionless; d_max: fractions of the arena
+diagonal), in record order. The CLI, its JSON output and the report all read this table."""
+METRIC_NAMES: tuple[str, ...] = tuple(name for name in METRIC_UNITS if name != "onsets")
+"""The summary metrics (``onsets``, a raw count behind the rates, is recorded but not
+summarised)."""
+SERIES_NAMES: tuple[str, ...] = ("aoi", "error", "informed_fraction")
 
 
 @njit(cache=True, error_model="numpy")
