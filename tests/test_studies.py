@@ -169,8 +169,10 @@ def test_resume_after_kill_gives_identical_table(reference_table, small_study, t
             continue
         assert 0 < len(partial) < len(reference_table)
         (out / "parts" / "part-999999.parquet.tmp").write_bytes(b"half-written")
+        (out / "results.parquet.tmp").write_bytes(b"half-written")
         resumed = run_study(small_study, out, workers=1, progress=False)
         pd.testing.assert_frame_equal(reference_table, resumed)
+        assert not list(out.rglob("*.tmp"))  # half-written files are cleared on resume
         return
     pytest.fail("the study always finished before it could be killed")
 

@@ -110,7 +110,7 @@ class ResultStore:
             else:
                 payload = {"fingerprint": study.fingerprint(), "study": study.canonical()}
                 _atomic_write_bytes(saved, json.dumps(payload, indent=2).encode())
-            for leftover in self.parts.glob("*.tmp"):
+            for leftover in [*self.parts.glob("*.tmp"), *d.glob("*.tmp")]:  # a killed write
                 leftover.unlink()
             existing = sorted(self.parts.glob("part-*.parquet"))
             if existing:
