@@ -2,7 +2,7 @@
 
 Run with ``python benchmarks/bench_engine.py`` (``--quick`` for a shorter pass). Every
 timing is the best of ``--repeats`` runs on one core (one thread), with every metric of
-MODEL.md section 4 on and ``pairwise`` exchange. Constant density keeps Lambda ~ 1.26 by
+docs/model.md section 6 on and ``pairwise`` exchange. Constant density keeps Lambda ~ 1.26 by
 scaling the arena side as ``L = 100 sqrt(N / 40)``.
 """
 

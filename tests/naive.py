@@ -1,4 +1,4 @@
-"""Plain-numpy reference implementation of MODEL.md sections 1 to 4, for the tests.
+"""Plain-numpy reference implementation of docs/model.md sections 1 to 6, for the tests.
 
 Written independently of the compiled engine: all-pairs distance matrices instead of a
 cell list, scipy connected components for ``flood``, ``np.interp`` along explicit polyline
@@ -112,7 +112,7 @@ def freshest(stamp: np.ndarray, candidates: np.ndarray) -> np.ndarray:
 
 def derived(sc: Scenario) -> dict[str, float]:
     """Steps, window, freshness threshold, d_max and area from the raw fields, written
-    here from MODEL.md rather than taken from the Scenario's own properties."""
+    here from docs/model.md rather than taken from the Scenario's own properties."""
     steps = int(round(sc.duration / sc.dt))
     window = min(steps, max(1, math.ceil(round(sc.steady_fraction * steps, 9))))
     tau = sc.tau_fresh if sc.tau_fresh is not None else sc.sense_radius / sc.target_speed

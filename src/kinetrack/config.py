@@ -1,4 +1,4 @@
-"""Validated scenario model: every parameter of MODEL.md sections 1 to 4.
+"""Validated scenario model: every parameter of docs/model.md sections 1 to 6.
 
 All user-facing parameters are validated once, here, at the edge. Inside the engine the
 data are trusted. Every validation problem is reported as one :class:`ConfigError` whose
@@ -65,7 +65,7 @@ def check_seed(seed: object, name: str = "seed") -> int:
 class Scenario(BaseModel):
     """One simulated world: team, arena, motion, sensing, exchange and measurement.
 
-    Defaults are the paper's base condition (MODEL.md section 7). Lengths in metres,
+    Defaults are the paper's base condition (docs/model.md section 10). Lengths in metres,
     speeds in m/s, times in seconds, angles in radians.
     """
 
@@ -143,7 +143,7 @@ class Scenario(BaseModel):
             )
         return self
 
-    # ---- derived quantities (MODEL.md sections 1, 4) -----------------------------------
+    # ---- derived quantities (docs/model.md sections 1, 6) -----------------------------------
     @property
     def n_steps(self) -> int:
         """Number of time steps, ``duration / dt``."""

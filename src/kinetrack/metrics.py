@@ -1,4 +1,4 @@
-"""Metrics of one run (MODEL.md section 4): per-step measurement and the run summary.
+"""Metrics of one run (docs/model.md section 6): per-step measurement and the run summary.
 
 The engine accumulates sums over the steady-state window into a float64 vector laid out
 by the ``ACC_*`` indices below; :func:`summarize` turns it into the run's metrics.
@@ -134,7 +134,7 @@ def summarize(
     arena_side: float,
     coverage: float,
 ) -> dict[str, float]:
-    """Run metrics from the window sums ``acc`` (MODEL.md section 4 names).
+    """Run metrics from the window sums ``acc`` (docs/model.md section 6 names).
 
     ``coverage`` is Lambda = N pi r_c^2 / A and ``staleness`` is X = v_t * aoi / d_max.
     Quantities over an empty set (``error_informed`` when nobody ever held an estimate,

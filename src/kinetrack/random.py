@@ -1,4 +1,4 @@
-"""Seeding (MODEL.md section 5) and the draw plan of one run.
+"""Seeding (docs/model.md section 8) and the draw plan of one run.
 
 Run ``(condition i, replicate r)`` of a study with seed ``s`` draws everything from
 ``numpy.random.SeedSequence(s, spawn_key=(i, r))``. That sequence is split into five

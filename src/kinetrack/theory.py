@@ -1,4 +1,4 @@
-"""Closed forms of the kinetic theory (MODEL.md section 6).
+"""Closed forms of the kinetic theory (docs/model.md section 9).
 
 All rates are per second; lengths in metres; speeds in m/s.
 """

@@ -1,1 +1,1 @@
-"""Analyses: small verbs over tidy run tables (MODEL.md section 8)."""
+"""Analyses: small verbs over tidy run tables (docs/model.md section 11)."""

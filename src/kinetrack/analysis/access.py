@@ -1,4 +1,5 @@
-"""Access band: a logistic in log10(Lambda) fitted to condition-mean error (MODEL.md 8).
+"""Access band: a logistic in log10(Lambda) fitted to condition-mean error (docs/model.md
+section 11).
 
 ``error(x) = low + (high - low) / (1 + exp(slope * (x - mid)))`` with ``x = log10 Lambda``;
 the inflection ``10**mid`` is the access transition. The reported midpoint is where the

@@ -1,4 +1,4 @@
-"""Geometry limit, motion robustness, encounter lemma and Gamma (MODEL.md section 8)."""
+"""Geometry limit, motion robustness, encounter lemma and Gamma (docs/model.md section 11)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Predictive validation of the regime coordinates (MODEL.md section 8, paper Tables 1-2).
+"""Predictive validation of the regime coordinates (docs/model.md section 11, paper Tables 1-2).
 
 The model is quadratic ridge regression: degree-2 polynomial features of the feature set,
 standardized, then ``Ridge(alpha=1)``, fitted to condition means of ``error``. Lambda

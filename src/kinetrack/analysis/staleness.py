@@ -1,4 +1,4 @@
-"""Staleness response families on run-level data (MODEL.md section 8, paper Table 3).
+"""Staleness response families on run-level data (docs/model.md section 11, paper Table 3).
 
 Each family maps staleness X to error and is fitted by least squares (scipy). Its score
 is the RMSE of the pooled out-of-fold predictions of a 5-fold group cross-validation in

@@ -1,6 +1,6 @@
 """The design surrogate: predict AoI and error without simulating.
 
-Two fitted parts, both from factorial condition means (MODEL.md section 7):
+Two fitted parts, both from factorial condition means (docs/model.md section 10):
 
 - **Gamma model** (per motion policy): ``log Gamma = a + b u + c u^2`` with
   ``u = log10 Lambda``, so ``AoI ~ Gamma(Lambda) * pi^2 r_c / (8 v_r Lambda)``.

@@ -1,4 +1,4 @@
-"""The compiled step loop: move, sense, exchange, measure (MODEL.md sections 1 to 4).
+"""The compiled step loop: move, sense, exchange, measure (docs/model.md sections 1 to 6).
 
 Neighbour search uses a uniform grid (cell list) of ``cells_per_side^2`` cells of side
 ``>= r_c``, rebuilt each step by a counting sort, so a step costs O(N) for bounded density.

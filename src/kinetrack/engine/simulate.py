@@ -42,7 +42,7 @@ class EngineError(RuntimeError):
 class RunResult:
     """One run's metrics and, when asked for, its per-step series.
 
-    ``metrics`` maps MODEL.md section 4 names to values; ``series`` is (steps, 3): team
+    ``metrics`` maps docs/model.md section 6 names to values; ``series`` is (steps, 3): team
     AoI [s], team error [d_max] and informed fraction after each step, or ``None``.
     """
 
@@ -99,7 +99,7 @@ class Replay:
 def replay_run(
     scenario: Scenario, replay: Replay, seed: int = DEFAULT_SEED, series: bool = False
 ) -> RunResult:
-    """Sensing, exchange and metrics (MODEL.md sections 3 and 4) over logged motion."""
+    """Sensing, exchange and metrics (docs/model.md sections 3 to 6) over logged motion."""
     run = Run(scenario, seed, 0, 0, series, replay=replay)
     run.advance(scenario.n_steps)
     return RunResult(run.metrics(), run.series if series else None)
@@ -221,7 +221,7 @@ class Run:
         self.step = last
 
     def metrics(self) -> dict[str, float]:
-        """The run's metrics (MODEL.md section 4) from the window so far."""
+        """The run's metrics (docs/model.md section 6) from the window so far."""
         sc = self.scenario
         return summarize(self.acc, sc.n_robots, sc.dt, sc.target_speed, sc.arena_side, sc.coverage)
 
@@ -238,7 +238,7 @@ def simulate_run(
     Parameters
     ----------
     scenario : a validated :class:`~kinetrack.config.Scenario`
-    seed, condition, replicate : the run's seed key (MODEL.md section 5)
+    seed, condition, replicate : the run's seed key (docs/model.md section 8)
     series : also return the per-step team AoI, error and informed fraction
     """
     from kinetrack.memory import require_memory, run_bytes
@@ -314,7 +314,7 @@ def simulate(
     ----------
     scenario : Scenario, a dict of fields, or None for the paper's base condition
     replicates : number of runs; replicate r uses seed key ``(seed, condition, r)``
-    seed : study seed (MODEL.md section 5)
+    seed : study seed (docs/model.md section 8)
     workers : threads running replicates at once (default: all cores); results do not
         depend on it
     series : also return a long table of per-step series (replicate, step, t, ...)

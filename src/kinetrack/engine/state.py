@@ -51,7 +51,7 @@ class TeamState:
         target_start: np.ndarray,
         target_velocity: np.ndarray,
     ) -> TeamState:
-        """Draw the state at t = 0 (MODEL.md sections 1 to 3; draw order in random.py)."""
+        """Draw the state at t = 0 (docs/model.md sections 1 to 4; draw order in random.py)."""
         n = scenario.n_robots
         side = scenario.arena_side
         spacing = 2.0 * scenario.sense_radius

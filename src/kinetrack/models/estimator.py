@@ -1,4 +1,4 @@
-"""Estimators (MODEL.md section 3): how a robot turns its held estimate into a position.
+"""Estimators (docs/model.md section 3): how a robot turns its held estimate into a position.
 
 ``last`` (code 0) uses the held position; ``constant_velocity`` (code 1) extrapolates it
 by the observed target velocity times the estimate's age, clipped to the arena.

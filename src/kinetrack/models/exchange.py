@@ -1,4 +1,4 @@
-"""Sensing and exchange protocols (MODEL.md section 3).
+"""Sensing and exchange protocols (docs/model.md section 3).
 
 A robot's estimate is a row of ``estimate`` (N, 4): held target position x, y [m] and
 observed target velocity vx, vy [m/s]; ``stamp`` (N,) int64 is the step index at which

@@ -1,4 +1,4 @@
-"""Motion models (MODEL.md sections 1 and 2): reflection, CRW, lawnmower, target paths.
+"""Motion models (docs/model.md sections 1 and 2): reflection, CRW, lawnmower, target paths.
 
 Pure numba kernels over arrays and scalars. Positions in metres, headings in radians,
 speeds in m/s, time step ``dt`` in seconds.

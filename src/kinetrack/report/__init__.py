@@ -1,4 +1,4 @@
-"""The report: every analysis of MODEL.md section 8 the available study tables allow,
+"""The report: every analysis of docs/model.md section 11 the available study tables allow,
 with figures (PNG and SVG), Tables 1 to 3 (CSV and Markdown, the paper's values beside
 ours), ``report.md`` and a self-contained ``report.html``.
 

@@ -38,7 +38,7 @@ SUMMARY_COLUMNS = (
 
 @dataclass(frozen=True)
 class AnalysisOptions:
-    """The analyses' options (MODEL.md section 8): access-band quantiles, Lambda as
+    """The analyses' options (docs/model.md section 11): access-band quantiles, Lambda as
     log10 (default) or raw in the predictive models, the connected-regime threshold of
     the staleness fits, bootstrap resamples and the seed of folds and resamples.
 

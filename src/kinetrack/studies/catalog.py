@@ -1,4 +1,4 @@
-"""The paper's studies (MODEL.md section 7), shipped as study files in ``bundled/``."""
+"""The paper's studies (docs/model.md section 10), shipped as study files in ``bundled/``."""
 
 from __future__ import annotations
 
