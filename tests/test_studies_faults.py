@@ -354,3 +354,35 @@ def test_a_full_disk_is_one_clear_error_and_the_study_resumes(
     monkeypatch.setattr(store_module.pq, "write_table", real)
     resumed = run_study(small_study, out, workers=1, progress=False)
     pd.testing.assert_frame_equal(reference_table, resumed)
+
+
+def test_a_worker_killed_mid_study_costs_time_not_runs(long_study, long_reference, tmp_path):
+    """A local worker that dies (the OOM killer's SIGKILL) breaks the pool: a new one is
+    started, the lost tasks run again, and the table is the uninterrupted one."""
+    from kinetrack.studies.executors import LocalExecutor
+
+    class KillingLocalExecutor(LocalExecutor):
+        killed = False
+        pools = 0
+
+        def _pool(self):
+            self.pools += 1
+            return super()._pool()
+
+        def map_unordered(self, func, tasks):
+            for result in super().map_unordered(func, tasks):
+                if not self.killed:
+                    workers = [
+                        p
+                        for p in psutil.Process().children()
+                        if "resource_tracker" not in " ".join(p.cmdline())
+                    ]
+                    assert workers
+                    workers[0].kill()
+                    self.killed = True
+                yield result
+
+    executor = KillingLocalExecutor(workers=2)
+    table = run_study(long_study, tmp_path / "store", executor, progress=False)
+    assert executor.killed and executor.pools == 2  # the broken pool was replaced once
+    pd.testing.assert_frame_equal(long_reference, table)

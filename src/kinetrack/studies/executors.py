@@ -14,6 +14,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from kinetrack.config import ConfigError, require_count
@@ -30,9 +31,10 @@ def default_workers() -> int:
 class LocalExecutor:
     """Local worker processes (``spawn``ed, so safe with numba and threads)."""
 
-    def __init__(self, workers: int | None = None) -> None:
+    def __init__(self, workers: int | None = None, retries: int = 3) -> None:
         require_count("workers", workers)
         self.workers = workers or default_workers()
+        self.retries = retries
 
     def describe(self) -> str:
         return f"local, {self.workers} process{'es' if self.workers > 1 else ''}"
@@ -40,9 +42,11 @@ class LocalExecutor:
     def map_unordered(self, func: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
         """Results of ``func`` over ``tasks`` as they finish.
 
-        If the caller stops early (an exception, a signal, closing the generator), queued
-        tasks are cancelled and the worker processes are terminated at once; results that
-        had finished but were not yet taken are kept in :attr:`leftovers`.
+        A worker process that dies (killed, out of memory) breaks the pool: a new pool is
+        started and the tasks that were lost are submitted again, up to ``retries`` times
+        each. If the caller stops early (an exception, a signal, closing the generator),
+        queued tasks are cancelled and the worker processes are terminated at once;
+        results that had finished but were not yet taken are kept in :attr:`leftovers`.
         """
         self.leftovers: list[Any] = []
         tasks = iter(tasks)
@@ -50,32 +54,55 @@ class LocalExecutor:
             for task in tasks:
                 yield func(task)
             return
-        context = multiprocessing.get_context("spawn")
-        pool = ProcessPoolExecutor(
-            self.workers, mp_context=context, initializer=worker_init, initargs=(os.getpid(),)
-        )
-        pending: set = set()
-        ready: list = []  # finished, not yet handed to the caller
+        pool = self._pool()
+        pending: dict = {}  # future -> task
+        ready: list = []  # finished futures not yet handed to the caller
+        tries: dict[int, int] = {}
         try:
             in_flight = 4 * self.workers
-            for task in tasks:
-                pending.add(pool.submit(func, task))
-                if len(pending) >= in_flight:
-                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    ready += done
-                    while ready:
-                        yield ready.pop().result()
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                ready += done
+            while True:
+                while len(pending) < in_flight:
+                    task = next(tasks, None)
+                    if task is None:
+                        break
+                    pending[pool.submit(func, task)] = task
+                if not pending:
+                    break
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                lost = []
+                for future in done:
+                    task = pending.pop(future)
+                    if isinstance(future.exception(), BrokenProcessPool):
+                        lost.append(task)
+                    else:
+                        ready.append(future)
                 while ready:
                     yield ready.pop().result()
+                if lost:  # a worker died: every queued task of that pool is lost with it
+                    lost += list(pending.values())
+                    pending.clear()
+                    _terminate(pool)
+                    pool = self._pool()
+                    for task in lost:
+                        tries[id(task)] = tries.get(id(task), 0) + 1
+                        if tries[id(task)] > self.retries:
+                            raise ConfigError(
+                                f"a worker process died {self.retries} times running the same "
+                                "task (out of memory?); finished runs are saved"
+                            )
+                        pending[pool.submit(func, task)] = task
         except BaseException:
             finished = ready + [f for f in pending if f.done() and not f.cancelled()]
             self.leftovers = [f.result() for f in finished if f.exception() is None]
             _terminate(pool)
             raise
         pool.shutdown(wait=True)
+
+    def _pool(self) -> ProcessPoolExecutor:
+        context = multiprocessing.get_context("spawn")
+        return ProcessPoolExecutor(
+            self.workers, mp_context=context, initializer=worker_init, initargs=(os.getpid(),)
+        )
 
 
 def worker_init(parent_pid: int) -> None:
