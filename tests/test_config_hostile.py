@@ -264,6 +264,8 @@ def test_a_folder_as_a_file(tmp_path, cli):
         (["reproduce", "--out", "r", "--connected-threshold", "-1"], "must be > 0"),
         (["reproduce", "--out", "r", "--connected-threshold", "50"], "--connected-threshold must"),
         (["tracks", "x.csv", "--target-id", "t", "--dt", "inf"], "--dt must be a finite"),
+        (["study", "run", "geometry", "--out", "r", "--workers", "100000"], "worker processes"),
+        (["reproduce", "--out", "r", "--workers", "100000", "--quick"], "use fewer workers"),
     ],
 )
 def test_cli_refusals_are_one_line_exit_2(cli, tmp_path, monkeypatch, args, needle):

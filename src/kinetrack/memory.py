@@ -23,6 +23,7 @@ BYTES_PER_RECORD = 2_000  # one run's record in a table, with its strings (two c
 BYTES_PER_RUN_ID = 200  # one done run's id in the resume set
 NOISE_DRAWS_PER_BLOCK = 1 << 19  # as engine.simulate.DRAWS_PER_BLOCK
 FIXED_OVERHEAD = 64 << 20  # interpreter, numba and libraries, per process
+BYTES_PER_WORKER = 160 << 20  # one spawned worker: interpreter, numpy, numba, the kernels
 SMALL = 64 << 20  # below this, a request is not checked
 
 
@@ -113,8 +114,11 @@ def check_simulation(
 
 
 def check_study(n_runs: int, largest_run: int, workers: int) -> None:
-    """Refuse a study whose bookkeeping or largest runs cannot fit."""
-    needed = n_runs * (BYTES_PER_RUN_ID + BYTES_PER_RECORD) + largest_run * workers
+    """Refuse a study whose bookkeeping, worker processes or largest runs cannot fit."""
+    needed = n_runs * (BYTES_PER_RUN_ID + BYTES_PER_RECORD)
+    needed += workers * (largest_run + BYTES_PER_WORKER)
     require_memory(
-        f"a study of {n_runs} runs", needed, "split it into smaller studies or use fewer replicates"
+        f"a study of {n_runs} runs on {workers} worker process{'es' if workers > 1 else ''}",
+        needed,
+        "use fewer workers, or split the study, or use fewer replicates",
     )
