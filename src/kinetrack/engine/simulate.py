@@ -24,13 +24,14 @@ from kinetrack.config import (
 )
 from kinetrack.engine.kernels import STATUS_OK, run_steps
 from kinetrack.engine.state import TeamState
+from kinetrack.memory import NOISE_DRAWS_PER_BLOCK, check_simulation, require_memory, run_bytes
 from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, fresh_steps, summarize
 from kinetrack.models.estimator import ESTIMATOR_CODES
 from kinetrack.models.exchange import PROTOCOL_CODES
 from kinetrack.models.motion import ROBOT_CRW, ROBOT_REPLAY, target_path
 from kinetrack.random import RunStreams, seed_key
 
-DRAWS_PER_BLOCK = 1 << 19  # noise values drawn at a time: bounds memory for any N
+DRAWS_PER_BLOCK = NOISE_DRAWS_PER_BLOCK  # one source: the memory estimate counts the same blocks
 DEFAULT_SEED = 2026
 
 
@@ -241,7 +242,6 @@ def simulate_run(
     seed, condition, replicate : the run's seed key (docs/model.md section 8)
     series : also return the per-step team AoI, error and informed fraction
     """
-    from kinetrack.memory import require_memory, run_bytes
 
     check_seed(seed)
     require_count("condition", condition, 0)
@@ -325,7 +325,6 @@ def simulate(
         ``coverage`` (Lambda) and ``staleness`` (X)
     series : DataFrame, only when ``series`` is true
     """
-    from kinetrack.memory import check_simulation
 
     if not isinstance(scenario, Scenario):
         scenario = make_scenario(scenario or {})
