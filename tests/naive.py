@@ -37,9 +37,10 @@ def crw(pos, heading, xi, speed, sc: Scenario):
     return pos, np.arctan2(vel[:, 1], vel[:, 0])
 
 
-def lawnmower_vertices(axis, offset, forward, sc: Scenario) -> np.ndarray:
+def lawnmower_vertices(axis, offset, forward, sc: Scenario, sense_radius=None) -> np.ndarray:
     """Vertices of one robot's closed cycle (forward polyline then back)."""
-    side, spacing = sc.arena_side, 2 * sc.sense_radius
+    side = sc.arena_side
+    spacing = 2 * (sc.sense_radius if sense_radius is None else sense_radius)
     lanes = []
     c = offset
     while c <= side + 1e-12:
@@ -125,110 +126,250 @@ def derived(sc: Scenario) -> dict[str, float]:
     }
 
 
+MASK = (1 << 64) - 1
+GOLDEN = 0x9E3779B97F4A7C15
+
+
+def _mix(z: int) -> int:
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK
+    return z ^ (z >> 31)
+
+
+def link_draw(key: int, step: int, a: int, b: int) -> float:
+    """The link-success hash of docs/model.md, in Python integers."""
+    low, high = min(a, b), max(a, b)
+    z = _mix((key + GOLDEN * step) & MASK)
+    z = _mix(z ^ low)
+    z = _mix(z ^ ((high * GOLDEN) & MASK))
+    return (z >> 11) * 2.0**-53
+
+
+def team_of(sc: Scenario) -> list[dict]:
+    """One dict per robot: its group index and per-robot fields, group by group."""
+    if sc.groups is None:
+        groups = [
+            dict(
+                count=sc.n_robots, robot_speed=sc.robot_speed, sense_radius=sc.sense_radius,
+                comm_radius=sc.comm_radius, robot_motion=sc.robot_motion,
+            )
+        ]  # fmt: skip
+    else:
+        groups = [g.model_dump() for g in sc.groups]
+    return [dict(g, group=index) for index, g in enumerate(groups) for _ in range(g["count"])]
+
+
 def run(sc: Scenario, seed=2026, condition=0, replicate=0, series=False):
     """Simulate one run; returns a metrics dict (and the series array if asked)."""
+    result = simulate(sc, seed, condition, replicate)
+    return result["metrics"], (result["series"] if series else None)
+
+
+def simulate(sc: Scenario, seed=2026, condition=0, replicate=0) -> dict:
+    """One run: ``metrics``, ``series`` (steps, 3), ``contacts`` (list of ``(i, j,
+    start_step, end_step)``, end -1 when open) and ``hop_counts`` (window histogram)."""
     streams = RunStreams.for_run(seed, condition, replicate)
     facts = derived(sc)
     steps = facts["steps"]
-    tpos, tvel = target_path(sc, streams.target, steps)
-    n, side = sc.n_robots, sc.arena_side
+    n_targets = sc.n_targets
+    paths = [target_path(sc, streams.target, steps) for _ in range(n_targets)]
+    tpos = np.stack([p for p, _ in paths])  # (K, steps + 1, 2)
+    tvel = np.stack([v for _, v in paths])
+    robots = team_of(sc)
+    n, side = len(robots), sc.arena_side
+    speed = np.array([r["robot_speed"] for r in robots])
+    r_s = np.array([r["sense_radius"] for r in robots])
+    r_c = np.array([r["comm_radius"] for r in robots])
+    motion = np.array([r["robot_motion"] for r in robots])
+    group = np.array([r["group"] for r in robots])
     rng = streams.robot_init
-    if sc.robot_motion == "crw":
+    walk = (motion == "crw") | (motion == "rendezvous")
+    mow = motion == "lawnmower"
+    pos = np.zeros((n, 2))
+    heading = np.zeros(n)
+    if walk.any():
         pos = rng.uniform(0, side, (n, 2))
         heading = rng.uniform(0, 2 * math.pi, n)
-    else:
+    verts, phase = {}, {}
+    if mow.any():
         axis = rng.integers(0, 2, n)
-        offset = rng.uniform(0, min(2 * sc.sense_radius, side), n)
+        offset = rng.uniform(0, np.minimum(2 * r_s, side), n)
         forward = np.where(rng.integers(0, 2, n) == 1, 1, -1)
         frac = rng.random(n)
-        verts = [lawnmower_vertices(axis[i], offset[i], forward[i], sc) for i in range(n)]
-        lengths = [np.linalg.norm(np.diff(v, axis=0), axis=1).sum() for v in verts]
-        phase = frac * np.array(lengths)
-        pos = np.array([lawnmower_at(verts[i], phase[i], 0.0) for i in range(n)])
-    est = np.zeros((n, 4))
-    stamp = np.full(n, -1)
+        for i in np.flatnonzero(mow):
+            verts[i] = lawnmower_vertices(axis[i], offset[i], forward[i], sc, r_s[i])
+            length = np.linalg.norm(np.diff(verts[i], axis=0), axis=1).sum()
+            phase[i] = frac[i] * length
+            pos[i] = lawnmower_at(verts[i], phase[i], 0.0)
+    est = np.zeros((n, n_targets, 4))
+    stamp = np.full((n, n_targets), -1)
+    hops = np.zeros((n, n_targets), dtype=int)
     if sc.prior == "briefed":
-        est[:, :2], est[:, 2:], stamp[:] = tpos[0], tvel[0], 0
+        est[:, :, :2], est[:, :, 2:], stamp[:] = tpos[:, 0], tvel[:, 0], 0
     elif sc.prior == "uniform":
-        est[:, :2] = streams.prior.uniform(0, side, (n, 2))
+        est[:, :, :2] = streams.prior.uniform(0, side, (n, n_targets, 2))
         stamp[:] = 0
-    turns = streams.robot_turn.standard_normal((steps, n)) if sc.robot_motion == "crw" else None
-    obs = streams.observation.standard_normal((steps, n, 2)) if sc.obs_noise > 0 else None
+    turns = streams.robot_turn.standard_normal((steps, n)) if walk.any() else None
+    obs = (
+        streams.observation.standard_normal((steps, n, n_targets, 2)) if sc.obs_noise > 0 else None
+    )
+    key = int(streams.link_key())
+    meet = np.array(sc.rendezvous_point or (side / 2, side / 2))
     first = steps - facts["window"] + 1
     d_max = facts["d_max"]
-    rows = []
-    out = []
+    tau = facts["tau_fresh"]
+    rows, out = [], []
     eye = np.eye(n, dtype=bool)
-    rc = sc.comm_radius
-    prev_close = (((pos[:, None, :] - pos[None, :, :]) ** 2).sum(-1) <= rc * rc) & ~eye
+    reach2 = np.minimum(r_c[:, None], r_c[None, :]) ** 2
+    prev_close = (((pos[:, None, :] - pos[None, :, :]) ** 2).sum(-1) <= reach2) & ~eye
+    contacts, open_at = [], {}
+    for i, j in zip(*np.nonzero(np.triu(prev_close)), strict=True):
+        open_at[(i, j)] = len(contacts)
+        contacts.append([i, j, 0, -1])
+    hop_counts = np.zeros(steps + 1)
     for k in range(1, steps + 1):
-        if sc.robot_motion == "crw":
-            pos, heading = crw(pos, heading, turns[k - 1], sc.robot_speed, sc)
-        else:
-            pos = np.array(
-                [lawnmower_at(verts[i], phase[i], sc.robot_speed * k * sc.dt) for i in range(n)]
-            )
-        t = tpos[k]
-        seen = np.linalg.norm(pos - t, axis=1) <= sc.sense_radius
-        fix = np.broadcast_to(t, (n, 2)).copy()
-        if obs is not None:
-            fix = np.clip(fix + sc.obs_noise * obs[k - 1], 0, side)
-        est[seen, :2], est[seen, 2:], stamp[seen] = fix[seen], tvel[k], k
+        # 1. move, robot by robot
+        new = pos.copy()
+        for i in range(n):
+            if motion[i] == "lawnmower":
+                new[i] = lawnmower_at(verts[i], phase[i], speed[i] * k * sc.dt)
+                continue
+            if motion[i] == "rendezvous":
+                held = stamp[i] >= 0
+                fresh = np.any(held & (((k - 1) - stamp[i]) * sc.dt <= tau * (1 + 1e-12)))
+                gap = meet - pos[i]
+                dist = math.hypot(*gap)
+                if fresh and dist > r_c[i] / 2:
+                    h = math.atan2(gap[1], gap[0])
+                    travel = min(speed[i] * sc.dt, dist)
+                    new[i] = np.clip(
+                        pos[i] + travel * np.array([math.cos(h), math.sin(h)]), 0, side
+                    )
+                    heading[i] = h
+                    continue
+            p, h = crw(pos[i : i + 1], heading[i : i + 1], turns[k - 1, i : i + 1], speed[i], sc)
+            new[i], heading[i] = p[0], h[0]
+        pos = new
+        # 2. sense
+        for t in range(n_targets):
+            target = tpos[t, k]
+            seen = np.linalg.norm(pos - target, axis=1) <= r_s
+            fix = np.broadcast_to(target, (n, 2)).copy()
+            if obs is not None:
+                fix = np.clip(fix + sc.obs_noise * obs[k - 1, :, t], 0, side)
+            est[seen, t, :2], est[seen, t, 2:] = fix[seen], tvel[t, k]
+            stamp[seen, t], hops[seen, t] = k, 0
+        # 3. exchange
         d2 = ((pos[:, None, :] - pos[None, :, :]) ** 2).sum(-1)
-        close = (d2 <= rc * rc) & ~eye
-        if sc.protocol == "pairwise":
-            src = freshest(stamp, close)
-        elif sc.protocol == "flood":
-            _, label = connected_components(csr_matrix(close), directed=False)
-            src = freshest(stamp, label[:, None] == label[None, :])
-        elif sc.protocol == "oracle":
-            src = freshest(stamp, np.ones((n, n), dtype=bool))
-        else:
-            src = np.arange(n)
-        est, stamp = est[src].copy(), stamp[src].copy()
+        close = (d2 <= reach2) & ~eye
+        for pair, index in list(open_at.items()):
+            if not close[pair]:
+                contacts[index][3] = k
+                del open_at[pair]
+        for i, j in zip(*np.nonzero(np.triu(close & ~prev_close)), strict=True):
+            open_at[(i, j)] = len(contacts)
+            contacts.append([i, j, k, -1])
+        links = close.copy()
+        if sc.link_success < 1:
+            for i, j in zip(*np.nonzero(np.triu(close)), strict=True):
+                ok = link_draw(key, k, int(i), int(j)) < sc.link_success
+                links[i, j] = links[j, i] = ok
+        src = np.tile(np.arange(n)[:, None], (1, n_targets))
+        if sc.protocol in ("pairwise", "flood", "oracle"):
+            if sc.protocol == "pairwise":
+                allowed = links
+            elif sc.protocol == "flood":
+                _, label = connected_components(csr_matrix(links), directed=False)
+                allowed = label[:, None] == label[None, :]
+            else:
+                allowed = np.ones((n, n), dtype=bool)
+            for t in range(n_targets):
+                src[:, t] = freshest(stamp[:, t], allowed)
+        if sc.bandwidth is not None:
+            for i in range(n):
+                offered = [t for t in range(n_targets) if src[i, t] != i]
+                if len(offered) > sc.bandwidth:
+                    gain = {t: stamp[src[i, t], t] - stamp[i, t] for t in offered}
+                    keep = sorted(offered, key=lambda t: (-gain[t], t))[: sc.bandwidth]
+                    for t in offered:
+                        if t not in keep:
+                            src[i, t] = i
+        columns = np.arange(n_targets)[None, :]
+        moved = src != np.arange(n)[:, None]
+        est = est[src, columns].copy()
+        stamp_new = stamp[src, columns]
+        hops = np.where(moved, hops[src, columns] + 1, hops)
+        stamp = stamp_new
         # measure
-        age = k - np.maximum(stamp, 0)
+        age = k - np.maximum(stamp, 0)  # (N, K)
         held = stamp >= 0
-        guess = est[:, :2].copy()
+        guess = est[:, :, :2].copy()
         if sc.estimator == "constant_velocity":
-            guess = np.clip(guess + est[:, 2:] * (age * sc.dt)[:, None], 0, side)
-        e = np.where(held, np.linalg.norm(guess - t, axis=1) / d_max, sc.uninformed_error)
+            guess = np.clip(guess + est[:, :, 2:] * (age * sc.dt)[:, :, None], 0, side)
+        dist = np.linalg.norm(guess - tpos[None, :, k], axis=2) / d_max
+        e = np.where(held, dist, sc.uninformed_error)
         onsets = int(np.triu(close & ~prev_close).sum())
+        informed = stamp > 0
         if k >= first:
-            rows.append(
-                dict(
-                    error=e.mean(),
-                    err_held=e[held].sum(),
-                    held=held.sum(),
-                    age=age.sum(),
-                    age_held=age[held].sum(),
-                    informed=(stamp > 0).sum(),
-                    fresh=(age * sc.dt <= facts["tau_fresh"] * (1 + 1e-12)).sum(),
-                    pairs=np.triu(close).sum(),
-                    onsets=onsets,
-                )
+            for h in hops[informed]:
+                hop_counts[h] += 1
+            row = dict(
+                error=e.mean(),
+                err_held=e[held].sum(),
+                held=held.sum(),
+                age=age.sum(),
+                age_held=age[held].sum(),
+                informed=informed.sum(),
+                fresh=(age * sc.dt <= tau * (1 + 1e-12)).sum(),
+                pairs=np.triu(close).sum(),
+                onsets=onsets,
+                hops=hops[informed].sum(),
+                relayed=(informed & (hops > 0)).sum(),
             )
-        out.append((age.mean() * sc.dt, e.mean(), (stamp > 0).mean()))
+            for t in range(n_targets):
+                row[f"error_target_{t}"] = e[:, t].mean()
+                row[f"age_target_{t}"] = age[:, t].mean()
+            for g in range(group.max() + 1):
+                row[f"error_g{g}"] = e[group == g].mean()
+                row[f"age_g{g}"] = age[group == g].mean()
+                row[f"informed_g{g}"] = informed[group == g].mean()
+            rows.append(row)
+        out.append((age.mean() * sc.dt, e.mean(), informed.mean()))
         prev_close = close
-    return _summary(sc, rows, facts), (np.array(out) if series else None)
+    return {
+        "metrics": _summary(sc, rows, facts, n),
+        "series": np.array(out),
+        "contacts": [tuple(int(v) for v in c) for c in contacts],
+        "hop_counts": hop_counts,
+    }
 
 
-def _summary(sc: Scenario, rows, facts):
-    n = sc.n_robots
+def _summary(sc: Scenario, rows, facts, n):
     m = len(rows)
     tot = {key: sum(r[key] for r in rows) for key in rows[0]}
     secs = m * sc.dt
-    aoi = tot["age"] * sc.dt / (m * n)
-    return {
+    aoi = tot["age"] * sc.dt / (m * n * sc.n_targets)
+    metrics = {
         "error": tot["error"] / m,
         "error_informed": tot["err_held"] / tot["held"] if tot["held"] else math.nan,
         "aoi": aoi,
         "aoi_informed": tot["age_held"] * sc.dt / tot["held"] if tot["held"] else math.nan,
-        "informed_fraction": tot["informed"] / (m * n),
-        "fresh_fraction": tot["fresh"] / (m * n),
+        "informed_fraction": tot["informed"] / (m * n * sc.n_targets),
+        "fresh_fraction": tot["fresh"] / (m * n * sc.n_targets),
         "neighbors": 2 * tot["pairs"] / (m * n),
         "encounter_rate": 2 * tot["onsets"] / (n * secs),
         "pair_encounter_rate": tot["onsets"] / (n * (n - 1) / 2 * secs) if n > 1 else math.nan,
-        "coverage": n * math.pi * sc.comm_radius**2 / facts["area"],
+        "coverage": sum(math.pi * r["comm_radius"] ** 2 for r in team_of(sc)) / facts["area"],
         "staleness": sc.target_speed * aoi / facts["d_max"],
+        "hops_mean": tot["hops"] / tot["informed"] if tot["informed"] else math.nan,
+        "relayed_fraction": tot["relayed"] / tot["informed"] if tot["informed"] else math.nan,
     }
+    if sc.n_targets > 1:
+        for t in range(sc.n_targets):
+            metrics[f"error_target_{t}"] = tot[f"error_target_{t}"] / m
+            metrics[f"aoi_target_{t}"] = tot[f"age_target_{t}"] * sc.dt / m
+    for g, spec in enumerate(sc.groups or ()):
+        metrics[f"error_{spec.name}"] = tot[f"error_g{g}"] / m
+        metrics[f"aoi_{spec.name}"] = tot[f"age_g{g}"] * sc.dt / m
+        metrics[f"informed_fraction_{spec.name}"] = tot[f"informed_g{g}"] / m
+    return metrics

@@ -110,7 +110,7 @@ def test_flags_show_their_types_and_choices(cli):
     code, out, _ = cli("run", "--help")
     assert code == 0
     assert "--n-robots INTEGER" in out and "--comm-radius FLOAT" in out
-    assert "[pairwise|flood|none|oracle]" in out and "[crw|lawnmower]" in out
+    assert "[pairwise|flood|none|oracle]" in out and "[crw|lawnmower|rendezvous]" in out
     assert "(default None)" not in out and "--seed SEED" in out
     code, out, _ = cli("study", "--help")
     assert "..." not in out.split("Commands:")[1]

@@ -41,7 +41,7 @@ def test_crw_positions_stay_in_arena(side, speed_fraction, turn, seed):
     dt = 0.1
     speed = speed_fraction * side / dt
     for _ in range(20):
-        crw_step(pos, heading, rng.standard_normal(16), speed, turn, dt, side)
+        crw_step(pos, heading, rng.standard_normal(16), np.full(16, speed), turn, dt, side)
         assert np.all((pos >= 0) & (pos <= side))
 
 

@@ -7,9 +7,9 @@ message has the form ``"comm_radius must be > 0 (got -1.0)"``.
 
 from __future__ import annotations
 
-import difflib
-import json
+import functools
 import math
+import re
 from pathlib import Path
 from typing import Any, Literal
 
@@ -17,10 +17,22 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from kinetrack import theory
+from kinetrack.errors import (  # noqa: F401  (re-exported: the public home of these names)
+    LENGTH_LIMIT,
+    SEED_LIMIT,
+    ConfigError,
+    _nearest,
+    _show,
+    check_seed,
+    describe_validation_error,
+    read_mapping,
+    read_text_file,
+    require_count,
+)
 
 # The option families: each name's position is its integer code in the kernels.
 PROTOCOLS: tuple[str, ...] = ("pairwise", "flood", "none", "oracle")
-ROBOT_MOTIONS: tuple[str, ...] = ("crw", "lawnmower")
+ROBOT_MOTIONS: tuple[str, ...] = ("crw", "lawnmower", "rendezvous")
 TARGET_MOTIONS: tuple[str, ...] = ("crw", "billiard", "waypoint")
 PRIORS: tuple[str, ...] = ("uninformed", "briefed", "uniform")
 ESTIMATORS: tuple[str, ...] = ("last", "constant_velocity")
@@ -31,35 +43,46 @@ Protocol = Literal[PROTOCOLS]
 Prior = Literal[PRIORS]
 Estimator = Literal[ESTIMATORS]
 
-
-SEED_LIMIT = 2**63
-"""Seeds are integers in ``[0, 2**63)``: what numpy's SeedSequence and Parquet's int64
-columns both hold."""
-
-LENGTH_LIMIT = 1e9
-"""Largest length [m] or speed [m/s] a scenario accepts: keeps areas and distances finite
-and positions resolvable in float64."""
+GROUP_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,39}")
+RESERVED_GROUP_NAMES = ("informed",)  # error_informed and aoi_informed are team metrics
+GROUP_FIELDS: tuple[str, ...] = ("robot_speed", "sense_radius", "comm_radius", "robot_motion")
+"""Per-robot fields a group may set; a group that omits one takes the scenario's value."""
 
 
-class ConfigError(ValueError):
-    """A user-supplied parameter is invalid; the message names field, range and value.
+class RobotGroup(BaseModel):
+    """One group of identical robots in a mixed team (docs/model.md, "Robot groups").
 
-    ``param`` names the argument the message starts with (for example ``"directory"``),
-    so that a command line can say which flag it was (``--out``).
+    Lengths in metres, speeds in m/s. Its metrics appear as ``<metric>_<name>`` columns.
     """
 
-    def __init__(self, message: str, param: str | None = None) -> None:
-        super().__init__(message)
-        self.param = param
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
+    name: str = Field(description="group name: letters, digits, _; starts with a letter")
+    count: int = Field(ge=1, le=10**15, description="robots in the group")
+    robot_speed: float = Field(gt=0, le=LENGTH_LIMIT, description="robot speed [m/s]")
+    sense_radius: float = Field(gt=0, le=LENGTH_LIMIT, description="sensing radius [m]")
+    comm_radius: float = Field(gt=0, le=LENGTH_LIMIT, description="communication radius [m]")
+    robot_motion: RobotMotion = Field(description="motion model of the group")
 
-def check_seed(seed: object, name: str = "seed") -> int:
-    """Refuse a seed that is not a whole number in ``[0, 2**63)``; return it as int."""
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ConfigError(f"{name} must be a whole number in [0, 2**63) (got {seed!r})")
-    if not 0 <= int(seed) < SEED_LIMIT:
-        raise ConfigError(f"{name} must be >= 0 and < 2**63 (got {seed})")
-    return int(seed)
+    @model_validator(mode="before")
+    @classmethod
+    def _no_booleans(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            for key, value in data.items():
+                if isinstance(value, (bool, np.bool_)) and key != "robot_motion":
+                    raise ValueError(f"{key} must be a number, not a boolean (got {value})")
+        return data
+
+    @model_validator(mode="after")
+    def _check_name(self) -> RobotGroup:
+        if not GROUP_NAME.fullmatch(self.name) or self.name in RESERVED_GROUP_NAMES:
+            raise ValueError(
+                "name must be 1-40 letters, digits or _, start with a letter, and not be "
+                f"{', '.join(RESERVED_GROUP_NAMES)} (got {self.name!r})"
+            )
+        if self.name.startswith("target_"):
+            raise ValueError(f"name must not start with 'target_' (got {self.name!r})")
+        return self
 
 
 class Scenario(BaseModel):
@@ -103,6 +126,19 @@ class Scenario(BaseModel):
     tau_fresh: float | None = Field(
         None, gt=0, le=1e12, description="freshness threshold [s]; r_s / v_t when not given"
     )
+    groups: tuple[RobotGroup, ...] | None = Field(
+        None, description="robot groups (from a config file); the team is their union"
+    )
+    n_targets: int = Field(1, ge=1, le=10**6, description="number of targets K")
+    bandwidth: int | None = Field(
+        None, ge=1, le=10**6, description="estimates a robot may receive per step; unlimited"
+    )
+    link_success: float = Field(
+        1.0, ge=0, le=1, description="probability that an in-range pair exchanges in a step"
+    )
+    rendezvous_point: tuple[float, float] | None = Field(
+        None, description="rendezvous point [m] (from a config file); the arena centre"
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -112,6 +148,8 @@ class Scenario(BaseModel):
             for key, value in data.items():
                 if isinstance(value, (bool, np.bool_)) and key in NUMERIC_FIELDS:
                     raise ValueError(f"{key} must be a number, not a boolean (got {value})")
+            if data.get("groups") is not None:
+                data = _fill_groups(data)
         return data
 
     @model_validator(mode="after")
@@ -136,6 +174,24 @@ class Scenario(BaseModel):
                 f"target_speed must be < arena_side / dt = {self.arena_side / self.dt:g} "
                 f"(got {self.target_speed})"
             )
+        if self.rendezvous_point is not None:
+            x, y = self.rendezvous_point
+            if not (0.0 <= x <= self.arena_side and 0.0 <= y <= self.arena_side):
+                raise ValueError(
+                    f"rendezvous_point must lie in the arena [0, {self.arena_side:g}]^2 "
+                    f"(got [{x:g}, {y:g}])"
+                )
+        if self.groups is not None:
+            names = [g.name for g in self.groups]
+            repeated = sorted({n for n in names if names.count(n) > 1})
+            if repeated:
+                raise ValueError(f"groups must have distinct names (got {repeated[0]!r} twice)")
+            for group in self.groups:
+                if group.robot_speed * self.dt >= self.arena_side:
+                    raise ValueError(
+                        f"groups.{group.name}.robot_speed must be < arena_side / dt = "
+                        f"{self.arena_side / self.dt:g} (got {group.robot_speed})"
+                    )
         if not self.coverage > 0.0:
             raise ValueError(
                 f"comm_radius must be large enough for coverage N pi r_c^2 / L^2 to be > 0 "
@@ -166,8 +222,34 @@ class Scenario(BaseModel):
 
     @property
     def coverage(self) -> float:
-        """Communication coverage Lambda = N pi r_c^2 / A (dimensionless)."""
-        return float(theory.coverage(self.n_robots, self.comm_radius, self.arena_side))
+        """Communication coverage Lambda = sum_i pi r_c,i^2 / A (dimensionless); for one
+        homogeneous team N pi r_c^2 / A."""
+        if self.groups is None:
+            return float(theory.coverage(self.n_robots, self.comm_radius, self.arena_side))
+        return float(
+            sum(theory.coverage(g.count, g.comm_radius, self.arena_side) for g in self.groups)
+        )
+
+    @functools.cached_property
+    def team_groups(self) -> tuple[RobotGroup, ...]:
+        """The team as groups: the given ones, or one group ``"team"`` of the scenario's
+        robots (a homogeneous team is one group)."""
+        if self.groups is not None:
+            return self.groups
+        values = {name: getattr(self, name) for name in GROUP_FIELDS}
+        return (RobotGroup(name="team", count=self.n_robots, **values),)
+
+    @property
+    def max_comm_radius(self) -> float:
+        """Largest communication radius in the team [m]."""
+        return max(g.comm_radius for g in self.team_groups)
+
+    @property
+    def meeting_point(self) -> tuple[float, float]:
+        """Rendezvous point [m]: ``rendezvous_point`` or the arena centre."""
+        if self.rendezvous_point is not None:
+            return self.rendezvous_point
+        return (self.arena_side / 2.0, self.arena_side / 2.0)
 
     @property
     def fresh_threshold(self) -> float:
@@ -185,7 +267,7 @@ FIELD_NAMES: tuple[str, ...] = tuple(Scenario.model_fields)
 NUMERIC_FIELDS = frozenset(
     name
     for name, info in Scenario.model_fields.items()
-    if info.annotation in (int, float, float | None)
+    if info.annotation in (int, float, float | None, int | None)
 )
 """Fields that hold numbers (a boolean given for one is refused)."""
 TRACK_SETTINGS: tuple[str, ...] = (
@@ -200,6 +282,8 @@ TRACK_SETTINGS: tuple[str, ...] = (
     "obs_noise",
     "steady_fraction",
     "tau_fresh",
+    "bandwidth",
+    "link_success",
 )
 """Fields a replay of logged tracks may set (the others come from the data)."""
 PARAMETER_UNITS: dict[str, str] = {
@@ -216,89 +300,53 @@ PARAMETER_UNITS: dict[str, str] = {
     "obs_noise": "m",
     "steady_fraction": "1",
     "tau_fresh": "s",
+    "n_targets": "targets",
+    "bandwidth": "estimates/step",
+    "link_success": "1",
 }
 """Unit of every numeric scenario field ("1": dimensionless)."""
+FLAG_FIELDS: tuple[str, ...] = tuple(
+    name for name in FIELD_NAMES if name not in ("groups", "rendezvous_point")
+)
+"""Fields that have a command-line flag; groups and the rendezvous point come from files."""
 
 
-def require_count(name: str, value: int | None, minimum: int = 1) -> None:
-    """Refuse a count below ``minimum`` (None means "use the default")."""
-    if value is None:
-        return
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ConfigError(f"{name} must be a whole number >= {minimum} (got {value!r})")
-    if value < minimum:
-        raise ConfigError(f"{name} must be >= {minimum} (got {value})")
-
-
-def _nearest(name: str, choices: list[str] | tuple[str, ...]) -> str:
-    close = difflib.get_close_matches(str(name), list(choices), n=1, cutoff=0.6)
-    return f"; did you mean '{close[0]}'?" if close else ""
-
-
-def describe_validation_error(
-    exc: ValidationError, choices: tuple[str, ...] | list[str], where: str = ""
-) -> str:
-    """Turn pydantic's first error into one line: field, allowed range, value given."""
-    err = exc.errors(include_url=False)[0]
-    loc = ".".join(str(p) for p in err.get("loc", ()) if not isinstance(p, int))
-    name = f"{where}{loc}" if loc else where.rstrip(".")
-    kind = err["type"]
-    ctx = err.get("ctx") or {}
-    got = err.get("input")
-    ops = {
-        "greater_than": ">",
-        "greater_than_equal": ">=",
-        "less_than": "<",
-        "less_than_equal": "<=",
-    }
-    shown = _show(got)
-    if kind == "extra_forbidden":
-        return f"{where}unknown field '{loc}'{_nearest(loc.split('.')[-1], choices)}"
-    if kind in ops:
-        bound = next(iter(ctx.values()))
-        return f"{name} must be {ops[kind]} {bound:g} (got {shown})"
-    if kind == "literal_error":
-        allowed = ctx.get("expected", "")
-        options = _literal_options(allowed)
-        return f"{name} must be one of {allowed} (got {shown}){_nearest(str(got)[:100], options)}"
-    if kind == "value_error":
-        msg = str(ctx.get("error", err["msg"]))
-        return f"{where}{msg}" if where else msg
-    if kind in ("int_parsing", "int_from_float", "int_type", "int_parsing_size"):
-        return f"{name} must be a whole number (got {shown})"
-    if kind in ("tuple_type", "list_type"):
-        return f"{name} must be a list (got {shown})"
-    if kind in ("string_type", "string_too_short"):
-        return f"{name} must be non-empty text (got {shown})"
-    if kind in ("dict_type", "model_type"):
-        return f"{name} must be a table (got {shown})"
-    if kind in ("float_parsing", "float_type", "finite_number"):
-        return f"{name} must be a finite number (got {shown})"
-    return f"{name}: {err['msg']} (got {shown})"
-
-
-SHOWN_CHARACTERS = 60
-
-
-def _show(value: Any) -> str:
-    """A given value as the user typed it (numbers bare, other text quoted), cut to
-    ``SHOWN_CHARACTERS`` so that a message stays one readable line."""
-    if isinstance(value, str):
+def _fill_groups(data: dict[str, Any]) -> dict[str, Any]:
+    """Groups take the scenario's per-robot fields they omit; ``n_robots`` is their total
+    (given as well, it must equal the total)."""
+    groups = data["groups"]
+    if not isinstance(groups, (list, tuple)) or not groups:
+        raise ValueError(f"groups must be a non-empty list of tables (got {_show(groups)})")
+    filled = []
+    for index, group in enumerate(groups):
+        if isinstance(group, RobotGroup):
+            group = group.model_dump()
+        if not isinstance(group, dict):
+            raise ValueError(f"groups[{index}] must be a table (got {_show(group)})")
+        unknown = [k for k in group if k not in RobotGroup.model_fields]
+        if unknown:
+            choices = tuple(RobotGroup.model_fields)
+            raise ValueError(
+                f"groups[{index}]: unknown field '{unknown[0]}'{_nearest(unknown[0], choices)}"
+            )
+        defaults = {
+            name: data.get(name, Scenario.model_fields[name].default) for name in GROUP_FIELDS
+        }
         try:
-            float(value)
-        except ValueError:
-            text = repr(value)
-        else:
-            text = value
-    else:
-        text = repr(value)
-    if len(text) > SHOWN_CHARACTERS:
-        text = f"{text[: SHOWN_CHARACTERS - 10]}... ({len(text)} characters)"
-    return text
-
-
-def _literal_options(expected: str) -> list[str]:
-    return [part.strip(" '\"") for part in expected.replace(" or ", ",").split(",") if part.strip()]
+            filled.append(RobotGroup(**{**defaults, **group}).model_dump())
+        except ValidationError as exc:
+            choices = tuple(RobotGroup.model_fields)
+            raise ValueError(
+                describe_validation_error(exc, choices, where=f"groups[{index}].")
+            ) from None
+    total = sum(g["count"] for g in filled)
+    given = data.get("n_robots")
+    if given is not None and given != total:
+        raise ValueError(
+            f"n_robots must equal the groups' total count {total} or be left out "
+            f"(got {_show(given)})"
+        )
+    return {**data, "groups": filled, "n_robots": total}
 
 
 def make_scenario(
@@ -318,58 +366,6 @@ def make_scenario(
         return Scenario(**data)
     except ValidationError as exc:
         raise ConfigError(describe_validation_error(exc, FIELD_NAMES, where)) from None
-
-
-def read_text_file(path: Path, what: str) -> str:
-    """The UTF-8 text of ``path``, or one :class:`ConfigError` saying why it cannot be read."""
-    if not path.exists():
-        raise ConfigError(f"{what} {str(path)!r} does not exist")
-    if not path.is_file():
-        raise ConfigError(f"{what} {str(path)!r} is not a file")
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"{what} {str(path)!r} cannot be read ({exc.strerror})") from None
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(
-            f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}); "
-            "give a TOML, YAML or JSON file"
-        ) from None
-
-
-def read_mapping(path: str | Path, what: str = "config file") -> dict[str, Any]:
-    """Read a TOML, YAML or JSON file into a dict, with one clear error on failure."""
-    path = Path(path)
-    suffix = path.suffix.lower()
-    text = read_text_file(path, what)
-    try:
-        if suffix == ".toml":
-            import tomllib
-
-            data = tomllib.loads(text)
-        elif suffix in (".yaml", ".yml"):
-            import yaml
-
-            data = yaml.safe_load(text)
-        elif suffix == ".json":
-            data = json.loads(text)
-        else:
-            raise ConfigError(
-                f"{path.name}: file type must be one of .toml, .yaml, .yml, .json (got {suffix!r})"
-            )
-    except ConfigError:
-        raise
-    except Exception as exc:  # parser errors differ by format; report them alike
-        raise ConfigError(
-            f"{path.name}: cannot parse {suffix[1:].upper()}: {exc}".replace("\n", " ")
-        ) from None
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path.name}: must hold a table of fields (got {type(data).__name__})")
-    return data
 
 
 def load_scenario(path: str | Path, **overrides: Any) -> Scenario:

@@ -16,6 +16,8 @@ from pathlib import Path
 from kinetrack.config import ConfigError, Scenario
 
 BYTES_PER_ROBOT = 480  # state, previous positions, cell-list workspace, estimates
+BYTES_PER_ESTIMATE = 120  # each further target: estimate, stamp, hops and exchange workspace
+BYTES_PER_CONTACT = 5 * 8  # one contact log entry (pair, start, end, open list)
 BYTES_PER_TARGET_STEP = 64  # target positions and velocities, its turn draws, waypoints
 BYTES_PER_SERIES_STEP = 3 * 8  # team AoI, error, informed fraction
 BYTES_PER_SERIES_ROW = 6 * 8 * 3  # the long series table and its concatenation copies
@@ -65,13 +67,16 @@ def available_memory() -> int:
     return min(limits)
 
 
-def run_bytes(scenario: Scenario, series: bool = False) -> int:
-    """Estimated peak bytes of one run of ``scenario`` (and its series table if asked)."""
+def run_bytes(scenario: Scenario, series: bool = False, contacts: int = 0) -> int:
+    """Estimated peak bytes of one run of ``scenario`` (with its series table and a
+    contact log of ``contacts`` entries, if asked)."""
     n = scenario.n_robots
+    k = scenario.n_targets
     steps = scenario.n_steps
     block_rows = max(1, min(steps, NOISE_DRAWS_PER_BLOCK // n))
-    noise = 8 * block_rows * n * (3 if scenario.obs_noise > 0 else 1)
-    total = BYTES_PER_ROBOT * n + BYTES_PER_TARGET_STEP * (steps + 1) + noise
+    noise = 8 * block_rows * n * (1 + (2 * k if scenario.obs_noise > 0 else 0))
+    total = BYTES_PER_ROBOT * n + BYTES_PER_ESTIMATE * n * (k - 1)
+    total += k * BYTES_PER_TARGET_STEP * (steps + 1) + noise + BYTES_PER_CONTACT * contacts
     if series:
         total += (BYTES_PER_SERIES_STEP + BYTES_PER_SERIES_ROW) * steps
     return total

@@ -2,8 +2,9 @@
 
 Run ``(condition i, replicate r)`` of a study with seed ``s`` draws everything from
 ``numpy.random.SeedSequence(s, spawn_key=(i, r))``. That sequence is split into five
-independent child streams, always in this order, so that changing one sub-model (say the
-robots' motion) never shifts the draws of another (the target's path):
+independent child streams (and a sixth child gives the link key), always in this order,
+so that changing one sub-model (say the robots' motion) never shifts the draws of another
+(the target's path):
 
 ====  ============  =====================================================================
  #    stream        draws, in order
@@ -16,11 +17,19 @@ robots' motion) never shifts the draws of another (the target's path):
                     ``standard_normal(steps)`` turn noise, then waypoints
                     ``uniform(0, L, (steps + 1, 2))`` (waypoint motion only)
  3    prior         ``uniform`` prior guesses ``uniform(0, L, (N, 2))``
- 4    observation   sensing noise ``standard_normal((steps, N, 2))`` when ``obs_noise > 0``
+ 4    observation   sensing noise ``standard_normal((steps, N, K, 2))`` when ``obs_noise > 0``
+ 5    link          one 64-bit key, ``generate_state(1, uint64)``, for the link hash
 ====  ============  =====================================================================
 
-Because the exchange protocol draws nothing, runs that differ only in ``protocol`` (or
-estimator, prior handling, metrics) see identical robot and target trajectories.
+With K targets, the target stream draws target 0 as above, then target 1 the same way,
+and so on; the uniform prior draws ``uniform(0, L, (N, K, 2))``. For K = 1 every draw is
+the single-target one. Robot groups draw as one team (see ``engine/state.py``).
+
+Link failures draw from no stream at all: each in-range pair's success at a step is a
+counter-based hash of the link key, the step and the two robot ids, so lossy runs keep the
+trajectories of lossless ones. Because the exchange protocol draws nothing, runs that
+differ only in ``protocol`` (or estimator, prior handling, metrics) see identical robot and
+target trajectories.
 """
 
 from __future__ import annotations
@@ -30,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 N_STREAMS = 5
+LINK_STREAM = 5  # spawn index of the link key's sequence (no generator is made for it)
 
 
 def seed_key(seed: int, condition: int, replicate: int) -> str:
@@ -39,16 +49,26 @@ def seed_key(seed: int, condition: int, replicate: int) -> str:
 
 @dataclass(frozen=True)
 class RunStreams:
-    """The five independent generators of one run (see module docstring)."""
+    """The five independent generators of one run, and its link key (module docstring)."""
 
     robot_init: np.random.Generator
     robot_turn: np.random.Generator
     target: np.random.Generator
     prior: np.random.Generator
     observation: np.random.Generator
+    sequence: np.random.SeedSequence
 
     @classmethod
     def for_run(cls, seed: int, condition: int = 0, replicate: int = 0) -> RunStreams:
         """Streams of run ``(condition, replicate)`` of a study with seed ``seed``."""
         sequence = np.random.SeedSequence(int(seed), spawn_key=(int(condition), int(replicate)))
-        return cls(*(np.random.default_rng(child) for child in sequence.spawn(N_STREAMS)))
+        children = (np.random.default_rng(child) for child in sequence.spawn(N_STREAMS))
+        return cls(*children, sequence)
+
+    def link_key(self) -> np.uint64:
+        """The run's 64-bit key for link-success draws: the first word of the state of
+        the sequence's child number ``LINK_STREAM`` (what ``spawn`` would give it)."""
+        child = np.random.SeedSequence(
+            self.sequence.entropy, spawn_key=(*self.sequence.spawn_key, LINK_STREAM)
+        )
+        return child.generate_state(1, np.uint64)[0]

@@ -81,3 +81,82 @@ def ideal_aoi(robot_speed, comm_radius, coverage_value):
 def staleness(target_speed, aoi, arena_side):
     """Normalized staleness X = v_t AoI / d_max (the one formula the engine also uses)."""
     return np.asarray(target_speed) * np.asarray(aoi) / diagonal(np.asarray(arena_side))
+
+
+def mean_relative_speed(speed_a, speed_b):
+    """Mean relative speed [m/s] of two movers with isotropic, independent headings.
+
+    ``(2/pi) (v_a + v_b) E(k)`` with modulus ``k = 2 sqrt(v_a v_b) / (v_a + v_b)`` and E
+    the complete elliptic integral of the second kind (scipy's ``ellipe`` takes
+    ``m = k^2``). Equal speeds give ``4 v / pi``, the lemma's case.
+    """
+    from scipy.special import ellipe
+
+    a = np.asarray(speed_a, dtype=float)
+    b = np.asarray(speed_b, dtype=float)
+    total = a + b
+    modulus_squared = np.where(total > 0, 4.0 * a * b / np.where(total > 0, total, 1.0) ** 2, 0.0)
+    return 2.0 / math.pi * total * ellipe(modulus_squared)
+
+
+def mixed_pair_rate(speed_a, speed_b, comm_radius, arena_side, finite_box: bool = True):
+    """Encounter rate [1/s] of one pair with speeds ``v_a``, ``v_b``: ``2 r_c v_rel / A``
+    (times :func:`finite_box_factor` by default); equals :func:`pair_encounter_rate`
+    for equal speeds."""
+    side = np.asarray(arena_side, dtype=float)
+    rate = 2.0 * np.asarray(comm_radius) * mean_relative_speed(speed_a, speed_b) / side**2
+    return rate * finite_box_factor(comm_radius, arena_side) if finite_box else rate
+
+
+def team_onset_rate(groups, arena_side, finite_box: bool = True) -> float:
+    """Total pair-onset rate [1/s] of a team of groups, the lemma summed over pairs.
+
+    ``groups``: ``(count, speed, comm_radius)`` per group; a pair meets within the
+    smaller of its two radii (docs/model.md, "Robot groups").
+    """
+    total = 0.0
+    for a, (count_a, speed_a, radius_a) in enumerate(groups):
+        for b, (count_b, speed_b, radius_b) in enumerate(groups):
+            if b < a:
+                continue
+            pairs = count_a * (count_a - 1) / 2 if a == b else count_a * count_b
+            radius = min(radius_a, radius_b)
+            total += pairs * float(
+                mixed_pair_rate(speed_a, speed_b, radius, arena_side, finite_box)
+            )
+    return total
+
+
+def gamma_paths(hops_mean, encounter_rate, robot_speed, comm_radius, coverage_value):
+    """Gamma estimated from lineage (docs/model.md, "Lineage"): ``(1 + h) / (lambda_i *
+    ideal AoI)``.
+
+    An estimate that reached a robot over ``h`` handovers has waited, on average, one
+    inter-encounter time ``1/lambda_i`` before each handover and is held for one more
+    before the next refresh, so its age is about ``(1 + h) / lambda_i``, with
+    ``lambda_i`` the measured per-robot ``encounter_rate``. Dividing by the ideal AoI
+    (one fresh update per encounter at the lemma's rate) gives the predicted Gamma.
+    """
+    ideal = ideal_aoi(robot_speed, comm_radius, coverage_value)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (1.0 + np.asarray(hops_mean, dtype=float)) / (np.asarray(encounter_rate) * ideal)
+
+
+def gamma_measured(aoi, robot_speed, comm_radius, coverage_value):
+    """Gamma = measured AoI / ideal AoI (docs/model.md section 9)."""
+    return np.asarray(aoi) / ideal_aoi(robot_speed, comm_radius, coverage_value)
+
+
+def compare_gamma(records):
+    """Measured Gamma beside :func:`gamma_paths` for a run table (homogeneous teams).
+
+    ``records``: a DataFrame with ``aoi``, ``hops_mean``, ``encounter_rate``,
+    ``robot_speed``, ``comm_radius`` and ``coverage``. Returns a copy with
+    ``gamma_measured``, ``gamma_paths`` and their ``gamma_ratio`` (paths / measured).
+    """
+    out = records.copy()
+    args = (out["robot_speed"], out["comm_radius"], out["coverage"])
+    out["gamma_measured"] = gamma_measured(out["aoi"], *args)
+    out["gamma_paths"] = gamma_paths(out["hops_mean"], out["encounter_rate"], *args)
+    out["gamma_ratio"] = out["gamma_paths"] / out["gamma_measured"]
+    return out

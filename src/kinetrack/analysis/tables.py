@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from kinetrack.config import FIELD_NAMES
-from kinetrack.metrics import METRIC_NAMES, METRIC_UNITS
+from kinetrack.metrics import METRIC_NAMES, metric_columns, metric_unit
 
 
 def condition_means(
@@ -36,17 +36,18 @@ def condition_means(
 
 
 def replicate_summary(records: pd.DataFrame) -> dict[str, dict[str, float | str | None]]:
-    """Per-metric ``{"mean", "se", "unit"}`` over replicate rows; the standard error is
-    None for a single run and a value over no runs is None (JSON-safe)."""
+    """Per-metric ``{"mean", "se", "unit"}`` over replicate rows (with the per-group and
+    per-target columns a run has); the standard error is None for a single run and a value
+    over no runs is None (JSON-safe)."""
 
     def finite(value: float) -> float | None:
         return value if math.isfinite(value) else None
 
     out: dict[str, dict[str, float | str | None]] = {}
-    for name in METRIC_NAMES:
+    for name in metric_columns(list(records.columns)):
         column = records[name].astype(float)
         count = int(column.notna().sum())
         mean = float(column.mean()) if count else math.nan
         se = float(column.std(ddof=1) / math.sqrt(count)) if count > 1 else math.nan
-        out[name] = {"mean": finite(mean), "se": finite(se), "unit": METRIC_UNITS[name]}
+        out[name] = {"mean": finite(mean), "se": finite(se), "unit": metric_unit(name)}
     return out

@@ -19,7 +19,7 @@ from typing import Any
 import click
 
 from kinetrack.config import (
-    FIELD_NAMES,
+    FLAG_FIELDS,
     SEED_LIMIT,
     ConfigError,
     Scenario,
@@ -212,15 +212,16 @@ def _metavar(name: str) -> str:
     choices = typing.get_args(annotation)
     if choices and all(isinstance(c, str) for c in choices):
         return "[" + "|".join(choices) + "]"
-    if annotation is int:
+    if annotation in (int, int | None):
         return "INTEGER"
     return "FLOAT"
 
 
 def scenario_options(
-    func: Callable | None = None, *, fields: tuple[str, ...] = FIELD_NAMES, config: bool = True
+    func: Callable | None = None, *, fields: tuple[str, ...] = FLAG_FIELDS, config: bool = True
 ) -> Callable:
-    """Add ``--config FILE`` and one flag per scenario field (``--n-robots`` ...).
+    """Add ``--config FILE`` and one flag per scenario field (``--n-robots`` ...); robot
+    groups and the rendezvous point, which are lists, come from the config file.
 
     Flags take text and are validated by the Scenario model, so every bad value gets the
     same message form as a bad file entry.
@@ -251,10 +252,11 @@ def scenario_options(
 
 def given_flags(options: dict[str, Any]) -> dict[str, Any]:
     """Pop the scenario field flags that were given on the command line."""
-    given = {name: options.pop(name) for name in FIELD_NAMES if name in options}
+    given = {name: options.pop(name) for name in FLAG_FIELDS if name in options}
     given = {k: v for k, v in given.items() if v is not None}
-    if given.get("tau_fresh", "").lower() in ("none", "default"):
-        given["tau_fresh"] = None
+    for name in ("tau_fresh", "bandwidth"):
+        if given.get(name, "").lower() in ("none", "default", "unlimited"):
+            given[name] = None
     return given
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import math
+import json
 import os
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
@@ -15,86 +15,43 @@ if TYPE_CHECKING:
 import numpy as np
 
 from kinetrack.config import (
-    ROBOT_MOTIONS,
-    TARGET_MOTIONS,
+    ConfigError,
     Scenario,
     check_seed,
     make_scenario,
     require_count,
 )
-from kinetrack.engine.kernels import STATUS_OK, run_steps
-from kinetrack.engine.state import TeamState
+from kinetrack.engine.kernels import run_steps
+from kinetrack.engine.run import (  # noqa: F401  (EngineError, grid_shape: public here too)
+    ContactLogFull,
+    EngineError,
+    Replay,
+    Run,
+    contact_capacity,
+    grid_shape,
+)
 from kinetrack.memory import NOISE_DRAWS_PER_BLOCK, check_simulation, require_memory, run_bytes
-from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, fresh_steps, summarize
-from kinetrack.models.estimator import ESTIMATOR_CODES
-from kinetrack.models.exchange import PROTOCOL_CODES
-from kinetrack.models.motion import ROBOT_CRW, ROBOT_REPLAY, target_path
-from kinetrack.random import RunStreams, seed_key
+from kinetrack.metrics import SERIES_NAMES
+from kinetrack.random import seed_key
 
 DRAWS_PER_BLOCK = NOISE_DRAWS_PER_BLOCK  # one source: the memory estimate counts the same blocks
 DEFAULT_SEED = 2026
 
 
-class EngineError(RuntimeError):
-    """The kernel reported a state it cannot continue from (a status flag)."""
-
-
 @dataclass(frozen=True)
 class RunResult:
-    """One run's metrics and, when asked for, its per-step series.
+    """One run's metrics and what else it was asked for.
 
     ``metrics`` maps docs/model.md section 6 names to values; ``series`` is (steps, 3): team
-    AoI [s], team error [d_max] and informed fraction after each step, or ``None``.
+    AoI [s], team error [d_max] and informed fraction after each step, or ``None``;
+    ``contacts`` the contact log (:meth:`Run.contact_table`) or ``None``; ``hop_counts``
+    (steps + 1,) the informed robot-target-steps of the window by hop count, or ``None``.
     """
 
     metrics: dict[str, float]
     series: np.ndarray | None
-
-
-def grid_shape(scenario: Scenario) -> tuple[int, float]:
-    """Cells per side and cell side [m] of the neighbour grid: cells no smaller than r_c,
-    and no more than about ``4 N`` of them (a sparse team needs few cells)."""
-    by_radius = int(math.floor(scenario.arena_side / scenario.comm_radius))
-    by_count = int(math.ceil(2.0 * math.sqrt(scenario.n_robots)))
-    per_side = max(1, min(by_radius, by_count))
-    return per_side, scenario.arena_side / per_side
-
-
-def target_trajectory(scenario: Scenario, streams: RunStreams) -> tuple[np.ndarray, np.ndarray]:
-    """The target's path: positions and velocities at steps 0..steps, each (steps + 1, 2)."""
-    rng = streams.target
-    side = scenario.arena_side
-    start = rng.uniform(0.0, side, 2)
-    heading = rng.uniform(0.0, 2.0 * math.pi)
-    turns = rng.standard_normal(scenario.n_steps)
-    if scenario.target_motion == "waypoint":
-        waypoints = rng.uniform(0.0, side, (scenario.n_steps + 1, 2))
-    else:
-        waypoints = np.zeros((0, 2))
-    return target_path(
-        TARGET_MOTIONS.index(scenario.target_motion),
-        start,
-        heading,
-        turns,
-        waypoints,
-        scenario.target_speed,
-        scenario.turn_noise,
-        scenario.dt,
-        side,
-    )
-
-
-@dataclass(frozen=True)
-class Replay:
-    """Logged trajectories to replay instead of simulated motion (``kinetrack tracks``).
-
-    ``robot_pos`` (steps + 1, N, 2) and ``target_pos``/``target_vel`` (steps + 1, 2), in
-    metres and m/s, sampled every ``dt`` from t = 0, inside ``[0, L]^2``.
-    """
-
-    robot_pos: np.ndarray
-    target_pos: np.ndarray
-    target_vel: np.ndarray
+    contacts: pd.DataFrame | None = None
+    hop_counts: np.ndarray | None = None
 
 
 def replay_run(
@@ -106,133 +63,14 @@ def replay_run(
     return RunResult(run.metrics(), run.series if series else None)
 
 
-class Run:
-    """One run's arrays and draws, advanced by the compiled kernel block by block.
-
-    Used by :func:`simulate_run` (whole run) and :func:`iterate_run` (step by step); both
-    consume the draw plan of :mod:`kinetrack.random` identically, so they agree exactly.
-    """
-
-    def __init__(
-        self,
-        scenario: Scenario,
-        seed: int,
-        condition: int,
-        replicate: int,
-        series: bool,
-        replay: Replay | None = None,
-    ) -> None:
-        self.scenario = scenario
-        self.streams = RunStreams.for_run(seed, condition, replicate)
-        if replay is None:
-            self.target_pos, self.target_vel = target_trajectory(scenario, self.streams)
-        else:
-            self.target_pos, self.target_vel = replay.target_pos, replay.target_vel
-        self.state = TeamState.initial(
-            scenario, self.streams, self.target_pos[0], self.target_vel[0]
-        )
-        n = scenario.n_robots
-        self._motion = ROBOT_MOTIONS.index(scenario.robot_motion)
-        self._replay_pos = np.zeros((1, 1, 2))
-        if replay is not None:
-            self._motion = ROBOT_REPLAY
-            self._replay_pos = replay.robot_pos
-            self.state.pos[:] = replay.robot_pos[0]
-        self.per_side, self.cell_size = grid_shape(scenario)
-        self.acc = np.zeros(ACC_SIZE)
-        self.series = np.zeros((scenario.n_steps if series else 0, len(SERIES_NAMES)))
-        self.prev_pos = self.state.pos.copy()
-        self.step = 0
-        self._crw = self._motion == ROBOT_CRW
-        self._no_turns = np.zeros((1, n))
-        self._no_obs = np.zeros((1, n, 2))
-        ints = lambda: np.empty(n, dtype=np.int64)  # noqa: E731
-        self._work = (
-            np.zeros(self.per_side * self.per_side + 1, dtype=np.int64),
-            ints(),
-            np.empty((n, 2)),
-            ints(),
-            ints(),
-            ints(),
-            ints(),
-            np.empty((n, 4)),
-            ints(),
-            ints(),
-            ints(),
-            ints(),
-        )
-
-    def advance(self, steps: int) -> None:
-        """Run the next ``steps`` steps (drawing their noise first)."""
-        sc = self.scenario
-        st = self.state
-        n = sc.n_robots
-        first = self.step + 1
-        last = min(sc.n_steps, self.step + steps)
-        rows = last - first + 1
-        turns = self.streams.robot_turn.standard_normal((rows, n)) if self._crw else self._no_turns
-        if sc.obs_noise > 0.0:
-            obs = self.streams.observation.standard_normal((rows, n, 2))
-        else:
-            obs = self._no_obs
-        status = run_steps(
-            first,
-            last,
-            first,
-            st.pos,
-            self.prev_pos,
-            st.heading,
-            st.lane_axis,
-            st.lane_offset,
-            st.lane_forward,
-            st.lane_count,
-            st.lane_phase,
-            self._motion,
-            sc.robot_speed,
-            sc.turn_noise,
-            turns,
-            self._replay_pos,
-            obs,
-            sc.obs_noise,
-            self.target_pos,
-            self.target_vel,
-            sc.sense_radius,
-            sc.comm_radius,
-            PROTOCOL_CODES[sc.protocol],
-            st.estimate,
-            st.stamp,
-            ESTIMATOR_CODES[sc.estimator],
-            sc.arena_side,
-            sc.d_max,
-            sc.uninformed_error,
-            sc.dt,
-            # Ages never exceed n_steps, so a longer threshold is the same (and fits int64).
-            min(fresh_steps(sc.fresh_threshold, sc.dt), sc.n_steps + 1),
-            sc.n_steps - sc.window_steps + 1,
-            self.cell_size,
-            self.per_side,
-            *self._work,
-            self.acc,
-            self.series,
-        )
-        if status != STATUS_OK:
-            raise EngineError(
-                f"engine status {status}: a robot left the arena in steps {first}-{last}"
-            )
-        self.step = last
-
-    def metrics(self) -> dict[str, float]:
-        """The run's metrics (docs/model.md section 6) from the window so far."""
-        sc = self.scenario
-        return summarize(self.acc, sc.n_robots, sc.dt, sc.target_speed, sc.arena_side, sc.coverage)
-
-
 def simulate_run(
     scenario: Scenario,
     seed: int = DEFAULT_SEED,
     condition: int = 0,
     replicate: int = 0,
     series: bool = False,
+    contacts: bool = False,
+    hop_counts: bool = False,
 ) -> RunResult:
     """Simulate one run ``(condition, replicate)`` of a study with seed ``seed``.
 
@@ -241,17 +79,36 @@ def simulate_run(
     scenario : a validated :class:`~kinetrack.config.Scenario`
     seed, condition, replicate : the run's seed key (docs/model.md section 8)
     series : also return the per-step team AoI, error and informed fraction
+    contacts : also return the contact log (robots ``i < j``, ``start``, ``end`` [s])
+    hop_counts : also return the window's hop-count distribution
     """
 
     check_seed(seed)
     require_count("condition", condition, 0)
     require_count("replicate", replicate, 0)
-    require_memory("one run", run_bytes(scenario, series), "use fewer robots or steps")
-    run = Run(scenario, seed, condition, replicate, series)
-    block = max(1, DRAWS_PER_BLOCK // scenario.n_robots)
-    while run.step < scenario.n_steps:
-        run.advance(block)
-    return RunResult(run.metrics(), run.series if series else None)
+    for name, flag in (("series", series), ("contacts", contacts), ("hop_counts", hop_counts)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise ConfigError(f"{name} must be true or false (got {flag!r})")
+    capacity = contact_capacity(scenario) if contacts else 0
+    require_memory("one run", run_bytes(scenario, series, capacity), "use fewer robots or steps")
+    while True:
+        block = max(1, DRAWS_PER_BLOCK // scenario.n_robots)
+        try:
+            run = Run(scenario, seed, condition, replicate, series, None, capacity, hop_counts)
+            while run.step < scenario.n_steps:
+                run.advance(block)
+        except ContactLogFull:  # the draws are the same every time: repeat with room
+            capacity *= 4
+            require_memory(
+                "one run's contact log", run_bytes(scenario, series, capacity), "use fewer robots"
+            )
+            continue
+        return RunResult(
+            run.metrics(),
+            run.series if series else None,
+            run.contact_table() if contacts else None,
+            run.acc.hop_counts.copy() if hop_counts else None,
+        )
 
 
 def iterate_run(
@@ -274,6 +131,12 @@ def scenario_record(scenario: Scenario) -> dict[str, Any]:
     """The scenario's parameters as record columns (``tau_fresh`` as actually used)."""
     record = scenario.model_dump()
     record["tau_fresh"] = scenario.fresh_threshold
+    # Lists become JSON text, so that every column of a run table holds scalars.
+    # Options left unset (no groups, unlimited bandwidth) are left out.
+    for name in ("groups", "rendezvous_point", "bandwidth"):
+        value = record.pop(name)
+        if value is not None:
+            record[name] = value if name == "bandwidth" else json.dumps(value)
     return record
 
 

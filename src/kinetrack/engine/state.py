@@ -1,87 +1,296 @@
-"""The team's state: one typed container of arrays, with shapes and units."""
+"""The engine's state: a few typed containers of arrays, with shapes and units.
+
+Each container is a ``NamedTuple`` of numpy arrays and scalars, which numba compiles
+as a struct, so the kernels take ``(settings, team, targets, estimates, draws, work,
+acc, contacts)`` rather than dozens of positional arrays. N robots, K targets, G groups.
+
+Robots are stored in *slots*. ``team.robot_id[slot]`` is the robot in a slot; for teams
+below :data:`SORT_THRESHOLD` robots the slots are the ids, above it the engine keeps the
+slots in cell order (re-sorted every :data:`SORT_EVERY` steps) so that the pair search
+reads nearby memory. Results never depend on the storage order except through the
+rounding of the error sums, which are added in slot order.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from kinetrack.config import Scenario
-from kinetrack.models.motion import lawnmower_cycle_length, lawnmower_positions
+from kinetrack.models.motion import (
+    ROBOT_CRW,
+    ROBOT_LAWNMOWER,
+    ROBOT_RENDEZVOUS,
+    lawnmower_cycle_length,
+    lawnmower_positions,
+)
 from kinetrack.random import RunStreams
 
+SORT_THRESHOLD = 1 << 16
+SORT_EVERY = 8
 
-@dataclass
-class TeamState:
-    """State of N robots and their estimates at the end of a step.
 
-    Attributes
-    ----------
-    pos : (N, 2) float64
-        Robot positions [m] in ``[0, L]^2``.
-    heading : (N,) float64
-        CRW headings [rad] (unused for lawnmower robots).
-    lane_axis, lane_forward, lane_count : (N,) int64
-        Lawnmower lanes: 0 parallel to x / 1 parallel to y; +1/-1 direction of lane 0;
-        number of lanes.
-    lane_offset, lane_phase : (N,) float64
-        Lawnmower first-lane coordinate [m] and starting arc length on the cycle [m].
-    estimate : (N, 4) float64
-        Held target position x, y [m] and observed target velocity vx, vy [m/s].
-    stamp : (N,) int64
-        Step at which the held information was sensed; 0 for a prior, -1 for none.
+class Settings(NamedTuple):
+    """Scalars of one run: model options as kernel codes, and the grid.
+
+    protocol, estimator : option codes (models/exchange.py, models/estimator.py)
+    team_motion : motion code shared by all robots, or ``MIXED_MOTION``
+    side, d_max : arena side L and diagonal [m]; dt [s]; turn_noise [rad/sqrt(s)]
+    uninformed_error : [d_max]; obs_noise : [m]
+    fresh_steps : largest fresh age [steps]; window_first : first window step
+    cell_size [m], cells_per_side : neighbour grid
+    uniform_comm : every robot has the same r_c; comm_radius : that r_c [m]
+    link_success : p; link_key : uint64 hash key of the run
+    bandwidth : estimates a robot may receive per step, 0 for unlimited
+    meet_x, meet_y : rendezvous point [m]
+    """
+
+    protocol: int
+    estimator: int
+    team_motion: int
+    side: float
+    d_max: float
+    dt: float
+    turn_noise: float
+    uninformed_error: float
+    obs_noise: float
+    fresh_steps: int
+    window_first: int
+    cell_size: float
+    cells_per_side: int
+    uniform_comm: bool
+    comm_radius: float
+    link_success: float
+    link_key: np.uint64
+    bandwidth: int
+    meet_x: float
+    meet_y: float
+
+
+class Team(NamedTuple):
+    """Per-robot arrays, (N,) or (N, 2), in slot order.
+
+    pos, prev_pos : positions [m] now and one step earlier, in ``[0, L]^2``
+    heading : CRW heading [rad]; speed [m/s]; sense_radius, comm_radius [m]
+    motion : motion code (models/motion.py); group : group index
+    robot_id : the robot in each slot; slot_of : (N,) the slot of each robot id
+    lane_axis, lane_forward, lane_count : int64 lawnmower lanes (0 along x / 1 along y;
+        +1/-1 direction of lane 0; number of lanes)
+    lane_offset, lane_phase : lawnmower first-lane coordinate and starting arc [m]
     """
 
     pos: np.ndarray
+    prev_pos: np.ndarray
     heading: np.ndarray
+    speed: np.ndarray
+    sense_radius: np.ndarray
+    comm_radius: np.ndarray
+    motion: np.ndarray
+    group: np.ndarray
+    robot_id: np.ndarray
+    slot_of: np.ndarray
     lane_axis: np.ndarray
     lane_forward: np.ndarray
     lane_count: np.ndarray
     lane_offset: np.ndarray
     lane_phase: np.ndarray
-    estimate: np.ndarray
+
+
+class Targets(NamedTuple):
+    """Target paths: ``pos`` and ``vel`` (K, steps + 1, 2) [m, m/s] at steps 0..steps."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+
+
+class Estimates(NamedTuple):
+    """What each robot holds of each target, in slot order.
+
+    value : (K, N, 4) held position x, y [m] and observed velocity vx, vy [m/s]
+    stamp : (K, N) int64 step at which it was sensed; 0 for a prior, -1 for none
+    hops : (K, N) int64 handovers since it was sensed (0 for the sensing robot)
+
+    Target-major, so that each target's pass over the robots reads contiguous memory.
+    """
+
+    value: np.ndarray
     stamp: np.ndarray
+    hops: np.ndarray
+
+
+class Draws(NamedTuple):
+    """Noise of one block of steps, in slot order, and logged motion.
+
+    turns : (B, N) standard normals (or (1, N) when no robot turns)
+    observation : (B, N, K, 2) standard normals (or (1, N, K, 2) without sensing noise)
+    replay : (steps + 1, N, 2) logged robot positions by robot id [m] (or (1, 1, 2))
+    """
+
+    turns: np.ndarray
+    observation: np.ndarray
+    replay: np.ndarray
+
+
+class Workspace(NamedTuple):
+    """Scratch arrays of the pair search and the exchange (contents undefined between
+    steps). Cell list: ``cell_start`` (cells + 1,), ``cell_robots`` (N,), ``sorted_pos``
+    (N, 2), ``sorted_cell`` (N,), ``sorted_comm`` (N,) r_c in cell order; exchange:
+    ``source``/``best`` (K, N), ``parent``/``group_stamp``/``group_robot`` (N,),
+    ``gathered`` (N K, 4), ``gathered_stamp``/``changed`` (N K, 2), ``gains`` (K,)."""
+
+    cell_start: np.ndarray
+    cell_robots: np.ndarray
+    sorted_pos: np.ndarray
+    sorted_cell: np.ndarray
+    sorted_comm: np.ndarray
+    source: np.ndarray
+    best: np.ndarray
+    parent: np.ndarray
+    group_stamp: np.ndarray
+    group_robot: np.ndarray
+    gathered: np.ndarray
+    gathered_stamp: np.ndarray
+    changed: np.ndarray
+    gains: np.ndarray
+
+
+class ContactLog(NamedTuple):
+    """Contacts (maximal runs of steps within range) of every pair, when logged.
+
+    robots : (C, 2) int64 robot ids, lower first; start, end : (C,) int64 steps (``end``
+    is the first step out of range, -1 while open); open : (C,) int64 indices of open
+    contacts; sizes : (2,) int64, contacts logged and contacts open. ``C`` is the
+    capacity (0 when not logging); a full log stops the kernel with ``STATUS_LOG_FULL``.
+    """
+
+    robots: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+    open: np.ndarray
+    sizes: np.ndarray
 
     @classmethod
-    def initial(
-        cls,
-        scenario: Scenario,
-        streams: RunStreams,
-        target_start: np.ndarray,
-        target_velocity: np.ndarray,
-    ) -> TeamState:
-        """Draw the state at t = 0 (docs/model.md sections 1 to 4; draw order in random.py)."""
-        n = scenario.n_robots
-        side = scenario.arena_side
-        spacing = 2.0 * scenario.sense_radius
-        heading = np.zeros(n)
-        axis = np.zeros(n, dtype=np.int64)
-        forward = np.ones(n, dtype=np.int64)
-        count = np.ones(n, dtype=np.int64)
-        offset = np.zeros(n)
-        phase = np.zeros(n)
-        if scenario.robot_motion == "crw":
-            pos = streams.robot_init.uniform(0.0, side, (n, 2))
-            heading = streams.robot_init.uniform(0.0, 2.0 * math.pi, n)
-        else:
-            axis = streams.robot_init.integers(0, 2, n).astype(np.int64)
-            offset = streams.robot_init.uniform(0.0, min(spacing, side), n)
-            forward = np.where(streams.robot_init.integers(0, 2, n) == 1, 1, -1).astype(np.int64)
-            fraction = streams.robot_init.random(n)
-            count = (np.floor((side - offset) / spacing) + 1).astype(np.int64)
-            phase = fraction * lawnmower_cycle_length(count, side, spacing)
-            pos = np.empty((n, 2))
-            lawnmower_positions(
-                pos, 0.0, axis, offset, forward, count, phase, scenario.robot_speed, side, spacing
-            )
-        estimate = np.zeros((n, 4))
-        stamp = np.full(n, -1, dtype=np.int64)
-        if scenario.prior == "briefed":
-            estimate[:, 0:2] = target_start
-            estimate[:, 2:4] = target_velocity
-            stamp[:] = 0
-        elif scenario.prior == "uniform":
-            estimate[:, 0:2] = streams.prior.uniform(0.0, side, (n, 2))
-            stamp[:] = 0
-        return cls(pos, heading, axis, forward, count, offset, phase, estimate, stamp)
+    def empty(cls, capacity: int) -> ContactLog:
+        ints = lambda *shape: np.full(shape, -1, dtype=np.int64)  # noqa: E731
+        return cls(ints(capacity, 2), ints(capacity), ints(capacity), ints(capacity), ints(2) * 0)
+
+
+def _group_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
+    """Per-robot speed, radii, motion and group index, robots numbered group by group."""
+    groups = scenario.team_groups
+    counts = [g.count for g in groups]
+    repeat = lambda values, dtype=np.float64: np.repeat(np.asarray(values, dtype), counts)  # noqa: E731
+    from kinetrack.config import ROBOT_MOTIONS
+
+    return {
+        "speed": repeat([g.robot_speed for g in groups]),
+        "sense_radius": repeat([g.sense_radius for g in groups]),
+        "comm_radius": repeat([g.comm_radius for g in groups]),
+        "motion": repeat([ROBOT_MOTIONS.index(g.robot_motion) for g in groups], np.int64),
+        "group": repeat(list(range(len(groups))), np.int64),
+    }
+
+
+def initial_team(scenario: Scenario, streams: RunStreams) -> Team:
+    """Draw the team at t = 0 (docs/model.md sections 1 and 2; draw order in random.py).
+
+    Robots that walk (crw, rendezvous) draw positions then headings for all N robots;
+    lawnmower robots draw axis, offset, direction and phase for all N; a mixed team draws
+    both, each robot using its own. So a team of groups that are alike draws exactly what
+    one group of their total does.
+    """
+    n = scenario.n_robots
+    side = scenario.arena_side
+    per_robot = _group_arrays(scenario)
+    motion = per_robot["motion"]
+    rng = streams.robot_init
+    heading = np.zeros(n)
+    axis = np.zeros(n, dtype=np.int64)
+    forward = np.ones(n, dtype=np.int64)
+    count = np.ones(n, dtype=np.int64)
+    offset = np.zeros(n)
+    phase = np.zeros(n)
+    pos = np.empty((n, 2))
+    walkers = (motion == ROBOT_CRW) | (motion == ROBOT_RENDEZVOUS)
+    if walkers.any():
+        pos = rng.uniform(0.0, side, (n, 2))
+        heading = rng.uniform(0.0, 2.0 * math.pi, n)
+    mowers = motion == ROBOT_LAWNMOWER
+    if mowers.any():
+        spacing = 2.0 * per_robot["sense_radius"]
+        axis = rng.integers(0, 2, n).astype(np.int64)
+        offset = rng.uniform(0.0, np.minimum(spacing, side), n)
+        forward = np.where(rng.integers(0, 2, n) == 1, 1, -1).astype(np.int64)
+        fraction = rng.random(n)
+        count = (np.floor((side - offset) / spacing) + 1).astype(np.int64)
+        phase = fraction * lawnmower_cycle_length(count, side, spacing)
+        mowed = np.empty((n, 2))
+        lawnmower_positions(
+            mowed, 0.0, axis, offset, forward, count, phase, per_robot["speed"], side,
+            per_robot["sense_radius"],
+        )  # fmt: skip
+        pos[mowers] = mowed[mowers]
+    ids = np.arange(n, dtype=np.int64)
+    return Team(
+        pos=pos,
+        prev_pos=pos.copy(),
+        heading=heading,
+        robot_id=ids,
+        slot_of=ids.copy(),
+        lane_axis=axis,
+        lane_forward=forward,
+        lane_count=count,
+        lane_offset=offset,
+        lane_phase=phase,
+        **per_robot,
+    )
+
+
+def initial_estimates(scenario: Scenario, streams: RunStreams, targets: Targets) -> Estimates:
+    """Each robot's prior of each target (docs/model.md section 3, ``prior``)."""
+    n, k = scenario.n_robots, targets.pos.shape[0]
+    value = np.zeros((k, n, 4))
+    stamp = np.full((k, n), -1, dtype=np.int64)
+    if scenario.prior == "briefed":
+        value[:, :, 0:2] = targets.pos[:, 0][:, None]
+        value[:, :, 2:4] = targets.vel[:, 0][:, None]
+        stamp[:] = 0
+    elif scenario.prior == "uniform":
+        guesses = streams.prior.uniform(0.0, scenario.arena_side, (n, k, 2))
+        value[:, :, 0:2] = guesses.transpose(1, 0, 2)
+        stamp[:] = 0
+    return Estimates(value, stamp, np.zeros((k, n), dtype=np.int64))
+
+
+def workspace(scenario: Scenario, n_targets: int, cells_per_side: int) -> Workspace:
+    """Scratch arrays for a team of ``scenario.n_robots`` and ``n_targets`` targets."""
+    n, k = scenario.n_robots, n_targets
+    ints = lambda *shape: np.zeros(shape, dtype=np.int64)  # noqa: E731
+    return Workspace(
+        cell_start=ints(cells_per_side * cells_per_side + 1),
+        cell_robots=ints(n),
+        sorted_pos=np.empty((n, 2)),
+        sorted_cell=ints(n),
+        sorted_comm=np.empty(n if scenario.groups is not None else 0),
+        source=ints(k, n),
+        best=ints(k, n),
+        parent=ints(n),
+        group_stamp=ints(n),
+        group_robot=ints(n),
+        gathered=np.empty((n * k, 4)),
+        gathered_stamp=ints(n * k, 2),
+        changed=ints(n * k, 2),
+        gains=ints(k),
+    )
+
+
+def permute(team: Team, estimates: Estimates, order: np.ndarray) -> tuple[Team, Estimates]:
+    """Containers with slot ``s`` holding what slot ``order[s]`` held (``slot_of``
+    updated), so that robots can be kept in cell order."""
+    fields = {name: getattr(team, name)[order] for name in Team._fields if name != "slot_of"}
+    slot_of = team.slot_of
+    slot_of[fields["robot_id"]] = np.arange(order.shape[0])
+    moved = Estimates(*(array[:, order] for array in estimates))
+    return Team(slot_of=slot_of, **fields), moved

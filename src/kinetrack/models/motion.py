@@ -16,8 +16,11 @@ from kinetrack.config import ROBOT_MOTIONS, TARGET_MOTIONS
 TARGET_CRW, TARGET_BILLIARD, TARGET_WAYPOINT = (
     TARGET_MOTIONS.index(m) for m in ("crw", "billiard", "waypoint")
 )
-ROBOT_CRW, ROBOT_LAWNMOWER = (ROBOT_MOTIONS.index(m) for m in ("crw", "lawnmower"))
+ROBOT_CRW, ROBOT_LAWNMOWER, ROBOT_RENDEZVOUS = (
+    ROBOT_MOTIONS.index(m) for m in ("crw", "lawnmower", "rendezvous")
+)
 ROBOT_REPLAY = len(ROBOT_MOTIONS)  # positions copied from logged tracks
+MIXED_MOTION = -1  # a team whose robots do not all share one motion model
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -42,6 +45,17 @@ def reflect_heading(x, y, heading, side):
     return x, y, heading
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def crw_move(x, y, heading, turn_draw, speed, kick, dt, side):
+    """One CRW step of one robot: turn by ``kick * turn_draw``, move ``speed * dt``,
+    reflect. Returns ``(x, y, heading)``."""
+    h = heading + kick * turn_draw
+    step = speed * dt
+    x = x + step * math.cos(h)
+    y = y + step * math.sin(h)
+    return reflect_heading(x, y, h, side)
+
+
 @njit(cache=True, error_model="numpy")
 def crw_step(pos, heading, turn_noise_row, speed, turn_noise, dt, side):
     """Advance correlated random walkers one step in place.
@@ -50,17 +64,38 @@ def crw_step(pos, heading, turn_noise_row, speed, turn_noise, dt, side):
     ----------
     pos : (N, 2) float64, metres; heading : (N,) float64, radians
     turn_noise_row : (N,) float64, standard normal draws for this step
+    speed : (N,) float64, each robot's speed [m/s]
     """
     kick = turn_noise * math.sqrt(dt)
-    step = speed * dt
     for i in range(pos.shape[0]):
-        h = heading[i] + kick * turn_noise_row[i]
-        x = pos[i, 0] + step * math.cos(h)
-        y = pos[i, 1] + step * math.sin(h)
-        x, y, h = reflect_heading(x, y, h, side)
+        x, y, h = crw_move(
+            pos[i, 0], pos[i, 1], heading[i], turn_noise_row[i], speed[i], kick, dt, side
+        )
         pos[i, 0] = x
         pos[i, 1] = y
         heading[i] = h
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rendezvous_move(x, y, heading, turn_draw, speed, kick, dt, side, fresh, reach, meet_x, meet_y):
+    """One step of a rendezvous robot (docs/model.md, "Rendezvous").
+
+    A robot holding a fresh estimate (``fresh``) that is farther than ``reach`` (r_c / 2)
+    from the meeting point heads straight for it, by ``min(speed * dt, distance)`` so that
+    it never overshoots (the arena is convex, so it stays inside); otherwise it takes a CRW
+    step. Returns ``(x, y, heading)``.
+    """
+    if fresh:
+        dx = meet_x - x
+        dy = meet_y - y
+        distance = math.sqrt(dx * dx + dy * dy)
+        if distance > reach:
+            h = math.atan2(dy, dx)
+            travel = min(speed * dt, distance)
+            x = min(max(x + travel * math.cos(h), 0.0), side)
+            y = min(max(y + travel * math.sin(h), 0.0), side)
+            return x, y, h
+    return crw_move(x, y, heading, turn_draw, speed, kick, dt, side)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -96,25 +131,36 @@ def lawnmower_point(arc, axis, offset, forward, n_lanes, side, spacing):
 
 
 @njit(cache=True, error_model="numpy")
-def lawnmower_positions(pos, t, axis, offset, forward, n_lanes, phase, speed, side, spacing):
-    """Set ``pos`` (N, 2) to every lawnmower robot's position at time ``t`` [s]."""
+def lawnmower_positions(pos, t, axis, offset, forward, n_lanes, phase, speed, side, sense_radius):
+    """Set ``pos`` (N, 2) to every lawnmower robot's position at time ``t`` [s].
+
+    ``speed`` and ``sense_radius`` are (N,) [m/s, m]; lanes are ``2 r_s`` apart.
+    """
     for i in range(pos.shape[0]):
         x, y = lawnmower_point(
-            phase[i] + speed * t, axis[i], offset[i], forward[i], n_lanes[i], side, spacing
+            phase[i] + speed[i] * t,
+            axis[i],
+            offset[i],
+            forward[i],
+            n_lanes[i],
+            side,
+            2.0 * sense_radius[i],
         )
         pos[i, 0] = x
         pos[i, 1] = y
 
 
 @njit(cache=True, error_model="numpy")
-def replay_positions(pos, replay_pos, step):
-    """Set ``pos`` (N, 2) to logged positions ``replay_pos[step]`` (replay motion)."""
+def replay_positions(pos, replay_pos, step, robot_id):
+    """Set ``pos`` (N, 2) to logged positions ``replay_pos[step, robot_id]`` (replay)."""
     for i in range(pos.shape[0]):
-        pos[i, 0] = replay_pos[step, i, 0]
-        pos[i, 1] = replay_pos[step, i, 1]
+        pos[i, 0] = replay_pos[step, robot_id[i], 0]
+        pos[i, 1] = replay_pos[step, robot_id[i], 1]
 
 
-def lawnmower_cycle_length(n_lanes: np.ndarray, side: float, spacing: float) -> np.ndarray:
+def lawnmower_cycle_length(
+    n_lanes: np.ndarray, side: float, spacing: float | np.ndarray
+) -> np.ndarray:
     """Length ``2 P`` of each robot's closed lawnmower cycle [m]."""
     return 2.0 * (n_lanes * side + (n_lanes - 1) * spacing)
 

@@ -85,7 +85,7 @@ def scenario_table(tables: dict[str, pd.DataFrame]) -> pd.DataFrame:
             "replicates": runs["replicate"].nunique(),
             "seed": int(runs["seed"].iloc[0]) if len(runs) else math.nan,
         }
-        for field_name in FIELD_NAMES:
+        for field_name in (f for f in FIELD_NAMES if f in runs):  # unset options: absent
             values = runs[field_name].unique()
             row[field_name] = values[0] if len(values) == 1 else "varied"
         rows.append(row)

@@ -1,0 +1,320 @@
+"""One run's containers and draws, advanced by the compiled kernel block by block."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from kinetrack.config import ROBOT_MOTIONS, TARGET_MOTIONS, Scenario
+from kinetrack.engine.kernels import (
+    STATUS_ESCAPED,
+    STATUS_LOG_FULL,
+    build_cells,
+    run_steps,
+    visit_pairs,
+)
+from kinetrack.engine.state import (
+    SORT_EVERY,
+    SORT_THRESHOLD,
+    ContactLog,
+    Draws,
+    Settings,
+    Targets,
+    initial_estimates,
+    initial_team,
+    permute,
+    workspace,
+)
+from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, Accumulators, fresh_steps, summarize
+from kinetrack.models.estimator import ESTIMATOR_CODES
+from kinetrack.models.exchange import PROTOCOL_CODES
+from kinetrack.models.motion import MIXED_MOTION, ROBOT_REPLAY, target_path
+from kinetrack.random import RunStreams
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+
+class EngineError(RuntimeError):
+    """The kernel reported a state it cannot continue from (a status flag)."""
+
+
+class ContactLogFull(RuntimeError):
+    """The contact log filled up; the run must be repeated with a larger one."""
+
+
+@dataclass(frozen=True)
+class Replay:
+    """Logged trajectories to replay instead of simulated motion (``kinetrack tracks``).
+
+    ``robot_pos`` (steps + 1, N, 2) and ``target_pos``/``target_vel`` (steps + 1, 2), in
+    metres and m/s, sampled every ``dt`` from t = 0, inside ``[0, L]^2``.
+    """
+
+    robot_pos: np.ndarray
+    target_pos: np.ndarray
+    target_vel: np.ndarray
+
+
+@dataclass(frozen=True)
+class TeamView:
+    """The team after a step, by robot id: ``pos`` (N, 2) [m]; ``stamp`` (N,) the
+    sensing step of each robot's estimate of target 0 (-1: none); ``stamps`` and ``hops``
+    (N, K) for every target."""
+
+    pos: np.ndarray
+    stamp: np.ndarray
+    stamps: np.ndarray
+    hops: np.ndarray
+
+
+def grid_shape(scenario: Scenario) -> tuple[int, float]:
+    """Cells per side and cell side [m] of the neighbour grid: cells no smaller than the
+    largest r_c, and no more than about ``4 N`` of them (a sparse team needs few cells)."""
+    by_radius = int(math.floor(scenario.arena_side / scenario.max_comm_radius))
+    by_count = int(math.ceil(2.0 * math.sqrt(scenario.n_robots)))
+    per_side = max(1, min(by_radius, by_count))
+    return per_side, scenario.arena_side / per_side
+
+
+def target_trajectories(scenario: Scenario, streams: RunStreams) -> Targets:
+    """The K targets' paths, drawn one after another from the target stream."""
+    rng = streams.target
+    side = scenario.arena_side
+    paths = []
+    for _ in range(scenario.n_targets):
+        start = rng.uniform(0.0, side, 2)
+        heading = rng.uniform(0.0, 2.0 * math.pi)
+        turns = rng.standard_normal(scenario.n_steps)
+        if scenario.target_motion == "waypoint":
+            waypoints = rng.uniform(0.0, side, (scenario.n_steps + 1, 2))
+        else:
+            waypoints = np.zeros((0, 2))
+        paths.append(
+            target_path(
+                TARGET_MOTIONS.index(scenario.target_motion),
+                start,
+                heading,
+                turns,
+                waypoints,
+                scenario.target_speed,
+                scenario.turn_noise,
+                scenario.dt,
+                side,
+            )  # fmt: skip
+        )
+    return Targets(np.stack([p for p, _ in paths]), np.stack([v for _, v in paths]))
+
+
+def contact_capacity(scenario: Scenario) -> int:
+    """A generous first guess of a run's number of contacts: pairs times (chance of being
+    in range at t = 0 plus the lemma's onset rate at the fastest speed, over the run)."""
+    groups = scenario.team_groups
+    pairs = scenario.n_robots * (scenario.n_robots - 1) / 2
+    radius = scenario.max_comm_radius
+    speed = max(g.robot_speed for g in groups)
+    start = min(1.0, math.pi * radius**2 / scenario.area)
+    rate = 8.0 * speed * radius / (math.pi * scenario.area)
+    return int(min(1.5 * pairs * (start + rate * scenario.duration) + 1024, 2**40))
+
+
+class Run:
+    """One run: its containers (:mod:`kinetrack.engine.state`) and draws.
+
+    Used by :func:`~kinetrack.engine.simulate.simulate_run` (whole run) and
+    :func:`~kinetrack.engine.simulate.iterate_run` (step by step); both consume the draw
+    plan of :mod:`kinetrack.random` identically, so they agree exactly.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        seed: int,
+        condition: int,
+        replicate: int,
+        series: bool,
+        replay: Replay | None = None,
+        contacts: int = 0,
+        hop_counts: bool = False,
+    ) -> None:
+        sc = self.scenario = scenario
+        self.streams = RunStreams.for_run(seed, condition, replicate)
+        if replay is None:
+            self.targets = target_trajectories(sc, self.streams)
+        else:
+            self.targets = Targets(replay.target_pos[None], replay.target_vel[None])
+        self.team = initial_team(sc, self.streams)
+        self.estimates = initial_estimates(sc, self.streams, self.targets)
+        n, k = sc.n_robots, self.targets.pos.shape[0]
+        replay_pos = np.zeros((1, 1, 2))
+        motions = {g.robot_motion for g in sc.team_groups}
+        team_motion = ROBOT_MOTIONS.index(motions.pop()) if len(motions) == 1 else MIXED_MOTION
+        if replay is not None:
+            team_motion = ROBOT_REPLAY
+            replay_pos = replay.robot_pos
+            self.team.pos[:] = replay.robot_pos[0]
+            self.team.prev_pos[:] = replay.robot_pos[0]
+        walking = ("crw", "rendezvous")
+        self._turning = replay is None and any(g.robot_motion in walking for g in sc.team_groups)
+        self._sorting = replay is None and n >= SORT_THRESHOLD
+        self._sorted_at = 0
+        per_side, cell_size = grid_shape(sc)
+        radii = {g.comm_radius for g in sc.team_groups}
+        meet_x, meet_y = sc.meeting_point
+        self.settings = Settings(
+            protocol=PROTOCOL_CODES[sc.protocol],
+            estimator=ESTIMATOR_CODES[sc.estimator],
+            team_motion=team_motion,
+            side=sc.arena_side,
+            d_max=sc.d_max,
+            dt=sc.dt,
+            turn_noise=sc.turn_noise,
+            uninformed_error=sc.uninformed_error,
+            obs_noise=sc.obs_noise,
+            # Ages never exceed n_steps, so a longer threshold is the same (and fits int64).
+            fresh_steps=min(fresh_steps(sc.fresh_threshold, sc.dt), sc.n_steps + 1),
+            window_first=sc.n_steps - sc.window_steps + 1,
+            cell_size=cell_size,
+            cells_per_side=per_side,
+            uniform_comm=len(radii) == 1,
+            comm_radius=float(max(radii)),
+            link_success=sc.link_success,
+            link_key=self.streams.link_key(),
+            bandwidth=sc.bandwidth or 0,
+            meet_x=float(meet_x),
+            meet_y=float(meet_y),
+        )
+        self.work = workspace(sc, k, per_side)
+        groups = len(sc.groups) if sc.groups is not None else 0
+        self.acc = Accumulators(
+            total=np.zeros(ACC_SIZE),
+            by_target=np.zeros((k if k > 1 else 0, 3)),
+            by_group=np.zeros((groups, 3)),
+            hop_counts=np.zeros(sc.n_steps + 1 if hop_counts else 0),
+            series=np.zeros((sc.n_steps if series else 0, len(SERIES_NAMES))),
+        )
+        self.contacts = ContactLog.empty(contacts)
+        self._draws = Draws(np.zeros((1, n)), np.zeros((1, n, k, 2)), replay_pos)
+        self.step = 0
+        if contacts:
+            self._open_initial_contacts()
+
+    def _open_initial_contacts(self) -> None:
+        """The pairs already in range at t = 0 open contacts that start then."""
+        team, work, log = self.team, self.work, self.contacts
+        status = build_cells(
+            self.settings, team.pos, team.comm_radius, work.cell_start, work.cell_robots,
+            work.sorted_pos, work.sorted_cell, work.sorted_comm,
+        )  # fmt: skip
+        self._check(status, 0, 0)
+        _, _, status = visit_pairs(
+            0, self.settings, team.prev_pos, team.robot_id, self.estimates.stamp,
+            work.cell_start, work.cell_robots, work.sorted_pos, work.sorted_cell,
+            work.sorted_comm, work.source, work.best, work.parent, log.robots, log.start,
+            log.end, log.open, log.sizes, False, True,
+        )  # fmt: skip
+        self._check(status, 0, 0)
+
+    # ---- views -------------------------------------------------------------------------
+    @property
+    def target_pos(self) -> np.ndarray:
+        """Target 0's positions at steps 0..steps, (steps + 1, 2) [m]."""
+        return self.targets.pos[0]
+
+    @property
+    def target_vel(self) -> np.ndarray:
+        """Target 0's velocities at steps 0..steps, (steps + 1, 2) [m/s]."""
+        return self.targets.vel[0]
+
+    @property
+    def series(self) -> np.ndarray:
+        """(steps, 3): team AoI [s], error [d_max], informed fraction after each step."""
+        return self.acc.series
+
+    @property
+    def state(self) -> TeamView:
+        """The team now, by robot id (a copy when robots are kept in cell order)."""
+        slots = self.team.slot_of
+        if not self._sorting:
+            slots = slice(None)
+        stamps = self.estimates.stamp[:, slots].T
+        hops = self.estimates.hops[:, slots].T
+        return TeamView(self.team.pos[slots], stamps[:, 0], stamps, hops)
+
+    # ---- stepping ----------------------------------------------------------------------
+    def _check(self, status: int, first: int, last: int) -> None:
+        if status == STATUS_LOG_FULL:
+            raise ContactLogFull(f"contact log of {self.contacts.start.shape[0]} is full")
+        if status == STATUS_ESCAPED:
+            raise EngineError(
+                f"engine status {status}: a robot left the arena in steps {first}-{last}"
+            )
+
+    def advance(self, steps: int) -> None:
+        """Run the next ``steps`` steps (drawing their noise first)."""
+        sc = self.scenario
+        n, k = sc.n_robots, self.targets.pos.shape[0]
+        first = self.step + 1
+        last = min(sc.n_steps, self.step + steps)
+        rows = last - first + 1
+        turns, observation, replay = self._draws
+        if self._turning:
+            turns = self.streams.robot_turn.standard_normal((rows, n))
+        if sc.obs_noise > 0.0:
+            observation = self.streams.observation.standard_normal((rows, n, k, 2))
+        if self._sorting:  # draws belong to robot ids; the kernel reads them by slot
+            turns = turns[:, self.team.robot_id]
+            observation = observation[:, self.team.robot_id]
+        status = run_steps(
+            first, last, first, self.settings, self.team, self.targets, self.estimates,
+            Draws(turns, observation, replay), self.work, self.acc, self.contacts,
+        )  # fmt: skip
+        self._check(status, first, last)
+        self.step = last
+        if self._sorting and self.step - self._sorted_at >= SORT_EVERY:
+            self._sort()
+
+    def _sort(self) -> None:
+        """Renumber the slots in cell order, so that neighbours sit nearby in memory."""
+        work = self.work
+        status = build_cells(
+            self.settings, self.team.pos, self.team.comm_radius, work.cell_start,
+            work.cell_robots, work.sorted_pos, work.sorted_cell, work.sorted_comm,
+        )  # fmt: skip
+        self._check(status, self.step, self.step)
+        order = self.work.cell_robots.copy()
+        self.team, self.estimates = permute(self.team, self.estimates, order)
+        self._sorted_at = self.step
+
+    # ---- results -----------------------------------------------------------------------
+    def metrics(self) -> dict[str, float]:
+        """The run's metrics (docs/model.md section 6) from the window so far."""
+        sc = self.scenario
+        groups = tuple((g.name, g.count) for g in sc.groups) if sc.groups is not None else ()
+        return summarize(
+            self.acc, sc.n_robots, sc.dt, sc.target_speed, sc.arena_side, sc.coverage,
+            self.targets.pos.shape[0], groups,
+        )  # fmt: skip
+
+    def contact_table(self) -> pd.DataFrame:
+        """The contact log: robots ``i < j``, ``start`` and ``end`` [s] (``end`` NaN when
+        the contact lasts past the run), and the same as steps (``end_step`` -1)."""
+        import pandas as pd
+
+        count = int(self.contacts.sizes[0])
+        start = self.contacts.start[:count]
+        end = self.contacts.end[:count]
+        frame = pd.DataFrame(
+            {
+                "i": self.contacts.robots[:count, 0],
+                "j": self.contacts.robots[:count, 1],
+                "start": start * self.scenario.dt,
+                "end": np.where(end >= 0, end * self.scenario.dt, np.nan),
+                "start_step": start,
+                "end_step": end,
+            }
+        )
+        return frame.sort_values(["start_step", "i", "j"], ignore_index=True)
