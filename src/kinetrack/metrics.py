@@ -100,6 +100,17 @@ class Accumulators(NamedTuple):
     series: np.ndarray
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def robot_error(value, t, i, age, target_x, target_y, estimator, side, dt, inv_d_max):
+    """Error [d_max] of robot ``i``'s estimate of target ``t`` at ``age`` steps."""
+    x, y = predicted_position(
+        value[t, i, 0], value[t, i, 1], value[t, i, 2], value[t, i, 3], age * dt, estimator, side
+    )
+    dx = x - target_x
+    dy = y - target_y
+    return math.sqrt(dx * dx + dy * dy) * inv_d_max
+
+
 @njit(cache=True, error_model="numpy")
 def measure_step(
     step,
@@ -107,7 +118,6 @@ def measure_step(
     stamp,
     hops,
     targets_pos,
-    robot_group,
     estimator,
     side,
     d_max,
@@ -115,24 +125,18 @@ def measure_step(
     dt,
     fresh_steps,
     total,
-    by_target,
-    by_group,
-    hop_counts,
     series,
     in_window,
 ):
     """Measure the team at the end of step ``step`` (time ``step * dt``).
 
-    ``value``/``stamp``/``hops`` are the (K, N, 4), (K, N), (K, N) estimates,
-    ``targets_pos`` (K, steps + 1, 2) and ``robot_group`` (N,) each robot's group. Adds to
-    the arrays of :class:`Accumulators` when ``in_window``; writes ``series[step - 1]``
-    (team AoI [s], error [d_max], informed fraction, means over robots and targets) when it
-    has rows.
+    ``value``/``stamp``/``hops`` are the (K, N, 4), (K, N), (K, N) estimates and
+    ``targets_pos`` (K, steps + 1, 2). Adds the team sums to ``total`` (``ACC_*``) when
+    ``in_window``; writes ``series[step - 1]`` (team AoI [s], error [d_max], informed
+    fraction, means over robots and targets) when it has rows. The per-target, per-group
+    and hop-count sums are :func:`measure_breakdown`'s.
     """
     k, n = stamp.shape
-    per_target = by_target.shape[0] > 0 and in_window
-    per_group = by_group.shape[0] > 0 and in_window
-    histogram = hop_counts.shape[0] > 0 and in_window
     inv_d_max = 1.0 / d_max
     err_sum = 0.0
     err_holding = 0.0
@@ -153,18 +157,9 @@ def measure_step(
             if age <= fresh_steps:
                 fresh += 1
             if s >= 0:
-                x, y = predicted_position(
-                    value[t, i, 0],
-                    value[t, i, 1],
-                    value[t, i, 2],
-                    value[t, i, 3],
-                    age * dt,
-                    estimator,
-                    side,
+                e = robot_error(
+                    value, t, i, age, target_x, target_y, estimator, side, dt, inv_d_max
                 )
-                dx = x - target_x
-                dy = y - target_y
-                e = math.sqrt(dx * dx + dy * dy) * inv_d_max
                 err_sum += e
                 err_holding += e
                 holding += 1
@@ -173,22 +168,9 @@ def measure_step(
                     informed += 1
                     h = hops[t, i]
                     hop_sum += h
-                    if h > 0:
-                        relayed += 1
-                    if histogram:
-                        hop_counts[h] += 1
+                    relayed += h > 0
             else:
-                e = uninformed_error
                 err_sum += uninformed_error
-            if per_target:
-                by_target[t, BY_ERROR] += e
-                by_target[t, BY_AGE] += age
-                by_target[t, BY_INFORMED] += 1 if s > 0 else 0
-            if per_group:
-                g = robot_group[i]
-                by_group[g, BY_ERROR] += e
-                by_group[g, BY_AGE] += age
-                by_group[g, BY_INFORMED] += 1 if s > 0 else 0
     if in_window:
         total[ACC_ERROR] += err_sum
         total[ACC_ERROR_INFORMED] += err_holding
@@ -205,6 +187,56 @@ def measure_step(
         series[step - 1, 0] = age_sum * dt / entries
         series[step - 1, 1] = err_sum / entries
         series[step - 1, 2] = informed / entries
+
+
+@njit(cache=True, error_model="numpy")
+def measure_breakdown(
+    step,
+    value,
+    stamp,
+    hops,
+    targets_pos,
+    robot_group,
+    estimator,
+    side,
+    d_max,
+    uninformed_error,
+    dt,
+    by_target,
+    by_group,
+    hop_counts,
+):
+    """Window sums by target (``by_target`` (K, 3) when it has rows), by robot group
+    (``by_group`` (G, 3), ``robot_group`` (N,)) and by hop count (``hop_counts``), for a
+    window step: error [d_max], age [steps] and informed robot-steps."""
+    k, n = stamp.shape
+    inv_d_max = 1.0 / d_max
+    per_target = by_target.shape[0] > 0
+    per_group = by_group.shape[0] > 0
+    histogram = hop_counts.shape[0] > 0
+    for t in range(k):
+        target_x = targets_pos[t, step, 0]
+        target_y = targets_pos[t, step, 1]
+        for i in range(n):
+            s = stamp[t, i]
+            age = step - (s if s > 0 else 0)
+            e = uninformed_error
+            if s >= 0:
+                e = robot_error(
+                    value, t, i, age, target_x, target_y, estimator, side, dt, inv_d_max
+                )
+            informed = 1 if s > 0 else 0
+            if histogram and s > 0:
+                hop_counts[hops[t, i]] += 1
+            if per_target:
+                by_target[t, BY_ERROR] += e
+                by_target[t, BY_AGE] += age
+                by_target[t, BY_INFORMED] += informed
+            if per_group:
+                g = robot_group[i]
+                by_group[g, BY_ERROR] += e
+                by_group[g, BY_AGE] += age
+                by_group[g, BY_INFORMED] += informed
 
 
 def fresh_steps(tau_fresh: float, dt: float) -> int:

@@ -17,7 +17,7 @@ import math
 
 from numba import njit
 
-from kinetrack.metrics import ACC_ONSETS, ACC_PAIRS, measure_step
+from kinetrack.metrics import ACC_ONSETS, ACC_PAIRS, measure_breakdown, measure_step
 from kinetrack.models.exchange import (
     FLOOD,
     NONE,
@@ -50,18 +50,18 @@ STATUS_LOG_FULL = 2  # the contact log is full: rerun with a larger one
 
 @njit(cache=True, error_model="numpy")
 def build_cells(
-    settings, pos, comm_radius, cell_start, cell_robots, sorted_pos, sorted_cell, sorted_comm
-):
+    pos, side, cell_size, cells_per_side, comm_radius, cell_start, cell_robots, sorted_pos,
+    sorted_cell, sorted_comm,
+):  # fmt: skip
     """Counting sort of robots into grid cells.
 
     After the call the slots of cell ``c`` are ``work.cell_robots[cell_start[c]:
     cell_start[c+1]]`` in increasing order; ``sorted_pos`` (N, 2), ``sorted_cell`` (N,)
     and (mixed radii) ``sorted_comm`` hold their positions, cells and r_c in that order.
-    Returns ``STATUS_ESCAPED`` if a robot is outside the arena ``[0, side]^2``.
+    ``sorted_comm`` is filled when it has rows (mixed radii). Returns ``STATUS_ESCAPED``
+    if a robot is outside the arena ``[0, side]^2``.
     """
-    side = settings.side
-    cell_size = settings.cell_size
-    m = settings.cells_per_side
+    m = cells_per_side
     n_cells = m * m
     for c in range(n_cells + 1):
         cell_start[c] = 0
@@ -88,7 +88,7 @@ def build_cells(
         sorted_pos[slot, 0] = x
         sorted_pos[slot, 1] = y
         sorted_cell[slot] = c
-    if not settings.uniform_comm:
+    if sorted_comm.shape[0] > 0:
         for slot in range(pos.shape[0]):
             sorted_comm[slot] = comm_radius[cell_robots[slot]]
     return STATUS_OK
@@ -102,31 +102,70 @@ def _find(parent, i):
     return i
 
 
-@njit(cache=True, error_model="numpy")
-def visit_pairs(
-    step, settings, prev_pos, robot_id, stamp, cell_start, cell_robots, sorted_pos,
-    sorted_cell, sorted_comm, source, best, parent, contact_robots, contact_start,
-    contact_end, contact_open, contact_sizes, count_onsets, initial,
-):  # fmt: skip
-    """Visit every pair within range once; log, act for the protocol, count.
+@njit(cache=True, error_model="numpy", inline="always")
+def offer(receiver, best, source, giver, giver_stamp):
+    """Pairwise rule with slots as robot ids (storage in id order): ``receiver`` (holding
+    ``best``, chosen from ``source``) considers ``giver``'s estimate stamped
+    ``giver_stamp``; returns the new ``(best, source)``.
 
-    Slot ``a`` (in cell order, cell ``(cx, cy)``) is paired with the later slots of its
-    own cell and of ``(cx+1, cy)``, one contiguous range, and with those of the three cells
-    ``(cx-1..cx+1, cy+1)``, another. A pair whose link succeeds (``link_success``)
-    exchanges: ``pairwise`` offers each robot its neighbour's estimates, ``flood`` joins
-    their components in ``work.parent``. A pair that was out of range at the previous step
-    is an onset; with a contact log it opens a contact (``initial``: every pair opens one
-    at step 0). Returns ``(pairs, onsets, status)``.
+    Scalars only: numba keeps array reference counting around calls that take arrays,
+    which costs several times the comparison itself in the pair loop.
     """
-    m = settings.cells_per_side
-    protocol = settings.protocol
-    uniform = settings.uniform_comm
-    rc = settings.comm_radius
-    rc2 = rc * rc
-    lossy = settings.link_success < 1.0
-    logging = contact_start.shape[0] > 0
-    check_prev = count_onsets or logging
-    n_targets = stamp.shape[0]
+    if giver_stamp > best:
+        return giver_stamp, giver
+    if giver_stamp == best and source != receiver and giver < source:
+        return best, giver
+    return best, source
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def offer_both(stamp, best, source, robot_id, i, j):
+    """Pairwise rule for one target (``stamp``, ``best``, ``source`` (N,) rows of it) in
+    any storage order: robots ``i`` and ``j`` each consider the other's estimate (freshest
+    wins; ties keep a robot's own, else the lower robot id)."""
+    sj = stamp[j]
+    if sj > best[i]:
+        best[i] = sj
+        source[i] = j
+    elif sj == best[i] and source[i] != i and robot_id[j] < robot_id[source[i]]:
+        source[i] = j
+    si = stamp[i]
+    if si > best[j]:
+        best[j] = si
+        source[j] = i
+    elif si == best[j] and source[j] != j and robot_id[i] < robot_id[source[j]]:
+        source[j] = i
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def stencil(a, c, m, cell_start):
+    """Slot ranges paired with slot ``a`` of cell ``c`` (of ``m`` per side): the rest of
+    its row, ``a + 1 .. row_end`` (its own cell and ``(cx+1, cy)``), and the three cells
+    above, ``up_begin .. up_end``."""
+    cy = c // m
+    cx = c - cy * m
+    row_end = cell_start[c + 2] if cx + 1 < m else cell_start[c + 1]
+    up_begin = 0
+    up_end = 0
+    if cy + 1 < m:
+        up = c + m
+        up_begin = cell_start[up - 1] if cx > 0 else cell_start[up]
+        up_end = cell_start[up + 2] if cx + 1 < m else cell_start[up + 1]
+    return row_end, up_begin, up_end
+
+
+@njit(cache=True, error_model="numpy")
+def visit_pairs_lean(
+    prev_pos, comm_radius, cells_per_side, cell_start, cell_robots, sorted_pos, sorted_cell,
+    protocol, stamp, source, best, parent, count_onsets,
+):  # fmt: skip
+    """:func:`visit_pairs` for the paper's model: one target (``stamp``, ``source``,
+    ``best`` are its (N,) rows), one radius, every link working, no contact log, robots
+    stored in id order. The model's hot loop, kept free of the options' branches (and of
+    containers, which cost numba reference counting per call). Returns ``(pairs, onsets)``.
+    """
+    m = cells_per_side
+    rc2 = comm_radius * comm_radius
     pairs = 0
     onsets = 0
     n = sorted_cell.shape[0]
@@ -151,52 +190,18 @@ def visit_pairs(
             for b in range(b_first, b_last):
                 dx = xa - sorted_pos[b, 0]
                 dy = ya - sorted_pos[b, 1]
-                if not uniform:
-                    r = min(sorted_comm[a], sorted_comm[b])
-                    rc2 = r * r
                 if dx * dx + dy * dy <= rc2:
                     pairs += 1
                     i = cell_robots[a]
                     j = cell_robots[b]
-                    if check_prev:
+                    if count_onsets:
                         px = prev_pos[i, 0] - prev_pos[j, 0]
                         py = prev_pos[i, 1] - prev_pos[j, 1]
-                        onset = px * px + py * py > rc2
-                        if count_onsets and onset:
+                        if px * px + py * py > rc2:
                             onsets += 1
-                        if logging and (onset or initial):
-                            status = open_contact(
-                                contact_robots, contact_start, contact_end, contact_open,
-                                contact_sizes, robot_id[i], robot_id[j], step,
-                            )  # fmt: skip
-                            if status != STATUS_OK:
-                                return pairs, onsets, status
-                    if lossy:
-                        draw = link_draw(settings.link_key, step, robot_id[i], robot_id[j])
-                        if not draw < settings.link_success:
-                            continue
                     if protocol == PAIRWISE:
-                        for t in range(n_targets):
-                            sj = stamp[t, j]
-                            if sj > best[t, i]:
-                                best[t, i] = sj
-                                source[t, i] = j
-                            elif (
-                                sj == best[t, i]
-                                and source[t, i] != i
-                                and robot_id[j] < robot_id[source[t, i]]
-                            ):
-                                source[t, i] = j
-                            si = stamp[t, i]
-                            if si > best[t, j]:
-                                best[t, j] = si
-                                source[t, j] = i
-                            elif (
-                                si == best[t, j]
-                                and source[t, j] != j
-                                and robot_id[i] < robot_id[source[t, j]]
-                            ):
-                                source[t, j] = i
+                        best[i], source[i] = offer(i, best[i], source[i], j, stamp[j])
+                        best[j], source[j] = offer(j, best[j], source[j], i, stamp[i])
                     elif protocol == FLOOD:
                         ri = _find(parent, i)
                         rj = _find(parent, j)
@@ -204,6 +209,87 @@ def visit_pairs(
                             parent[rj] = ri
                         elif rj < ri:
                             parent[ri] = rj
+    return pairs, onsets
+
+
+@njit(cache=True, error_model="numpy")
+def visit_pairs(
+    step, settings, prev_pos, robot_id, stamp, cell_start, cell_robots, sorted_pos,
+    sorted_cell, sorted_comm, source, best, parent, contact_robots, contact_start,
+    contact_end, contact_open, contact_sizes, count_onsets, initial,
+):  # fmt: skip
+    """Visit every pair within range once; log, act for the protocol, count.
+
+    Slot ``a`` (in cell order, cell ``(cx, cy)``) is paired with the later slots of its
+    own cell and of ``(cx+1, cy)``, one contiguous range, and with those of the three cells
+    ``(cx-1..cx+1, cy+1)``, another. A pair whose link succeeds (``link_success``)
+    exchanges: ``pairwise`` offers each robot its neighbour's estimates, ``flood`` joins
+    their components in ``work.parent``. A pair that was out of range at the previous step
+    is an onset; with a contact log it opens a contact (``initial``: every pair opens one
+    at step 0). Returns ``(pairs, onsets, status)``. The paper's model (one target, one
+    radius, no link loss, no log) takes :func:`visit_pairs_lean` instead.
+    """
+    m = settings.cells_per_side
+    protocol = settings.protocol
+    uniform = settings.uniform_comm
+    rc = settings.comm_radius  # the largest radius when they differ
+    rc2 = rc * rc
+    lossy = settings.link_success < 1.0
+    logging = contact_start.shape[0] > 0
+    n_targets = stamp.shape[0]
+    pairs = 0
+    onsets = 0
+    n = sorted_cell.shape[0]
+    for a in range(n):
+        xa = sorted_pos[a, 0]
+        ya = sorted_pos[a, 1]
+        row_end, up_begin, up_end = stencil(a, sorted_cell[a], m, cell_start)
+        for part in range(2):
+            b_first, b_last = (a + 1, row_end) if part == 0 else (up_begin, up_end)
+            for b in range(b_first, b_last):
+                dx = xa - sorted_pos[b, 0]
+                dy = ya - sorted_pos[b, 1]
+                distance2 = dx * dx + dy * dy
+                if distance2 > rc2:  # rc2 is the largest r_c squared: exact for one radius
+                    continue
+                pair_rc2 = rc2
+                if not uniform:
+                    r = min(sorted_comm[a], sorted_comm[b])
+                    pair_rc2 = r * r
+                    if distance2 > pair_rc2:
+                        continue
+                pairs += 1
+                i = cell_robots[a]
+                j = cell_robots[b]
+                if count_onsets:
+                    px = prev_pos[i, 0] - prev_pos[j, 0]
+                    py = prev_pos[i, 1] - prev_pos[j, 1]
+                    if px * px + py * py > pair_rc2:
+                        onsets += 1
+                if logging:
+                    px = prev_pos[i, 0] - prev_pos[j, 0]
+                    py = prev_pos[i, 1] - prev_pos[j, 1]
+                    if initial or px * px + py * py > pair_rc2:
+                        status = open_contact(
+                            contact_robots, contact_start, contact_end, contact_open,
+                            contact_sizes, robot_id[i], robot_id[j], step,
+                        )  # fmt: skip
+                        if status != STATUS_OK:
+                            return pairs, onsets, status
+                if lossy:
+                    draw = link_draw(settings.link_key, step, robot_id[i], robot_id[j])
+                    if not draw < settings.link_success:
+                        continue
+                if protocol == PAIRWISE:
+                    for t in range(n_targets):
+                        offer_both(stamp[t], best[t], source[t], robot_id, i, j)
+                elif protocol == FLOOD:
+                    ri = _find(parent, i)
+                    rj = _find(parent, j)
+                    if ri < rj:
+                        parent[rj] = ri
+                    elif rj < ri:
+                        parent[ri] = rj
     return pairs, onsets, STATUS_OK
 
 
@@ -338,6 +424,10 @@ def run_steps(
     need_series = series.shape[0] > 0
     protocol = settings.protocol
     logging = contact_start.shape[0] > 0
+    general = (
+        not settings.uniform_comm or settings.link_success < 1.0 or logging or stamp.shape[0] > 1
+    )
+    breakdown = by_target.shape[0] + by_group.shape[0] + hop_counts.shape[0] > 0
     limited = settings.bandwidth > 0 and settings.bandwidth < stamp.shape[0]
     for k in range(first_step, last_step + 1):
         row = k - block_start
@@ -373,8 +463,8 @@ def run_steps(
             )  # fmt: skip
         if in_window or protocol == PAIRWISE or protocol == FLOOD or logging:
             status = build_cells(
-                settings, pos, comm_radius, cell_start, cell_robots, sorted_pos, sorted_cell,
-                sorted_comm,
+                pos, settings.side, settings.cell_size, settings.cells_per_side, comm_radius,
+                cell_start, cell_robots, sorted_pos, sorted_cell, sorted_comm,
             )  # fmt: skip
             if status != STATUS_OK:
                 return status
@@ -383,11 +473,18 @@ def run_steps(
             elif protocol == FLOOD:
                 for i in range(n):
                     parent[i] = i
-            pairs, onsets, status = visit_pairs(
-                k, settings, prev_pos, robot_id, stamp, cell_start, cell_robots, sorted_pos,
-                sorted_cell, sorted_comm, source, best, parent, contact_robots, contact_start,
-                contact_end, contact_open, contact_sizes, in_window, False,
-            )  # fmt: skip
+            if general:
+                pairs, onsets, status = visit_pairs(
+                    k, settings, prev_pos, robot_id, stamp, cell_start, cell_robots,
+                    sorted_pos, sorted_cell, sorted_comm, source, best, parent, contact_robots,
+                    contact_start, contact_end, contact_open, contact_sizes, in_window, False,
+                )  # fmt: skip
+            else:
+                pairs, onsets = visit_pairs_lean(
+                    prev_pos, settings.comm_radius, settings.cells_per_side, cell_start,
+                    cell_robots, sorted_pos, sorted_cell, protocol, stamp[0], source[0],
+                    best[0], parent, in_window,
+                )  # fmt: skip
             if status != STATUS_OK:
                 return status
             if in_window:
@@ -410,8 +507,14 @@ def run_steps(
         # 4. measure
         if in_window or need_series:
             measure_step(
-                k, value, stamp, hops, targets_pos, group, settings.estimator, settings.side,
+                k, value, stamp, hops, targets_pos, settings.estimator, settings.side,
                 settings.d_max, settings.uninformed_error, settings.dt, settings.fresh_steps,
-                total, by_target, by_group, hop_counts, series, in_window,
+                total, series, in_window,
             )  # fmt: skip
+            if in_window and breakdown:
+                measure_breakdown(
+                    k, value, stamp, hops, targets_pos, group, settings.estimator,
+                    settings.side, settings.d_max, settings.uninformed_error, settings.dt,
+                    by_target, by_group, hop_counts,
+                )  # fmt: skip
     return STATUS_OK

@@ -106,6 +106,8 @@ def target_trajectories(scenario: Scenario, streams: RunStreams) -> Targets:
                 side,
             )  # fmt: skip
         )
+    if len(paths) == 1:
+        return Targets(paths[0][0][None], paths[0][1][None])
     return Targets(np.stack([p for p, _ in paths]), np.stack([v for _, v in paths]))
 
 
@@ -182,10 +184,11 @@ class Run:
             uniform_comm=len(radii) == 1,
             comm_radius=float(max(radii)),
             link_success=sc.link_success,
-            link_key=self.streams.link_key(),
+            link_key=self.streams.link_key() if sc.link_success < 1.0 else np.uint64(0),
             bandwidth=sc.bandwidth or 0,
             meet_x=float(meet_x),
             meet_y=float(meet_y),
+            sorted_storage=self._sorting,
         )
         self.work = workspace(sc, k, per_side)
         groups = len(sc.groups) if sc.groups is not None else 0
@@ -202,13 +205,19 @@ class Run:
         if contacts:
             self._open_initial_contacts()
 
+    def _build_cells(self) -> int:
+        """Sort the robots into the neighbour grid now (see :func:`build_cells`)."""
+        settings, work = self.settings, self.work
+        return build_cells(
+            self.team.pos, settings.side, settings.cell_size, settings.cells_per_side,
+            self.team.comm_radius, work.cell_start, work.cell_robots, work.sorted_pos,
+            work.sorted_cell, work.sorted_comm,
+        )  # fmt: skip
+
     def _open_initial_contacts(self) -> None:
         """The pairs already in range at t = 0 open contacts that start then."""
         team, work, log = self.team, self.work, self.contacts
-        status = build_cells(
-            self.settings, team.pos, team.comm_radius, work.cell_start, work.cell_robots,
-            work.sorted_pos, work.sorted_cell, work.sorted_comm,
-        )  # fmt: skip
+        status = self._build_cells()
         self._check(status, 0, 0)
         _, _, status = visit_pairs(
             0, self.settings, team.prev_pos, team.robot_id, self.estimates.stamp,
@@ -279,11 +288,7 @@ class Run:
 
     def _sort(self) -> None:
         """Renumber the slots in cell order, so that neighbours sit nearby in memory."""
-        work = self.work
-        status = build_cells(
-            self.settings, self.team.pos, self.team.comm_radius, work.cell_start,
-            work.cell_robots, work.sorted_pos, work.sorted_cell, work.sorted_comm,
-        )  # fmt: skip
+        status = self._build_cells()
         self._check(status, self.step, self.step)
         order = self.work.cell_robots.copy()
         self.team, self.estimates = permute(self.team, self.estimates, order)

@@ -45,6 +45,7 @@ class Settings(NamedTuple):
     link_success : p; link_key : uint64 hash key of the run
     bandwidth : estimates a robot may receive per step, 0 for unlimited
     meet_x, meet_y : rendezvous point [m]
+    sorted_storage : robots are kept in cell order (slots are not ids)
     """
 
     protocol: int
@@ -67,6 +68,7 @@ class Settings(NamedTuple):
     bandwidth: int
     meet_x: float
     meet_y: float
+    sorted_storage: bool
 
 
 class Team(NamedTuple):

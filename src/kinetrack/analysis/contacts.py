@@ -1,0 +1,117 @@
+"""Contact-log analyses (docs/model.md, "Contact log"): durations, inter-contact times and
+whether their tail is exponential.
+
+A contact log is a table with one row per contact: robots ``i < j``, ``start`` and ``end``
+[s] (``end`` NaN while a contact lasts past the run), and, in a study's contact table,
+``run_id``. Every verb takes such a table and returns a tidy table or a dict.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from kinetrack.errors import ConfigError
+
+RUN_KEYS = ("run_id",)
+
+
+def _runs(log: pd.DataFrame) -> list[str]:
+    return [c for c in RUN_KEYS if c in log]
+
+
+def contact_durations(log: pd.DataFrame) -> pd.DataFrame:
+    """Completed contacts with their ``duration`` [s] (contacts open at the end of the run
+    are left out: their length is unknown)."""
+    done = log[log["end"].notna()].copy()
+    done["duration"] = done["end"] - done["start"]
+    return done
+
+
+def inter_contact_times(log: pd.DataFrame, kind: str = "gap") -> pd.DataFrame:
+    """Per pair (and run), the time between consecutive contacts [s].
+
+    ``kind="gap"``: from the end of one contact to the start of the next (the delay-
+    tolerant networking definition); ``kind="onset"``: from one start to the next, whose
+    mean is the inverse of the pair's encounter rate. Returns ``i``, ``j``, the run key and
+    ``time``.
+    """
+    if kind not in ("gap", "onset"):
+        raise ConfigError(f"kind must be one of 'gap', 'onset' (got {kind!r})")
+    keys = [*_runs(log), "i", "j"]
+    ordered = log.sort_values([*keys, "start"])
+    previous = ordered.groupby(keys)["end" if kind == "gap" else "start"].shift()
+    times = ordered["start"] - previous
+    out = ordered[keys].assign(time=times)
+    return out[out["time"].notna()].reset_index(drop=True)
+
+
+def contact_summary(log: pd.DataFrame) -> pd.DataFrame:
+    """Per run: contacts, mean duration [s], mean inter-contact gap [s], mean
+    onset-to-onset time [s]."""
+    keys = _runs(log) or None
+    frames = {
+        "contacts": log.assign(one=1),
+        "duration": contact_durations(log),
+        "gap": inter_contact_times(log, "gap"),
+        "onset": inter_contact_times(log, "onset"),
+    }
+    columns = {"contacts": "one", "duration": "duration", "gap": "time", "onset": "time"}
+    parts = {}
+    for name, frame in frames.items():
+        series = frame[columns[name]]
+        if keys:
+            parts[name] = series.groupby([frame[k] for k in keys]).agg(
+                "sum" if name == "contacts" else "mean"
+            )
+        else:
+            parts[name] = pd.Series([series.sum() if name == "contacts" else series.mean()])
+    out = pd.DataFrame(
+        {
+            "contacts": parts["contacts"],
+            "mean_duration": parts["duration"],
+            "mean_gap": parts["gap"],
+            "mean_onset_interval": parts["onset"],
+        }
+    )
+    return out.reset_index() if keys else out
+
+
+def exponential_tail(times, quantile: float = 0.5) -> dict[str, float]:
+    """Fit an exponential to the tail of a sample of waiting times [s].
+
+    Above the threshold ``x0`` (the ``quantile`` of the sample), an exponential tail means
+    the excesses ``x - x0`` are exponential (memoryless) with rate ``1 / mean``. Returns
+    ``threshold``, ``rate`` [1/s], ``n`` (tail size), and the Kolmogorov-Smirnov
+    ``statistic`` and ``p_value`` of the excesses against that exponential (a small
+    p-value: the tail is not exponential).
+    """
+    if not 0.0 <= quantile < 1.0:
+        raise ConfigError(f"quantile must be >= 0 and < 1 (got {quantile})")
+    values = np.asarray(times, dtype=float)
+    values = values[np.isfinite(values)]
+    if values.size < 3:
+        raise ConfigError(f"times must hold at least 3 finite values (got {values.size})")
+    threshold = float(np.quantile(values, quantile))
+    excess = values[values > threshold] - threshold
+    if excess.size < 3:
+        nan = math.nan
+        return {
+            "threshold": threshold,
+            "rate": nan,
+            "n": int(excess.size),
+            "statistic": nan,
+            "p_value": nan,
+        }
+    scale = float(excess.mean())
+    test = stats.kstest(excess, "expon", args=(0.0, scale))
+    return {
+        "threshold": threshold,
+        "rate": 1.0 / scale,
+        "n": int(excess.size),
+        "statistic": float(test.statistic),
+        "p_value": float(test.pvalue),
+    }
