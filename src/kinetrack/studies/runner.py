@@ -44,7 +44,9 @@ def _condition_tasks(study: Study, cond, done: set[str]) -> Iterator[Task]:
     ]
     for start in range(0, len(pending), RUNS_PER_TASK):
         chunk = tuple(pending[start : start + RUNS_PER_TASK])
-        yield Task(study.name, study.seed, cond.index, cond.group, cond.scenario, chunk)
+        yield Task(
+            study.name, study.seed, cond.index, cond.group, cond.scenario, chunk, study.contacts
+        )
 
 
 def plan_tasks(study: Study, done: set[str]) -> Iterator[Task]:

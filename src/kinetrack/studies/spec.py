@@ -7,6 +7,7 @@ A study file (TOML or YAML) looks like::
     seed = 2026
     replicates = 10
     protocols = ["pairwise"]          # run side by side on the same draws
+    contacts = false                  # true: store every run's contact log too
 
     [base]                            # scenario fields shared by every condition
     robot_speed = 2.0
@@ -37,7 +38,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, ValidationError, field_validator
 
 from kinetrack.config import (
     FIELD_NAMES,
@@ -61,6 +62,7 @@ STUDY_FIELDS = (
     "grid",
     "conditions",
     "sweeps",
+    "contacts",
 )
 
 
@@ -96,6 +98,7 @@ class Study(BaseModel):
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     conditions: list[dict[str, Any]] = Field(default_factory=list)
     sweeps: dict[str, list[Any]] = Field(default_factory=dict)
+    contacts: StrictBool = False
 
     @field_validator("seed", "replicates", mode="before")
     @classmethod
@@ -232,8 +235,12 @@ class Study(BaseModel):
         return total
 
     def canonical(self) -> dict[str, Any]:
-        """The definition as plain data (what is saved beside the results)."""
-        return json.loads(self.model_dump_json())
+        """The definition as plain data (what is saved beside the results); ``contacts``
+        only when on, so that studies saved before it existed keep their fingerprint."""
+        data = json.loads(self.model_dump_json())
+        if not data["contacts"]:
+            del data["contacts"]
+        return data
 
     def fingerprint(self) -> str:
         """Short hash of the definition: two studies with equal fingerprints are equal."""

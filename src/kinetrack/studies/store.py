@@ -5,6 +5,9 @@ Layout of ``DIR``::
     study.json            the study definition (canonical JSON) and its fingerprint
     parts/part-NNNNNN.parquet   one row per finished run, written in batches
     results.parquet       every run, sorted; written when the study completes
+    contacts/part-NNNNNN.parquet, contacts.parquet
+                          with ``contacts = true``: the runs' contact logs (one row per
+                          contact, keyed by ``run_id``), written before the matching part
 
 Every file is written to a temporary name in the same directory and then renamed, so a
 killed process never leaves a file that reads as complete but is not; leftovers named
@@ -37,6 +40,9 @@ PARTS_DIR = "parts"
 RESULTS_FILE = "results.parquet"
 LOCK_FILE = ".lock"
 CORRUPT_DIR = "corrupt"
+CONTACTS_DIR = "contacts"
+CONTACTS_FILE = "contacts.parquet"
+CONTACT_KEY = "_contacts"  # a record's contact log on its way from a worker to the store
 SORT_KEYS = ["condition", "protocol", "replicate"]
 
 
@@ -72,6 +78,7 @@ class ResultStore:
     def __init__(self, directory: str | Path) -> None:
         self.directory = Path(directory)
         self.parts = self.directory / PARTS_DIR
+        self.contact_parts = self.directory / CONTACTS_DIR
         self._next_part = 0
         self._lock_handle = None
         self.quarantined: list[Path] = []
@@ -112,11 +119,21 @@ class ResultStore:
                 _atomic_write_bytes(saved, json.dumps(payload, indent=2).encode())
             for leftover in [*self.parts.glob("*.tmp"), *d.glob("*.tmp")]:  # a killed write
                 leftover.unlink()
+            for leftover in self.contact_parts.glob("*.tmp"):
+                leftover.unlink()
             existing = sorted(self.parts.glob("part-*.parquet"))
-            if existing:
-                self._next_part = int(existing[-1].stem.split("-")[1]) + 1
+            logs = sorted(self.contact_parts.glob("part-*.parquet"))
+            numbers = [int(path.stem.split("-")[1]) for path in [*existing, *logs]]
+            if numbers:
+                self._next_part = max(numbers) + 1
+            # a part whose contact log is unreadable is recomputed with it
+            _, bad_logs = _read_ids(logs)
+            paired = {self.parts / path.name for path in bad_logs}
+            self.quarantined = [_quarantine(path) for path in bad_logs]
+            self.quarantined += [_quarantine(path) for path in paired if path.exists()]
+            existing = sorted(self.parts.glob("part-*.parquet"))
             ids, bad = _read_ids(existing)
-            self.quarantined = [_quarantine(path) for path in bad]
+            self.quarantined += [_quarantine(path) for path in bad]
             if self.quarantined:
                 (d / RESULTS_FILE).unlink(missing_ok=True)  # rebuilt from the parts at the end
             return set(ids)
@@ -125,7 +142,7 @@ class ResultStore:
             raise
 
     def _check_claimable(self) -> None:
-        leftovers = {LOCK_FILE: "file", PARTS_DIR: "folder"}
+        leftovers = {LOCK_FILE: "file", PARTS_DIR: "folder", CONTACTS_DIR: "folder"}
         check_claimable(self.directory, STUDY_FILE, "study store", leftovers=leftovers)
 
     def saved_study(self) -> Study:
@@ -168,9 +185,13 @@ class ResultStore:
         """Append finished runs as one new part file (atomic)."""
         if not records:
             return
+        logs = [r.pop(CONTACT_KEY) for r in records if CONTACT_KEY in r]
         frame = pd.DataFrame(records)
         path = self.parts / f"part-{self._next_part:06d}.parquet"
         try:
+            if logs:  # first, so that no part of runs is ever without its contacts
+                self.contact_parts.mkdir(exist_ok=True)
+                _atomic_write_table(self.contact_parts / path.name, pd.concat(logs))
             _atomic_write_table(path, frame)
         except OSError as exc:
             raise ConfigError(
@@ -182,9 +203,13 @@ class ResultStore:
         self._next_part += 1
 
     def finalize(self) -> pd.DataFrame:
-        """Write ``results.parquet`` (every run, sorted) and return it."""
+        """Write ``results.parquet`` (every run, sorted), and ``contacts.parquet`` when the
+        runs logged contacts, and return the run table."""
         frame = read_parts(self.directory)
         try:
+            if self.contact_parts.is_dir():
+                logs = read_contact_parts(self.directory)
+                _atomic_write_table(self.directory / CONTACTS_FILE, logs)
             _atomic_write_table(self.directory / RESULTS_FILE, frame)
         except OSError as exc:
             raise ConfigError(
@@ -275,6 +300,45 @@ def read_parts(directory: str | Path, unreadable: list[Path] | None = None) -> p
     frame = pd.concat(frames, ignore_index=True)
     frame = frame.drop_duplicates("run_id", keep="first")
     return frame.sort_values(SORT_KEYS, kind="stable").reset_index(drop=True)
+
+
+def read_contact_parts(directory: str | Path) -> pd.DataFrame:
+    """Every run's contact log from ``directory``'s contact parts: for each run id the rows
+    of the first part that holds it (a run computed twice logs the same contacts)."""
+    frames = []
+    seen: set[str] = set()
+    for path in sorted((Path(directory) / CONTACTS_DIR).glob("part-*.parquet")):
+        try:
+            frame = pq.read_table(path).to_pandas()
+        except (pa.ArrowException, OSError):
+            continue
+        frame = frame[~frame["run_id"].isin(seen)]
+        seen.update(frame["run_id"].unique())
+        frames.append(frame)
+    if not frames:
+        return pd.DataFrame(columns=["run_id", "i", "j", "start", "end", "start_step", "end_step"])
+    logs = pd.concat(frames, ignore_index=True)
+    return logs.sort_values(["run_id", "start_step", "i", "j"], kind="stable", ignore_index=True)
+
+
+def load_contacts(directory: str | Path) -> pd.DataFrame:
+    """The contact logs of a study run with ``contacts = true``, keyed by ``run_id``:
+    ``contacts.parquet`` when the study completed, else the contact parts so far."""
+    directory = Path(directory)
+    load_results(directory)  # the same checks: a directory holding a study
+    final = directory / CONTACTS_FILE
+    if final.exists():
+        try:
+            return pq.read_table(final).to_pandas()
+        except (pa.ArrowException, OSError):
+            pass
+    if not (directory / CONTACTS_DIR).is_dir():
+        raise ConfigError(
+            f"directory {str(directory)!r} holds no contact logs (run the study with "
+            "contacts = true)",
+            param="directory",
+        )
+    return read_contact_parts(directory)
 
 
 def load_results(directory: str | Path, unreadable: list[Path] | None = None) -> pd.DataFrame:

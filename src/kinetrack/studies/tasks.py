@@ -25,16 +25,21 @@ class Task:
     group: str
     scenario: Scenario
     runs: tuple[tuple[str, int], ...]
+    contacts: bool = False
 
 
 def run_task(task: Task) -> list[dict[str, Any]]:
-    """Simulate a task's runs and return their records (executed on a worker)."""
+    """Simulate a task's runs and return their records (executed on a worker); with
+    ``contacts``, each record carries its contact log under ``"_contacts"`` for the store."""
     from kinetrack import __version__
 
     records = []
     for protocol, replicate in task.runs:
         scenario = task.scenario.replace(protocol=protocol)
-        metrics = simulate_run(scenario, task.seed, task.condition, replicate).metrics
+        result = simulate_run(
+            scenario, task.seed, task.condition, replicate, contacts=task.contacts
+        )
+        metrics = result.metrics
         record = run_record(
             scenario,
             task.seed,
@@ -45,5 +50,8 @@ def run_task(task: Task) -> list[dict[str, Any]]:
             study=task.study_name,
             group=task.group,
         )
-        records.append({**record, "kinetrack_version": __version__})
+        record["kinetrack_version"] = __version__
+        if task.contacts:
+            record["_contacts"] = result.contacts.assign(run_id=record["run_id"])
+        records.append(record)
     return records
