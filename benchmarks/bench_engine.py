@@ -3,7 +3,11 @@
 Run with ``python benchmarks/bench_engine.py`` (``--quick`` for a shorter pass). Every
 timing is the best of ``--repeats`` runs on one core (one thread), with every metric of
 docs/model.md section 6 on and ``pairwise`` exchange. Constant density keeps Lambda ~ 1.26 by
-scaling the arena side as ``L = 100 sqrt(N / 40)``.
+scaling the arena side as ``L = 100 sqrt(N / 40)``. The option rows run the base condition
+with one option on (two groups, four targets, p = 0.5, the contact log) and give their
+cost per robot-step as a multiple of the base (target: at most 1.5x). ``--baseline DIR``
+times another source tree's base condition (``DIR/src``) in alternation with this one, for
+a before/after ratio measured in one run.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ import argparse
 import math
 import os
 import time
+from pathlib import Path
 
 from kinetrack import make_scenario, simulate_run
 from kinetrack.studies.catalog import factorial_levels
@@ -19,34 +24,82 @@ from kinetrack.studies.catalog import factorial_levels
 TARGET_NS_BASE = 110.0
 
 
-def time_run(scenario, repeats: int) -> float:
-    """Best wall time [s] of one run over ``repeats`` (after a warm-up run)."""
-    simulate_run(scenario, replicate=99)
+def ns_per_robot_step(scenario, repeats: int, **options) -> float:
+    simulate_run(scenario, replicate=99, **options)
     best = math.inf
     for r in range(repeats):
         start = time.perf_counter()
-        simulate_run(scenario, replicate=r)
+        simulate_run(scenario, replicate=r, **options)
         best = min(best, time.perf_counter() - start)
-    return best
+    return best / (scenario.n_robots * scenario.n_steps) * 1e9
 
 
-def ns_per_robot_step(scenario, repeats: int) -> float:
-    return time_run(scenario, repeats) / (scenario.n_robots * scenario.n_steps) * 1e9
+OPTION_ROWS = {
+    "2 groups": {
+        "groups": [
+            {"name": "scouts", "count": 30, "robot_speed": 3.0, "comm_radius": 8.0},
+            {"name": "relays", "count": 10, "robot_speed": 1.0, "comm_radius": 14.0},
+        ]
+    },
+    "K = 4 targets": {"n_targets": 4},
+    "p = 0.5": {"link_success": 0.5},
+    "contact log": {},
+}
+
+
+def option_rows(repeats: int) -> list[tuple[str, float]]:
+    """ns per robot-step of the base condition with each option on."""
+    rows = []
+    for label, fields in OPTION_ROWS.items():
+        sc = make_scenario(**fields)
+        extra = {"contacts": True} if label == "contact log" else {}
+        rows.append((label, ns_per_robot_step(sc, repeats, **extra)))
+    return rows
+
+
+def baseline_ratio(tree: str, rounds: int = 3) -> list[tuple[float, float]]:
+    """(other tree, this tree) base ns per robot-step, alternating, ``rounds`` times."""
+    import subprocess
+    import sys
+
+    code = (
+        "import math,time\n"
+        "from kinetrack import make_scenario, simulate_run\n"
+        "sc = make_scenario(); simulate_run(sc, replicate=99); best = math.inf\n"
+        "for r in range(40):\n"
+        "    t = time.perf_counter(); simulate_run(sc, replicate=r % 5)\n"
+        "    best = min(best, time.perf_counter() - t)\n"
+        "print(best / (sc.n_robots * sc.n_steps) * 1e9)\n"
+    )
+    here = str(Path(__file__).resolve().parent.parent / "src")
+    pairs = []
+    for _ in range(rounds):
+        times = []
+        for src in (str(Path(tree) / "src"), here):
+            done = subprocess.run(
+                [sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": src},
+                capture_output=True, text=True, check=True,
+            )  # fmt: skip
+            times.append(float(done.stdout))
+        pairs.append((times[0], times[1]))
+    return pairs
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="fewer steps for large N")
+    parser.add_argument("--baseline", help="another source tree to time the base against")
     args = parser.parse_args()
     budget = 2e6 if args.quick else 2e7  # robot-steps per timed run
 
     rows = []
-    for label, n in [("base", 40)] + [("density", n) for n in (10, 100, 1000, 10000, 100000)]:
+    sizes = (10, 100, 1000, 10000, 100000, 1000000)
+    for label, n in [("base", 40)] + [("density", n) for n in sizes]:
         side = 100.0 * math.sqrt(n / 40)
         steps = int(min(2000, max(100, budget // n)))
         sc = make_scenario(n_robots=n, arena_side=side, duration=round(steps * 0.1, 10))
-        ns = ns_per_robot_step(sc, args.repeats)
+        ns = ns_per_robot_step(sc, args.repeats if n < 1000000 else 1)
         rows.append((label, n, side, sc.coverage, steps, ns))
 
     print("\nkinetrack engine benchmark (one core, pairwise, all metrics)")
@@ -64,11 +117,21 @@ def main() -> None:
         f"\nbase N=40: {base_ns:.1f} ns/robot-step (target <= {TARGET_NS_BASE:.0f}): "
         f"{'met' if base_ns <= TARGET_NS_BASE else 'NOT met'}"
     )
-    ratio = by_n[100000] / by_n[1000]
-    print(
-        f"N=100000 / N=1000 per robot-step: {ratio:.2f}x (target <= 1.5x): "
-        f"{'met' if ratio <= 1.5 else 'NOT met'}"
-    )
+    for big in (100000, 1000000):
+        ratio = by_n[big] / by_n[1000]
+        print(
+            f"N={big} / N=1000 per robot-step: {ratio:.2f}x (target <= 1.5x): "
+            f"{'met' if ratio <= 1.5 else 'NOT met'}"
+        )
+
+    print(f"\n{'option (base condition)':<26} {'ns/robot-step':>14} {'x base':>7}")
+    for label, ns in option_rows(args.repeats):
+        cost = ns / base_ns
+        print(f"{label:<26} {ns:>14.1f} {cost:>6.2f}x  {'ok' if cost <= 1.5 else 'over 1.5x'}")
+    if args.baseline:
+        print(f"\nbase before ({args.baseline}) / after (this tree), alternating:")
+        for before, after in baseline_ratio(args.baseline):
+            print(f"  {before:.1f} / {after:.1f} ns per robot-step: after = {after / before:.3f}x")
 
     # Projected factorial: 256 conditions x 10 seeds x 2000 steps. Time every condition
     # once over 200 steps, scale by 10 steps-factor and 10 replicates, divide by cores.

@@ -125,6 +125,7 @@ def measure_step(
     dt,
     fresh_steps,
     total,
+    by_target,
     series,
     in_window,
 ):
@@ -133,11 +134,13 @@ def measure_step(
     ``value``/``stamp``/``hops`` are the (K, N, 4), (K, N), (K, N) estimates and
     ``targets_pos`` (K, steps + 1, 2). Adds the team sums to ``total`` (``ACC_*``) when
     ``in_window``; writes ``series[step - 1]`` (team AoI [s], error [d_max], informed
-    fraction, means over robots and targets) when it has rows. The per-target, per-group
-    and hop-count sums are :func:`measure_breakdown`'s.
+    fraction, means over robots and targets) when it has rows, and each target's error,
+    age and informed sums to ``by_target`` (K, 3) when it has rows. The per-group and
+    hop-count sums are :func:`measure_breakdown`'s.
     """
     k, n = stamp.shape
     inv_d_max = 1.0 / d_max
+    per_target = by_target.shape[0] > 0 and in_window
     err_sum = 0.0
     err_holding = 0.0
     holding = 0
@@ -150,27 +153,37 @@ def measure_step(
     for t in range(k):
         target_x = targets_pos[t, step, 0]
         target_y = targets_pos[t, step, 1]
+        target_err = 0.0  # this target's sums (for one target: the team's, bit for bit)
+        target_age = 0
+        target_informed = 0
         for i in range(n):
             s = stamp[t, i]
             age = step - (s if s > 0 else 0)
-            age_sum += age
+            target_age += age
             if age <= fresh_steps:
                 fresh += 1
             if s >= 0:
                 e = robot_error(
                     value, t, i, age, target_x, target_y, estimator, side, dt, inv_d_max
                 )
-                err_sum += e
+                target_err += e
                 err_holding += e
                 holding += 1
                 age_holding += age
                 if s > 0:
-                    informed += 1
+                    target_informed += 1
                     h = hops[t, i]
                     hop_sum += h
                     relayed += h > 0
             else:
-                err_sum += uninformed_error
+                target_err += uninformed_error
+        err_sum += target_err
+        age_sum += target_age
+        informed += target_informed
+        if per_target:
+            by_target[t, BY_ERROR] += target_err
+            by_target[t, BY_AGE] += target_age
+            by_target[t, BY_INFORMED] += target_informed
     if in_window:
         total[ACC_ERROR] += err_sum
         total[ACC_ERROR_INFORMED] += err_holding
@@ -202,16 +215,14 @@ def measure_breakdown(
     d_max,
     uninformed_error,
     dt,
-    by_target,
     by_group,
     hop_counts,
 ):
-    """Window sums by target (``by_target`` (K, 3) when it has rows), by robot group
-    (``by_group`` (G, 3), ``robot_group`` (N,)) and by hop count (``hop_counts``), for a
-    window step: error [d_max], age [steps] and informed robot-steps."""
+    """Window sums by robot group (``by_group`` (G, 3), ``robot_group`` (N,): error
+    [d_max], age [steps], informed robot-steps) and by hop count (``hop_counts``), for a
+    window step."""
     k, n = stamp.shape
     inv_d_max = 1.0 / d_max
-    per_target = by_target.shape[0] > 0
     per_group = by_group.shape[0] > 0
     histogram = hop_counts.shape[0] > 0
     for t in range(k):
@@ -228,10 +239,6 @@ def measure_breakdown(
             informed = 1 if s > 0 else 0
             if histogram and s > 0:
                 hop_counts[hops[t, i]] += 1
-            if per_target:
-                by_target[t, BY_ERROR] += e
-                by_target[t, BY_AGE] += age
-                by_target[t, BY_INFORMED] += informed
             if per_group:
                 g = robot_group[i]
                 by_group[g, BY_ERROR] += e

@@ -427,7 +427,8 @@ def run_steps(
     general = (
         not settings.uniform_comm or settings.link_success < 1.0 or logging or stamp.shape[0] > 1
     )
-    breakdown = by_target.shape[0] + by_group.shape[0] + hop_counts.shape[0] > 0
+    breakdown = by_group.shape[0] + hop_counts.shape[0] > 0
+    stamp_0, source_0, best_0 = stamp[0], source[0], best[0]  # target 0's rows, for the lean loop
     limited = settings.bandwidth > 0 and settings.bandwidth < stamp.shape[0]
     for k in range(first_step, last_step + 1):
         row = k - block_start
@@ -482,8 +483,8 @@ def run_steps(
             else:
                 pairs, onsets = visit_pairs_lean(
                     prev_pos, settings.comm_radius, settings.cells_per_side, cell_start,
-                    cell_robots, sorted_pos, sorted_cell, protocol, stamp[0], source[0],
-                    best[0], parent, in_window,
+                    cell_robots, sorted_pos, sorted_cell, protocol, stamp_0, source_0, best_0,
+                    parent, in_window,
                 )  # fmt: skip
             if status != STATUS_OK:
                 return status
@@ -509,12 +510,12 @@ def run_steps(
             measure_step(
                 k, value, stamp, hops, targets_pos, settings.estimator, settings.side,
                 settings.d_max, settings.uninformed_error, settings.dt, settings.fresh_steps,
-                total, series, in_window,
+                total, by_target, series, in_window,
             )  # fmt: skip
             if in_window and breakdown:
                 measure_breakdown(
                     k, value, stamp, hops, targets_pos, group, settings.estimator,
                     settings.side, settings.d_max, settings.uninformed_error, settings.dt,
-                    by_target, by_group, hop_counts,
+                    by_group, hop_counts,
                 )  # fmt: skip
     return STATUS_OK

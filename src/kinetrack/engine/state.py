@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from kinetrack.config import Scenario
+from kinetrack.config import ROBOT_MOTIONS, Scenario
 from kinetrack.models.motion import (
     ROBOT_CRW,
     ROBOT_LAWNMOWER,
@@ -175,17 +175,30 @@ class ContactLog(NamedTuple):
 
     @classmethod
     def empty(cls, capacity: int) -> ContactLog:
+        """A log with room for ``capacity`` contacts (0: not logging; never written)."""
+        if capacity == 0:
+            return NO_CONTACTS
         ints = lambda *shape: np.full(shape, -1, dtype=np.int64)  # noqa: E731
         return cls(ints(capacity, 2), ints(capacity), ints(capacity), ints(capacity), ints(2) * 0)
 
 
+NO_CONTACTS = ContactLog(*(np.zeros(shape, dtype=np.int64) for shape in ((0, 2), 0, 0, 0, 2)))
+
+
 def _group_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
     """Per-robot speed, radii, motion and group index, robots numbered group by group."""
+    if scenario.groups is None:  # one homogeneous team: the fast way to the same arrays
+        n = scenario.n_robots
+        return {
+            "speed": np.full(n, scenario.robot_speed),
+            "sense_radius": np.full(n, scenario.sense_radius),
+            "comm_radius": np.full(n, scenario.comm_radius),
+            "motion": np.full(n, ROBOT_MOTIONS.index(scenario.robot_motion), dtype=np.int64),
+            "group": np.zeros(n, dtype=np.int64),
+        }
     groups = scenario.team_groups
     counts = [g.count for g in groups]
     repeat = lambda values, dtype=np.float64: np.repeat(np.asarray(values, dtype), counts)  # noqa: E731
-    from kinetrack.config import ROBOT_MOTIONS
-
     return {
         "speed": repeat([g.robot_speed for g in groups]),
         "sense_radius": repeat([g.sense_radius for g in groups]),
