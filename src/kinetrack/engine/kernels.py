@@ -1,10 +1,6 @@
 """The compiled step loop: move, sense, exchange, measure (docs/model.md sections 1 to 6).
 
-Neighbour search uses a uniform grid (cell list) of ``cells_per_side^2`` cells of side
-``>= max r_c``, rebuilt each step by a counting sort, so a step costs O(N) for bounded
-density. Each pair within range (``min(r_c,i, r_c,j)``) is visited once through a half
-stencil of neighbouring cells, scanning positions copied into cell order so that the inner
-loop reads contiguous memory.
+The pair search (cell list, pairs within range, contacts) is in :mod:`.pairs`.
 
 The kernels take the containers of :mod:`kinetrack.engine.state` and are free of I/O and
 configuration. Trouble is reported through the returned status code (``STATUS_*``), which
@@ -17,6 +13,16 @@ import math
 
 from numba import njit
 
+from kinetrack.engine.pairs import (  # noqa: F401  (statuses: public here too)
+    STATUS_ESCAPED,
+    STATUS_LOG_FULL,
+    STATUS_OK,
+    _find,
+    build_cells,
+    close_contacts,
+    visit_pairs,
+    visit_pairs_lean,
+)
 from kinetrack.metrics import ACC_ONSETS, ACC_PAIRS, measure_breakdown, measure_step
 from kinetrack.models.exchange import (
     FLOOD,
@@ -26,7 +32,6 @@ from kinetrack.models.exchange import (
     adopt,
     choose_in_groups,
     limit_bandwidth,
-    link_draw,
     reset_sources,
     sense,
 )
@@ -42,293 +47,6 @@ from kinetrack.models.motion import (
     rendezvous_move,
     replay_positions,
 )
-
-STATUS_OK = 0
-STATUS_ESCAPED = 1  # a robot ended a step outside the arena (reflection failed)
-STATUS_LOG_FULL = 2  # the contact log is full: rerun with a larger one
-
-
-@njit(cache=True, error_model="numpy")
-def build_cells(
-    pos, side, cell_size, cells_per_side, comm_radius, cell_start, cell_robots, sorted_pos,
-    sorted_cell, sorted_comm,
-):  # fmt: skip
-    """Counting sort of robots into grid cells.
-
-    After the call the slots of cell ``c`` are ``work.cell_robots[cell_start[c]:
-    cell_start[c+1]]`` in increasing order; ``sorted_pos`` (N, 2), ``sorted_cell`` (N,)
-    and (mixed radii) ``sorted_comm`` hold their positions, cells and r_c in that order.
-    ``sorted_comm`` is filled when it has rows (mixed radii). Returns ``STATUS_ESCAPED``
-    if a robot is outside the arena ``[0, side]^2``.
-    """
-    m = cells_per_side
-    n_cells = m * m
-    for c in range(n_cells + 1):
-        cell_start[c] = 0
-    for i in range(pos.shape[0]):
-        x = pos[i, 0]
-        y = pos[i, 1]
-        if not (0.0 <= x <= side and 0.0 <= y <= side):
-            return STATUS_ESCAPED
-        cx = min(int(x / cell_size), m - 1)
-        cy = min(int(y / cell_size), m - 1)
-        cell_start[cy * m + cx] += 1
-    total = 0
-    for c in range(n_cells):
-        total += cell_start[c]
-        cell_start[c] = total
-    cell_start[n_cells] = total
-    for i in range(pos.shape[0] - 1, -1, -1):
-        x = pos[i, 0]
-        y = pos[i, 1]
-        c = min(int(y / cell_size), m - 1) * m + min(int(x / cell_size), m - 1)
-        cell_start[c] -= 1
-        slot = cell_start[c]
-        cell_robots[slot] = i
-        sorted_pos[slot, 0] = x
-        sorted_pos[slot, 1] = y
-        sorted_cell[slot] = c
-    if sorted_comm.shape[0] > 0:
-        for slot in range(pos.shape[0]):
-            sorted_comm[slot] = comm_radius[cell_robots[slot]]
-    return STATUS_OK
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _find(parent, i):
-    while parent[i] != i:
-        parent[i] = parent[parent[i]]
-        i = parent[i]
-    return i
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def offer(receiver, best, source, giver, giver_stamp):
-    """Pairwise rule with slots as robot ids (storage in id order): ``receiver`` (holding
-    ``best``, chosen from ``source``) considers ``giver``'s estimate stamped
-    ``giver_stamp``; returns the new ``(best, source)``.
-
-    Scalars only: numba keeps array reference counting around calls that take arrays,
-    which costs several times the comparison itself in the pair loop.
-    """
-    if giver_stamp > best:
-        return giver_stamp, giver
-    if giver_stamp == best and source != receiver and giver < source:
-        return best, giver
-    return best, source
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def offer_both(stamp, best, source, robot_id, i, j):
-    """Pairwise rule for one target (``stamp``, ``best``, ``source`` (N,) rows of it) in
-    any storage order: robots ``i`` and ``j`` each consider the other's estimate (freshest
-    wins; ties keep a robot's own, else the lower robot id)."""
-    sj = stamp[j]
-    if sj > best[i]:
-        best[i] = sj
-        source[i] = j
-    elif sj == best[i] and source[i] != i and robot_id[j] < robot_id[source[i]]:
-        source[i] = j
-    si = stamp[i]
-    if si > best[j]:
-        best[j] = si
-        source[j] = i
-    elif si == best[j] and source[j] != j and robot_id[i] < robot_id[source[j]]:
-        source[j] = i
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def stencil(a, c, m, cell_start):
-    """Slot ranges paired with slot ``a`` of cell ``c`` (of ``m`` per side): the rest of
-    its row, ``a + 1 .. row_end`` (its own cell and ``(cx+1, cy)``), and the three cells
-    above, ``up_begin .. up_end``."""
-    cy = c // m
-    cx = c - cy * m
-    row_end = cell_start[c + 2] if cx + 1 < m else cell_start[c + 1]
-    up_begin = 0
-    up_end = 0
-    if cy + 1 < m:
-        up = c + m
-        up_begin = cell_start[up - 1] if cx > 0 else cell_start[up]
-        up_end = cell_start[up + 2] if cx + 1 < m else cell_start[up + 1]
-    return row_end, up_begin, up_end
-
-
-@njit(cache=True, error_model="numpy")
-def visit_pairs_lean(
-    prev_pos, comm_radius, cells_per_side, cell_start, cell_robots, sorted_pos, sorted_cell,
-    protocol, stamp, source, best, parent, count_onsets,
-):  # fmt: skip
-    """:func:`visit_pairs` for the paper's model: one target (``stamp``, ``source``,
-    ``best`` are its (N,) rows), one radius, every link working, no contact log, robots
-    stored in id order. The model's hot loop, kept free of the options' branches (and of
-    containers, which cost numba reference counting per call). Returns ``(pairs, onsets)``.
-    """
-    m = cells_per_side
-    rc2 = comm_radius * comm_radius
-    pairs = 0
-    onsets = 0
-    n = sorted_cell.shape[0]
-    for a in range(n):
-        c = sorted_cell[a]
-        cy = c // m
-        cx = c - cy * m
-        xa = sorted_pos[a, 0]
-        ya = sorted_pos[a, 1]
-        row_end = cell_start[c + 2] if cx + 1 < m else cell_start[c + 1]
-        up_begin = 0
-        up_end = 0
-        if cy + 1 < m:
-            up = c + m
-            up_begin = cell_start[up - 1] if cx > 0 else cell_start[up]
-            up_end = cell_start[up + 2] if cx + 1 < m else cell_start[up + 1]
-        for part in range(2):
-            if part == 0:
-                b_first, b_last = a + 1, row_end
-            else:
-                b_first, b_last = up_begin, up_end
-            for b in range(b_first, b_last):
-                dx = xa - sorted_pos[b, 0]
-                dy = ya - sorted_pos[b, 1]
-                if dx * dx + dy * dy <= rc2:
-                    pairs += 1
-                    i = cell_robots[a]
-                    j = cell_robots[b]
-                    if count_onsets:
-                        px = prev_pos[i, 0] - prev_pos[j, 0]
-                        py = prev_pos[i, 1] - prev_pos[j, 1]
-                        if px * px + py * py > rc2:
-                            onsets += 1
-                    if protocol == PAIRWISE:
-                        best[i], source[i] = offer(i, best[i], source[i], j, stamp[j])
-                        best[j], source[j] = offer(j, best[j], source[j], i, stamp[i])
-                    elif protocol == FLOOD:
-                        ri = _find(parent, i)
-                        rj = _find(parent, j)
-                        if ri < rj:
-                            parent[rj] = ri
-                        elif rj < ri:
-                            parent[ri] = rj
-    return pairs, onsets
-
-
-@njit(cache=True, error_model="numpy")
-def visit_pairs(
-    step, settings, prev_pos, robot_id, stamp, cell_start, cell_robots, sorted_pos,
-    sorted_cell, sorted_comm, source, best, parent, contact_robots, contact_start,
-    contact_end, contact_open, contact_sizes, count_onsets, initial,
-):  # fmt: skip
-    """Visit every pair within range once; log, act for the protocol, count.
-
-    Slot ``a`` (in cell order, cell ``(cx, cy)``) is paired with the later slots of its
-    own cell and of ``(cx+1, cy)``, one contiguous range, and with those of the three cells
-    ``(cx-1..cx+1, cy+1)``, another. A pair whose link succeeds (``link_success``)
-    exchanges: ``pairwise`` offers each robot its neighbour's estimates, ``flood`` joins
-    their components in ``work.parent``. A pair that was out of range at the previous step
-    is an onset; with a contact log it opens a contact (``initial``: every pair opens one
-    at step 0). Returns ``(pairs, onsets, status)``. The paper's model (one target, one
-    radius, no link loss, no log) takes :func:`visit_pairs_lean` instead.
-    """
-    m = settings.cells_per_side
-    protocol = settings.protocol
-    uniform = settings.uniform_comm
-    rc = settings.comm_radius  # the largest radius when they differ
-    rc2 = rc * rc
-    lossy = settings.link_success < 1.0
-    logging = contact_start.shape[0] > 0
-    n_targets = stamp.shape[0]
-    pairs = 0
-    onsets = 0
-    n = sorted_cell.shape[0]
-    for a in range(n):
-        xa = sorted_pos[a, 0]
-        ya = sorted_pos[a, 1]
-        row_end, up_begin, up_end = stencil(a, sorted_cell[a], m, cell_start)
-        for part in range(2):
-            b_first, b_last = (a + 1, row_end) if part == 0 else (up_begin, up_end)
-            for b in range(b_first, b_last):
-                dx = xa - sorted_pos[b, 0]
-                dy = ya - sorted_pos[b, 1]
-                distance2 = dx * dx + dy * dy
-                if distance2 > rc2:  # rc2 is the largest r_c squared: exact for one radius
-                    continue
-                pair_rc2 = rc2
-                if not uniform:
-                    r = min(sorted_comm[a], sorted_comm[b])
-                    pair_rc2 = r * r
-                    if distance2 > pair_rc2:
-                        continue
-                pairs += 1
-                i = cell_robots[a]
-                j = cell_robots[b]
-                if count_onsets:
-                    px = prev_pos[i, 0] - prev_pos[j, 0]
-                    py = prev_pos[i, 1] - prev_pos[j, 1]
-                    if px * px + py * py > pair_rc2:
-                        onsets += 1
-                if logging:
-                    px = prev_pos[i, 0] - prev_pos[j, 0]
-                    py = prev_pos[i, 1] - prev_pos[j, 1]
-                    if initial or px * px + py * py > pair_rc2:
-                        status = open_contact(
-                            contact_robots, contact_start, contact_end, contact_open,
-                            contact_sizes, robot_id[i], robot_id[j], step,
-                        )  # fmt: skip
-                        if status != STATUS_OK:
-                            return pairs, onsets, status
-                if lossy:
-                    draw = link_draw(settings.link_key, step, robot_id[i], robot_id[j])
-                    if not draw < settings.link_success:
-                        continue
-                if protocol == PAIRWISE:
-                    for t in range(n_targets):
-                        offer_both(stamp[t], best[t], source[t], robot_id, i, j)
-                elif protocol == FLOOD:
-                    ri = _find(parent, i)
-                    rj = _find(parent, j)
-                    if ri < rj:
-                        parent[rj] = ri
-                    elif rj < ri:
-                        parent[ri] = rj
-    return pairs, onsets, STATUS_OK
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def open_contact(robots, start, end, open_list, sizes, id_i, id_j, step):
-    """Append a contact of robots ``id_i``, ``id_j`` starting at ``step`` to the log
-    (:class:`~kinetrack.engine.state.ContactLog` arrays)."""
-    count = sizes[0]
-    if count >= start.shape[0]:
-        return STATUS_LOG_FULL
-    robots[count, 0] = min(id_i, id_j)
-    robots[count, 1] = max(id_i, id_j)
-    start[count] = step
-    end[count] = -1
-    open_list[sizes[1]] = count
-    sizes[0] = count + 1
-    sizes[1] += 1
-    return STATUS_OK
-
-
-@njit(cache=True, error_model="numpy")
-def close_contacts(step, settings, pos, comm_radius, slot_of, robots, end, open_list, sizes):
-    """End the open contacts whose pair is out of range at ``step`` (end = ``step``)."""
-    kept = 0
-    for u in range(sizes[1]):
-        c = open_list[u]
-        i = slot_of[robots[c, 0]]
-        j = slot_of[robots[c, 1]]
-        r = settings.comm_radius
-        if not settings.uniform_comm:
-            r = min(comm_radius[i], comm_radius[j])
-        dx = pos[i, 0] - pos[j, 0]
-        dy = pos[i, 1] - pos[j, 1]
-        if dx * dx + dy * dy > r * r:
-            end[c] = step
-        else:
-            open_list[kept] = c
-            kept += 1
-    sizes[1] = kept
 
 
 @njit(cache=True, error_model="numpy")

@@ -9,13 +9,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from kinetrack.config import ROBOT_MOTIONS, TARGET_MOTIONS, Scenario
-from kinetrack.engine.kernels import (
-    STATUS_ESCAPED,
-    STATUS_LOG_FULL,
-    build_cells,
-    run_steps,
-    visit_pairs,
-)
+from kinetrack.engine.kernels import run_steps
+from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_LOG_FULL, build_cells, visit_pairs
 from kinetrack.engine.state import (
     SORT_EVERY,
     SORT_THRESHOLD,
