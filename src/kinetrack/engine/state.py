@@ -28,7 +28,7 @@ from kinetrack.models.motion import (
 )
 from kinetrack.random import RunStreams
 
-SORT_THRESHOLD = 1 << 16
+SORT_THRESHOLD = 1 << 18
 SORT_EVERY = 8
 
 
