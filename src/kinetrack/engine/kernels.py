@@ -13,9 +13,7 @@ import math
 
 from numba import njit
 
-from kinetrack.engine.pairs import (  # noqa: F401  (statuses: public here too)
-    STATUS_ESCAPED,
-    STATUS_LOG_FULL,
+from kinetrack.engine.pairs import (
     STATUS_OK,
     _find,
     build_cells,
