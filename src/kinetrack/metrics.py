@@ -55,7 +55,6 @@ METRIC_NAMES: tuple[str, ...] = tuple(name for name in METRIC_UNITS if name != "
 summarised)."""
 SERIES_NAMES: tuple[str, ...] = ("aoi", "error", "informed_fraction")
 GROUP_METRICS: tuple[str, ...] = ("error", "aoi", "informed_fraction")
-TARGET_METRICS: tuple[str, ...] = ("error", "aoi")
 
 
 def metric_unit(name: str) -> str:
