@@ -27,7 +27,7 @@ def build_cells(
 ):  # fmt: skip
     """Counting sort of robots into grid cells.
 
-    After the call the slots of cell ``c`` are ``work.cell_robots[cell_start[c]:
+    After the call the slots of cell ``c`` are ``cell_robots[cell_start[c]:
     cell_start[c+1]]`` in increasing order; ``sorted_pos`` (N, 2), ``sorted_cell`` (N,)
     and (mixed radii) ``sorted_comm`` hold their positions, cells and r_c in that order.
     ``sorted_comm`` is filled when it has rows (mixed radii). Returns ``STATUS_ESCAPED``
@@ -196,7 +196,7 @@ def visit_pairs(
     own cell and of ``(cx+1, cy)``, one contiguous range, and with those of the three cells
     ``(cx-1..cx+1, cy+1)``, another. A pair whose link succeeds (``link_success``)
     exchanges: ``pairwise`` offers each robot its neighbour's estimates, ``flood`` joins
-    their components in ``work.parent``. A pair that was out of range at the previous step
+    their components in ``parent``. A pair that was out of range at the previous step
     is an onset; with a contact log it opens a contact (``initial``: every pair opens one
     at step 0). Returns ``(pairs, onsets, status)``. The paper's model (one target, one
     radius, no link loss, no log) takes :func:`visit_pairs_lean` instead.
