@@ -246,8 +246,15 @@ def measure_breakdown(
 
 
 def fresh_steps(tau_fresh: float, dt: float) -> int:
-    """Largest age in whole steps that still counts as fresh (``age <= tau_fresh``)."""
-    return int(math.floor(tau_fresh / dt + 1e-9))
+    """Largest age in whole steps that still counts as fresh (``age <= tau_fresh``).
+
+    A threshold beyond any representable step count (``r_s / v_t`` with a vanishing
+    target speed overflows to infinity) is capped at 2**62 steps: every age is fresh.
+    """
+    steps = tau_fresh / dt + 1e-9
+    if not steps < 2.0**62:
+        return 2**62
+    return int(math.floor(steps))
 
 
 def summarize(
