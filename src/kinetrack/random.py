@@ -68,7 +68,13 @@ class RunStreams:
     def link_key(self) -> np.uint64:
         """The run's 64-bit key for link-success draws: the first word of the state of
         the sequence's child number ``LINK_STREAM`` (what ``spawn`` would give it)."""
-        child = np.random.SeedSequence(
-            self.sequence.entropy, spawn_key=(*self.sequence.spawn_key, LINK_STREAM)
-        )
-        return child.generate_state(1, np.uint64)[0]
+        condition, replicate = self.sequence.spawn_key
+        return link_key(self.sequence.entropy, condition, replicate)
+
+
+def link_key(seed: int, condition: int, replicate: int) -> np.uint64:
+    """The link key of run ``(condition, replicate)`` (:meth:`RunStreams.link_key`)."""
+    child = np.random.SeedSequence(
+        int(seed), spawn_key=(int(condition), int(replicate), LINK_STREAM)
+    )
+    return child.generate_state(1, np.uint64)[0]

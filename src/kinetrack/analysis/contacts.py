@@ -115,3 +115,48 @@ def exponential_tail(times, quantile: float = 0.5) -> dict[str, float]:
         "statistic": float(test.statistic),
         "p_value": float(test.pvalue),
     }
+
+
+def contact_rate_check(
+    runs: pd.DataFrame, log: pd.DataFrame, by: str = "n_robots", quantile: float = 0.5
+) -> pd.DataFrame:
+    """Per condition (``by``): contact statistics pooled over its runs against the lemma.
+
+    ``mean_onset_interval`` (pairs' onset-to-onset time [s]) beside ``lemma_interval``,
+    the inverse of the finite-box pair rate ``2 r_c v_rel / A`` (homogeneous teams), and
+    their ratio; ``mean_duration`` and ``mean_gap`` [s]; the exponential-tail fit of the
+    gaps (:func:`exponential_tail`) with its ``tail_rate`` against the lemma's pair rate.
+    Onset intervals longer than a run cannot be seen, so the measured mean is biased low
+    by about the share of a run a pair waits; runs many times the interval keep it small.
+    """
+    from kinetrack import theory
+
+    keyed = log.merge(runs[["run_id", by]], on="run_id")
+    rows = []
+    for value, part in keyed.groupby(by, sort=True):
+        first = runs[runs[by] == value].iloc[0]
+        rate = float(
+            theory.pair_encounter_rate(
+                first["robot_speed"], first["comm_radius"], first["arena_side"]
+            )
+        )
+        onsets = inter_contact_times(part, "onset")["time"]
+        gaps = inter_contact_times(part, "gap")["time"]
+        tail = exponential_tail(gaps, quantile) if len(gaps) >= 3 else {}
+        rows.append(
+            {
+                by: value,
+                "runs": int(part["run_id"].nunique()),
+                "contacts": len(part),
+                "mean_duration": float(contact_durations(part)["duration"].mean()),
+                "mean_gap": float(gaps.mean()),
+                "mean_onset_interval": float(onsets.mean()),
+                "lemma_interval": 1.0 / rate,
+                "interval_ratio": float(onsets.mean() * rate),
+                "tail_rate": tail.get("rate", math.nan),
+                "tail_rate_ratio": tail.get("rate", math.nan) / rate,
+                "tail_p_value": tail.get("p_value", math.nan),
+                "tail_n": tail.get("n", 0),
+            }
+        )
+    return pd.DataFrame(rows)

@@ -146,17 +146,25 @@ def run_record(
     condition: int,
     replicate: int,
     metrics: dict[str, float],
+    seed_condition: int | None = None,
     **labels: Any,
 ) -> dict[str, Any]:
     """One run as a table row, the same for :func:`simulate` and study workers: ``labels``
     (``run_id``, ``study``, ``group`` ...), then ``condition``, ``replicate``, ``seed``,
-    ``seed_key``, every parameter, every metric."""
-    return {
+    ``seed_key``, every parameter, every metric. ``seed_condition`` (a study's common
+    seeds): the condition whose draws the run used, recorded and keyed when given."""
+    record = {
         **labels,
         "condition": condition,
         "replicate": replicate,
         "seed": seed,
-        "seed_key": seed_key(seed, condition, replicate),
+    }
+    if seed_condition is not None:
+        record["seed_condition"] = seed_condition
+    draws = condition if seed_condition is None else seed_condition
+    return {
+        **record,
+        "seed_key": seed_key(seed, draws, replicate),
         **scenario_record(scenario),
         **metrics,
     }

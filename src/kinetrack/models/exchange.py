@@ -51,6 +51,36 @@ def link_draw(key, step, id_a, id_b):
 
 
 @njit(cache=True, error_model="numpy")
+def _contacts_delivered(key, low, high, first_step, last_step, link_success, out):
+    for c in range(low.shape[0]):
+        out[c] = False
+        for step in range(first_step[c], last_step[c] + 1):
+            if link_draw(key, step, low[c], high[c]) < link_success:
+                out[c] = True
+                break
+
+
+def contacts_delivered(key, low, high, first_step, last_step, link_success: float):
+    """Whether each contact's link succeeded in at least one of its steps.
+
+    ``low``/``high`` (C,) robot ids, ``first_step``/``last_step`` (C,) the first and last
+    step the pair was in range; ``key`` the run's link key. Uses the engine's own
+    :func:`link_draw`, so it says what the run did (the link-loss analysis's measurement).
+    """
+    out = np.empty(len(low), dtype=np.bool_)
+    _contacts_delivered(
+        np.uint64(key),
+        np.asarray(low, np.int64),
+        np.asarray(high, np.int64),
+        np.asarray(first_step, np.int64),
+        np.asarray(last_step, np.int64),
+        float(link_success),
+        out,
+    )
+    return out
+
+
+@njit(cache=True, error_model="numpy")
 def sense(
     pos, sense_radius, targets_pos, targets_vel, step, value, stamp, hops, noise, obs_noise, side
 ):

@@ -9,7 +9,10 @@ from pathlib import Path
 from kinetrack.config import ConfigError, _nearest
 from kinetrack.studies.spec import Study, load_study, make_study
 
-BUNDLED = ("base-sweeps", "coverage-sweep", "factorial", "factorial-lawnmower", "geometry")
+PAPER = ("base-sweeps", "coverage-sweep", "factorial", "factorial-lawnmower", "geometry")
+EXTENDED = ("heterogeneous", "multi-target", "link-loss", "rendezvous", "contacts")
+"""Studies beyond the paper (docs/model.md section 14), run by ``reproduce --extended``."""
+BUNDLED = PAPER + EXTENDED
 
 
 def bundled_path(name: str) -> Path:
@@ -61,3 +64,35 @@ def quick_variant(study: Study) -> Study:
     data["sweeps"] = {k: (v[::2] if len(v) > 3 else v) for k, v in data["sweeps"].items()}
     data["description"] = "(quick) " + data["description"]
     return make_study(data, where=f"quick {study.name}: ")
+
+
+READINGS: dict[str, dict[str, object]] = {
+    "uninformed": {},
+    "briefed": {"base": {"prior": "briefed"}},
+    "uniform": {"base": {"prior": "uniform"}},
+    "flood": {"protocols": ["flood"]},
+}
+"""Other readings of the paper's open choices (docs/model.md section 14): the prior of
+robots that have not met the target, and flood against pairwise exchange. ``uninformed``
+with pairwise exchange is the paper's reading (the bundled studies as they are)."""
+
+READING_STUDIES = ("factorial", "factorial-lawnmower")
+
+
+def reading_variant(study: Study, reading: str) -> Study:
+    """``study`` under another model reading, named ``<study>-<reading>`` (the study itself
+    for ``uninformed``)."""
+    if reading not in READINGS:
+        names = ", ".join(READINGS)
+        raise ConfigError(
+            f"reading must be one of {names} (got {reading!r}){_nearest(reading, READINGS)}"
+        )
+    change = READINGS[reading]
+    if not change:
+        return study
+    data = study.canonical()
+    data["name"] = f"{study.name}-{reading}"
+    data["base"] = {**data["base"], **change.get("base", {})}  # type: ignore[dict-item]
+    data["protocols"] = change.get("protocols", data["protocols"])
+    data["description"] = f"({reading} reading) " + data["description"]
+    return make_study(data, where=f"{reading} reading of {study.name}: ")

@@ -45,7 +45,14 @@ def _condition_tasks(study: Study, cond, done: set[str]) -> Iterator[Task]:
     for start in range(0, len(pending), RUNS_PER_TASK):
         chunk = tuple(pending[start : start + RUNS_PER_TASK])
         yield Task(
-            study.name, study.seed, cond.index, cond.group, cond.scenario, chunk, study.contacts
+            study.name,
+            study.seed,
+            cond.index,
+            cond.group,
+            cond.scenario,
+            chunk,
+            study.contacts,
+            cond.seed_condition if study.common_seeds else None,
         )
 
 

@@ -8,6 +8,7 @@ A study file (TOML or YAML) looks like::
     replicates = 10
     protocols = ["pairwise"]          # run side by side on the same draws
     contacts = false                  # true: store every run's contact log too
+    common_seeds = ["robot_motion"]   # conditions differing only here share their draws
 
     [base]                            # scenario fields shared by every condition
     robot_speed = 2.0
@@ -24,7 +25,9 @@ A study file (TOML or YAML) looks like::
 Conditions are numbered in that order: grid (last field fastest), then the explicit list,
 then each sweep's values in file order. Condition ``i`` and replicate ``r`` draw from
 ``SeedSequence(seed, spawn_key=(i, r))`` for every protocol, so protocols are compared on
-identical trajectories.
+identical trajectories. With ``common_seeds``, conditions that differ only in the listed
+fields draw from the seed key of the first of them (``seed_condition``), so that, for
+instance, ``crw`` and ``rendezvous`` teams start from the same positions and headings.
 """
 
 from __future__ import annotations
@@ -63,16 +66,23 @@ STUDY_FIELDS = (
     "conditions",
     "sweeps",
     "contacts",
+    "common_seeds",
 )
 
 
 @dataclass(frozen=True)
 class Condition:
-    """One condition of a study: its index, group label and full scenario."""
+    """One condition of a study: its index, group label, full scenario and the condition
+    index its draws come from (``seed_condition``; itself unless ``common_seeds`` says)."""
 
     index: int
     group: str
     scenario: Scenario
+    seed_condition: int = -1
+
+    def __post_init__(self) -> None:
+        if self.seed_condition < 0:
+            object.__setattr__(self, "seed_condition", self.index)
 
 
 FULL_CHECK_LIMIT = 20_000
@@ -99,6 +109,7 @@ class Study(BaseModel):
     conditions: list[dict[str, Any]] = Field(default_factory=list)
     sweeps: dict[str, list[Any]] = Field(default_factory=dict)
     contacts: StrictBool = False
+    common_seeds: tuple[str, ...] = ()
 
     @field_validator("seed", "replicates", mode="before")
     @classmethod
@@ -120,6 +131,17 @@ class Study(BaseModel):
                 )
         if len(set(value)) != len(value):
             raise ValueError(f"protocols must not repeat (got {list(value)})")
+        return value
+
+    @field_validator("common_seeds")
+    @classmethod
+    def _known_fields(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        for name in value:
+            if name not in FIELD_NAMES:
+                raise ValueError(
+                    f"common_seeds must list scenario fields (got {name!r})"
+                    f"{_nearest(name, FIELD_NAMES)}"
+                )
         return value
 
     # ---- expansion ---------------------------------------------------------------------
@@ -167,8 +189,15 @@ class Study(BaseModel):
     def iter_conditions(self, where: str = "") -> Iterator[Condition]:
         """Every condition as a validated scenario (protocol set per run), lazily."""
         where = where or f"study {self.name!r}: "
+        first: dict[str, int] = {}
         for index, (group, fields) in enumerate(self.iter_overrides()):
-            yield self._condition(index, group, fields, where)
+            condition = self._condition(index, group, fields, where)
+            if self.common_seeds:
+                rest = {k: v for k, v in fields.items() if k not in self.common_seeds}
+                key = json.dumps(rest, sort_keys=True, default=str)
+                seed_condition = first.setdefault(key, index)
+                condition = Condition(index, group, condition.scenario, seed_condition)
+            yield condition
 
     def expand(self, where: str = "") -> list[Condition]:
         """Every condition as a validated scenario, as a list (small studies)."""
@@ -236,10 +265,13 @@ class Study(BaseModel):
 
     def canonical(self) -> dict[str, Any]:
         """The definition as plain data (what is saved beside the results); ``contacts``
-        only when on, so that studies saved before it existed keep their fingerprint."""
+        and ``common_seeds`` only when given, so that studies saved before they existed
+        keep their fingerprint."""
         data = json.loads(self.model_dump_json())
         if not data["contacts"]:
             del data["contacts"]
+        if not data["common_seeds"]:
+            del data["common_seeds"]
         return data
 
     def fingerprint(self) -> str:

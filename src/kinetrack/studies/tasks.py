@@ -26,6 +26,7 @@ class Task:
     scenario: Scenario
     runs: tuple[tuple[str, int], ...]
     contacts: bool = False
+    seed_condition: int | None = None  # the condition whose draws these runs use
 
 
 def run_task(task: Task) -> list[dict[str, Any]]:
@@ -36,8 +37,9 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     records = []
     for protocol, replicate in task.runs:
         scenario = task.scenario.replace(protocol=protocol)
+        seed_condition = task.condition if task.seed_condition is None else task.seed_condition
         result = simulate_run(
-            scenario, task.seed, task.condition, replicate, contacts=task.contacts
+            scenario, task.seed, seed_condition, replicate, contacts=task.contacts
         )
         metrics = result.metrics
         record = run_record(
@@ -46,6 +48,7 @@ def run_task(task: Task) -> list[dict[str, Any]]:
             task.condition,
             replicate,
             metrics,
+            task.seed_condition,
             run_id=run_id(task.condition, protocol, replicate),
             study=task.study_name,
             group=task.group,
