@@ -309,6 +309,8 @@ FLAG_FIELDS: tuple[str, ...] = tuple(
     name for name in FIELD_NAMES if name not in ("groups", "rendezvous_point")
 )
 """Fields that have a command-line flag; groups and the rendezvous point come from files."""
+DESIGN_PARAMETERS = ("n_robots", "comm_radius", "arena_side", "sense_radius", "link_success")
+"""Fields that ``design`` can size."""
 
 
 def _fill_groups(data: dict[str, Any]) -> dict[str, Any]:

@@ -13,8 +13,23 @@ from typing import Any
 import pandas as pd
 
 from kinetrack.analysis.staleness import check_connected_threshold
-from kinetrack.report import PAPER_STUDIES, AnalysisOptions, Report, build_report, claim_report_dir
-from kinetrack.studies.catalog import QUICK_DURATION, QUICK_REPLICATES, get_study, quick_variant
+from kinetrack.report import (
+    EXTENDED_STUDIES,
+    PAPER_STUDIES,
+    READING_NAMES,
+    AnalysisOptions,
+    Report,
+    build_report,
+    claim_report_dir,
+)
+from kinetrack.studies.catalog import (
+    QUICK_DURATION,
+    QUICK_REPLICATES,
+    READING_STUDIES,
+    get_study,
+    quick_variant,
+    reading_variant,
+)
 from kinetrack.studies.executors import make_executor
 from kinetrack.studies.runner import check_study_memory, run_study
 from kinetrack.studies.spec import make_study
@@ -29,16 +44,29 @@ def reproduce(
     scheduler: str | None = None,
     progress: bool = True,
     options: AnalysisOptions | None = None,
+    extended: bool = False,
 ) -> Report:
     """Run (or reuse) every study the paper needs under ``out/store`` and build the report.
 
+    ``extended`` adds the studies beyond the paper (``heterogeneous``, ``multi-target``,
+    ``link-loss``, ``rendezvous``, ``contacts``) and the factorial and its lawnmower twin
+    under the ``briefed``, ``uniform`` and ``flood`` readings, with a section each.
     Every check (options, executor, scheduler, the report directory, memory) is made
     before the first study starts.
     """
+    from kinetrack.studies.store import load_contacts
+
     start = time.monotonic()
     options = options or AnalysisOptions()
     pool = make_executor(executor, workers, scheduler)
     studies = [get_study(name) for name in PAPER_STUDIES]
+    if extended:
+        studies += [get_study(name) for name in EXTENDED_STUDIES]
+        studies += [
+            reading_variant(get_study(name), reading)
+            for name in READING_STUDIES
+            for reading in READING_NAMES
+        ]
     if quick:
         studies = [quick_variant(study) for study in studies]
     for study in studies:
@@ -49,10 +77,12 @@ def reproduce(
     )
     check_connected_threshold(factorial, options.coverage_threshold)
     out = claim_report_dir(out)
-    tables = {}
+    tables, contacts = {}, {}
     for study in studies:
         store = out / "store" / (f"{study.name}-quick" if quick else study.name)
         tables[study.name] = run_study(study, store, pool, progress=progress)
+        if study.contacts:
+            contacts[study.name] = load_contacts(store)
     notes = [
         f"Studies run into {out / 'store'}: "
         + ", ".join(f"{n} ({len(t)} runs)" for n, t in tables.items())
@@ -69,6 +99,7 @@ def reproduce(
         started=start,
         options=replace(options, n_boot=200) if quick else options,
         notes=notes,
+        contacts=contacts,
     )
 
 

@@ -127,6 +127,57 @@ def team_onset_rate(groups, arena_side, finite_box: bool = True) -> float:
     return total
 
 
+def _pair_kinds(groups, arena_side):
+    """``(pairs, rate, radius, relative speed)`` for each kind of pair of a team of groups
+    ``(count, speed, comm_radius)`` (the lemma without the finite-box factor)."""
+    kinds = []
+    for a, (count_a, speed_a, radius_a) in enumerate(groups):
+        for b, (count_b, speed_b, radius_b) in enumerate(groups[a:], start=a):
+            pairs = count_a * (count_a - 1) / 2 if a == b else count_a * count_b
+            radius = min(radius_a, radius_b)
+            relative = float(mean_relative_speed(speed_a, speed_b))
+            kinds.append((pairs, 2.0 * radius * relative / arena_side**2, radius, relative))
+    return kinds
+
+
+def ideal_aoi_team(groups, arena_side) -> float:
+    """Ideal AoI [s] of a team of groups ``(count, speed, comm_radius)``: ``1 / (N
+    lambda_pair)`` with lambda_pair the mean lemma rate over the team's pairs; equals
+    :func:`ideal_aoi` for one group (a team of one robot uses that formula)."""
+    count = sum(g[0] for g in groups)
+    kinds = _pair_kinds(groups, arena_side)
+    pairs = sum(k[0] for k in kinds)
+    if pairs == 0:
+        _, speed, radius = groups[0]
+        return float(ideal_aoi(speed, radius, count * math.pi * radius**2 / arena_side**2))
+    mean_rate = sum(k[0] * k[1] for k in kinds) / pairs
+    return 1.0 / (count * mean_rate)
+
+
+def contact_delivery(link_success, comm_radius, relative_speed, dt, nodes: int = 64) -> float:
+    """Chance that a contact exchanges at least once when each step's link succeeds with
+    probability p: ``E[1 - (1 - p)^d]`` over straight crossings of the radio disk at the
+    mean relative speed, with uniform impact parameter ``b`` (``d = 2 r_c sqrt(1 - b^2) /
+    (v_rel dt)`` steps). An approximation: real paths turn, so contacts last longer."""
+    if link_success >= 1.0:
+        return 1.0
+    if link_success <= 0.0:
+        return 0.0
+    b, w = np.polynomial.legendre.leggauss(nodes)
+    b = 0.5 * (b + 1.0)
+    steps = np.maximum(1.0, 2.0 * comm_radius * np.sqrt(1.0 - b**2) / (relative_speed * dt))
+    return float(0.5 * np.sum(w * -np.expm1(steps * math.log1p(-link_success))))
+
+
+def team_contact_delivery(groups, arena_side, link_success, dt) -> float:
+    """:func:`contact_delivery` averaged over a team's pairs, weighted by their rates."""
+    kinds = _pair_kinds(groups, arena_side)
+    total = sum(k[0] * k[1] for k in kinds)
+    if total == 0:
+        return float(link_success >= 1.0)
+    return sum(k[0] * k[1] * contact_delivery(link_success, k[2], k[3], dt) for k in kinds) / total
+
+
 def gamma_paths(hops_mean, encounter_rate, robot_speed, comm_radius, coverage_value):
     """Gamma estimated from lineage (docs/model.md, "Lineage"): ``(1 + h) / (lambda_i *
     ideal AoI)``.

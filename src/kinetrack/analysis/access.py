@@ -62,8 +62,9 @@ class AccessBand:
         return pd.DataFrame(rows, columns=["quantity", "value", "lower", "upper"])
 
 
-def _fit(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    start = [float(np.min(y)), float(np.max(y)), 5.0, float(np.median(x))]
+def _fit(x: np.ndarray, y: np.ndarray, start=None) -> np.ndarray:
+    if start is None:
+        start = [float(np.min(y)), float(np.max(y)), 5.0, float(np.median(x))]
     bounds = ([-1.0, -1.0, 1e-3, x.min() - 2.0], [2.0, 2.0, 1e3, x.max() + 2.0])
     params, _ = curve_fit(logistic_drop, x, y, p0=start, bounds=bounds, maxfev=20000)
     return params

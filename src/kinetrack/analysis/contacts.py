@@ -160,3 +160,25 @@ def contact_rate_check(
             }
         )
     return pd.DataFrame(rows)
+
+
+def gap_survival(
+    runs: pd.DataFrame, log: pd.DataFrame, by: str = "n_robots", points: int = 60
+) -> pd.DataFrame:
+    """Empirical survival ``P(gap > t)`` of inter-contact gaps per condition (``by``), on
+    ``points`` times from 0 to the 99th percentile: tidy ``by``, ``time`` [s],
+    ``survival``. An exponential tail is a straight line on a log scale."""
+    keyed = log.merge(runs[["run_id", by]], on="run_id")
+    rows = []
+    for value, part in keyed.groupby(by, sort=True):
+        gaps = np.sort(inter_contact_times(part, "gap")["time"].to_numpy(float))
+        if gaps.size == 0:
+            continue
+        times = np.linspace(0.0, float(np.quantile(gaps, 0.99)), points)
+        survival = 1.0 - np.searchsorted(gaps, times, side="right") / gaps.size
+        rows.append(pd.DataFrame({by: value, "time": times, "survival": survival}))
+    return (
+        pd.concat(rows, ignore_index=True)
+        if rows
+        else pd.DataFrame(columns=[by, "time", "survival"])
+    )

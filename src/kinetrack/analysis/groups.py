@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pandas as pd
 
-from kinetrack.analysis.access import access_band
+from kinetrack.analysis.access import _fit
 
 
 def group_counts(runs: pd.DataFrame) -> pd.DataFrame:
@@ -25,39 +25,58 @@ def group_counts(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def split_access_bands(
-    means: pd.DataFrame,
+    runs: pd.DataFrame,
     split: str,
     reference: tuple[float, float] | None = None,
     n_boot: int = 1000,
+    level: float = 0.95,
     seed: int = 2026,
 ) -> pd.DataFrame:
     """The access band fitted separately for each value of ``split``.
 
+    A split has few coverage levels, so its interval resamples replicates within each
+    condition (the design stays fixed) rather than conditions: each resample refits the
+    logistic of :func:`~kinetrack.analysis.access.access_band` to the resampled means.
+
     Parameters
     ----------
-    means : condition means with ``coverage``, ``error`` and the ``split`` column
+    runs : run table with ``condition``, ``coverage``, ``error`` and the ``split`` column
     split : the column that names a team's composition (e.g. ``count_relays``)
     reference : the homogeneous band's bootstrap interval of the midpoint (low, high)
 
     Returns
     -------
-    One row per split: ``midpoint``, ``interval_low``/``_high`` (bootstrap 95%),
-    ``band_low``/``_high`` (25-75% of the drop), ``conditions``; with a reference,
-    ``overlaps_reference`` (the two intervals overlap) and ``midpoint_ratio`` (midpoint
-    over the reference interval's centre in log Lambda).
+    One row per split: ``midpoint`` (the inflection), ``interval_low``/``_high``
+    (bootstrap), ``band_low``/``_high`` (25-75% of the drop), ``conditions``; with a
+    reference, ``overlaps_reference`` (the intervals overlap) and ``midpoint_ratio``
+    (midpoint over the reference interval's geometric centre).
     """
+    rng = np.random.default_rng(seed)
+    tail = (1 - level) / 2
     rows = []
-    for value, part in means.groupby(split, sort=True):
-        band = access_band(part, n_boot=n_boot, seed=seed)
+    for value, part in runs.groupby(split, sort=True):
+        means = part.groupby("condition")[["coverage", "error"]].mean()
+        x = np.log10(means["coverage"].to_numpy(float))
+        errors = [g["error"].to_numpy(float) for _, g in part.groupby("condition")]
+        full = _fit(x, means["error"].to_numpy(float))
+        mids = []
+        for _ in range(n_boot):
+            y = np.array([e[rng.integers(0, len(e), len(e))].mean() for e in errors])
+            try:
+                mids.append(_fit(x, y, start=full)[3])
+            except RuntimeError:  # a resample that does not converge
+                continue
+        low, high = 10 ** np.quantile(mids, [tail, 1 - tail]) if mids else (np.nan, np.nan)
+        slope, mid = full[2], full[3]
         rows.append(
             {
                 split: value,
-                "midpoint": band.midpoint,
-                "interval_low": band.interval[0],
-                "interval_high": band.interval[1],
-                "band_low": band.band[0],
-                "band_high": band.band[1],
-                "conditions": band.n_conditions,
+                "midpoint": 10**mid,
+                "interval_low": float(low),
+                "interval_high": float(high),
+                "band_low": 10 ** (mid + np.log(1 / 3) / slope),
+                "band_high": 10 ** (mid + np.log(3) / slope),
+                "conditions": len(means),
             }
         )
     table = pd.DataFrame(rows)

@@ -21,6 +21,7 @@ from kinetrack.cli.options import (
     scenario_options,
     seed_option,
 )
+from kinetrack.config import DESIGN_PARAMETERS
 
 
 @click.command("diagnose")
@@ -100,8 +101,9 @@ def diagnose_command(
 @click.option("--target-error", type=FINITE, required=True, help="error to reach [d_max]")
 @click.option(
     "--vary",
-    type=click.Choice(["n_robots", "comm_radius", "arena_side", "sense_radius"]),
+    type=click.Choice(DESIGN_PARAMETERS),
     required=True,
+    help="the field to size (for a team of groups, that of the last group)",
 )
 @replicates_option
 @seed_option

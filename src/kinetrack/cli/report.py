@@ -38,6 +38,11 @@ def analyze_command(dirs: tuple[Path, ...], out: Path, **settings: Any) -> None:
 @click.command("reproduce")
 @out_dir_option("report directory (its store/ is reused on a re-run)")
 @click.option("--quick", is_flag=True, help="2 replicates, 100 s runs, coarser sweeps")
+@click.option(
+    "--extended",
+    is_flag=True,
+    help="also the studies beyond the paper and the factorial under other model readings",
+)
 @processes_option
 @apply(*executor_options)
 @quiet_option
@@ -46,6 +51,7 @@ def analyze_command(dirs: tuple[Path, ...], out: Path, **settings: Any) -> None:
 def reproduce_command(
     out: Path,
     quick: bool,
+    extended: bool,
     workers: int | None,
     executor: str,
     scheduler: str | None,
@@ -58,6 +64,7 @@ def reproduce_command(
     report = reproduce(
         out,
         quick=quick,
+        extended=extended,
         workers=workers,
         executor=executor,
         scheduler=scheduler,

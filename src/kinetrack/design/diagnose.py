@@ -36,7 +36,7 @@ REASONS = {
     "information ages: X = {x:.3g} of the arena diagonal passes during one AoI",
 }
 
-# The paper's interventions, as changes to a scenario.
+# The paper's interventions, and two for the options beyond it, as changes to a scenario.
 INTERVENTIONS: dict[str, dict[str, Any]] = {
     "+25% robots": {"limit": ("access", "staleness"), "scale": ("n_robots", 1.25)},
     "+25% communication radius": {"limit": ("access", "staleness"), "scale": ("comm_radius", 1.25)},
@@ -47,14 +47,63 @@ INTERVENTIONS: dict[str, dict[str, Any]] = {
         "limit": ("staleness", "geometry"),
         "set": ("estimator", "constant_velocity"),
     },
+    "add a relay group": {"limit": ("access", "staleness"), "relays": (0.25, 0.5, 2.0)},
+    "raise link success": {"limit": ("access", "staleness"), "links": 2.0},
 }
+"""``scale``: multiply a field (every group's, for a team of groups); ``set``: set one;
+``relays``: add a group of ``share`` x N robots (at least 1) at ``speed`` x v_r with
+``radius`` x r_c (the largest in the team); ``links``: multiply ``link_success`` (capped
+at 1; offered only when links are lossy)."""
+
+RELAY_GROUP = "relays"
+
+
+def applicable(scenario: Scenario, name: str) -> bool:
+    """Whether an intervention changes this design (``raise link success`` needs p < 1)."""
+    return "links" not in INTERVENTIONS[name] or scenario.link_success < 1.0
+
+
+def _team_groups(scenario: Scenario) -> list[dict[str, Any]]:
+    return [g.model_dump() for g in scenario.team_groups]
+
+
+def _with_groups(scenario: Scenario, groups: list[dict[str, Any]]) -> Scenario:
+    return scenario.replace(groups=groups, n_robots=sum(g["count"] for g in groups))
 
 
 def apply_intervention(scenario: Scenario, name: str) -> Scenario:
     """The design after one named intervention (validated)."""
     spec = INTERVENTIONS[name]
+    if "relays" in spec:
+        share, speed, radius = spec["relays"]
+        groups = _team_groups(scenario)
+        names = {g["name"] for g in groups}
+        label = next(
+            f"{RELAY_GROUP}{i or ''}"
+            for i in range(len(names) + 1)
+            if f"{RELAY_GROUP}{i or ''}" not in names
+        )
+        relay = {
+            **groups[0],
+            "name": label,
+            "count": max(1, int(round(share * scenario.n_robots))),
+            "robot_speed": speed * scenario.robot_speed,
+            "comm_radius": radius * scenario.max_comm_radius,
+            "robot_motion": "crw",
+        }
+        return _with_groups(scenario, [*groups, relay])
+    if "links" in spec:
+        return scenario.replace(link_success=min(1.0, scenario.link_success * spec["links"]))
     if "scale" in spec:
         field_name, factor = spec["scale"]
+        if scenario.groups is not None and field_name != "arena_side":
+            groups = _team_groups(scenario)
+            for group in groups:
+                if field_name == "n_robots":
+                    group["count"] = max(group["count"] + 1, int(round(group["count"] * factor)))
+                else:
+                    group[field_name] *= factor
+            return _with_groups(scenario, groups)
         value = getattr(scenario, field_name) * factor
         if field_name == "n_robots":
             value = max(scenario.n_robots + 1, int(round(value)))
@@ -176,6 +225,8 @@ def diagnose(
         simulated_error_se=sim_se,
     )
     for name, spec in INTERVENTIONS.items():
+        if not applicable(scenario, name):
+            continue
         changed = apply_intervention(scenario, name)
         after = surrogate.predict(changed)
         before = surrogate.predict(scenario)  # like for like: both from the Gamma model

@@ -10,7 +10,7 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from kinetrack.config import ConfigError, Scenario
+from kinetrack.config import DESIGN_PARAMETERS, ConfigError, Scenario
 from kinetrack.design.diagnose import simulate_mean
 from kinetrack.design.surrogate import Surrogate
 
@@ -19,7 +19,22 @@ Z_ONE_SIDED = 1.2815515655446004  # the standard normal's 90% quantile
 RELATIVE_TOLERANCE = 0.02  # bisection stops when a length bracket is this narrow
 MAX_SIMULATIONS = 40
 
-DESIGN_PARAMETERS = ("n_robots", "comm_radius", "arena_side", "sense_radius")
+GROUP_FIELDS_VARIED = {
+    "n_robots": "count",
+    "comm_radius": "comm_radius",
+    "sense_radius": "sense_radius",
+}
+
+
+def with_value(scenario: Scenario, vary: str, value: float) -> Scenario:
+    """The design with ``vary`` set to ``value``. For a team of groups, ``n_robots``,
+    ``comm_radius`` and ``sense_radius`` are those of the last group (the one being sized,
+    e.g. the relays), and the team's total follows."""
+    if scenario.groups is None or vary not in GROUP_FIELDS_VARIED:
+        return scenario.replace(**{vary: value})
+    groups = [g.model_dump() for g in scenario.groups]
+    groups[-1][GROUP_FIELDS_VARIED[vary]] = value
+    return scenario.replace(groups=groups, n_robots=sum(g["count"] for g in groups))
 
 
 @dataclass
@@ -54,6 +69,8 @@ class DesignResult:
 def _allowed(scenario: Scenario, parameter: str) -> tuple[float, float, int]:
     """(low, high, direction): direction +1 when a larger value lowers error."""
     side = scenario.arena_side
+    if parameter == "link_success":
+        return 0.001, 1.0, 1
     if parameter == "n_robots":
         return 1, 2000, 1
     if parameter == "comm_radius":
@@ -83,7 +100,8 @@ def design(
     The surrogate only brackets the answer: its first value on a fine grid that meets the
     target. Simulation on common seeds (every value uses the same ``seed`` and replicate
     keys) then widens the bracket until one end misses and the other meets the target,
-    and bisects it: to one robot for ``n_robots``, to 2% for lengths. A value "meets" when
+    and bisects it: to one robot for ``n_robots``, to 2% for lengths and link success.
+    For a team of groups, see :func:`with_value`. A value "meets" when
     the upper one-sided 90% bound of its mean error, ``mean + 1.2816 SE``, is at most the
     target. Error is taken to fall monotonically in the helpful direction.
     """
@@ -156,7 +174,7 @@ def _surrogate_bracket(scenario, surrogate, target_error, vary, low, high):
     if direction < 0:
         grid = grid[::-1]
     for value in grid:
-        err = surrogate.predict(scenario.replace(**{vary: value})).error
+        err = surrogate.predict(with_value(scenario, vary, value)).error
         if err <= target_error:
             return value, err
     return None, None
@@ -175,7 +193,7 @@ class _Search:
         value = _value(self.vary, min(max(value, self.low), self.high))
         if value not in self.results:
             error, se, _ = simulate_mean(
-                self.scenario.replace(**{self.vary: value}), self.replicates, self.seed
+                with_value(self.scenario, self.vary, value), self.replicates, self.seed
             )
             self.results[value] = {
                 "value": value,

@@ -2,7 +2,8 @@
 
 Two fitted parts, both from factorial condition means (docs/model.md section 10):
 
-- **Gamma model** (per motion policy): ``log Gamma = a + b u + c u^2`` with
+- **Gamma model** (per motion policy; groups, lossy links and rendezvous as in
+  :meth:`Surrogate.predict`): ``log Gamma = a + b u + c u^2`` with
   ``u = log10 Lambda``, so ``AoI ~ Gamma(Lambda) * pi^2 r_c / (8 v_r Lambda)``.
 - **Error model** (per estimator): the paper's quadratic ridge on ``(log10 Lambda, X)``
   (degree-2 features, standardized, alpha = 1), with an interval from the 10% and 90%
@@ -131,15 +132,52 @@ class Surrogate:
         return value, low, high
 
     def predict(self, scenario: Scenario, aoi: float | None = None) -> Prediction:
-        """Lambda, AoI (measured if given, else Gamma model), X and error of a design."""
+        """Lambda, AoI (measured if given, else Gamma model), X and error of a design.
+
+        Groups enter through generalised coverage and the team's ideal AoI; lossy links
+        divide the AoI by the share of contacts that exchange at least once; rendezvous
+        and mixed teams use the crw Gamma. ``n_targets`` and ``bandwidth`` are not
+        modelled (with unlimited bandwidth each target spreads as one does); ``--simulate``
+        measures them."""
         lam = scenario.coverage
-        gamma = self.gamma(lam, scenario.robot_motion)
+        gamma = self.gamma(lam, gamma_motion(scenario))
         if aoi is None:
-            aoi = gamma * float(theory.ideal_aoi(scenario.robot_speed, scenario.comm_radius, lam))
+            aoi = gamma * ideal_aoi_of(scenario) / link_delivery(scenario)
             aoi = min(aoi, scenario.duration)
         x = float(theory.staleness(scenario.target_speed, aoi, scenario.arena_side))
         err, low, high = self.error(lam, x, scenario.estimator)
         return Prediction(lam, aoi, x, err, low, high, gamma)
+
+
+def gamma_motion(scenario: Scenario) -> str:
+    """The Gamma model a team uses: ``lawnmower`` when every robot mows, else ``crw``
+    (``rendezvous`` robots walk a CRW whenever they are not heading to the point, and a
+    mixed team is closer to its walkers than to its mowers)."""
+    motions = {g.robot_motion for g in scenario.team_groups}
+    return "lawnmower" if motions == {"lawnmower"} else "crw"
+
+
+def ideal_aoi_of(scenario: Scenario) -> float:
+    """Ideal AoI [s]: pi^2 r_c / (8 v_r Lambda), or for groups the team version
+    (:func:`~kinetrack.theory.ideal_aoi_team`)."""
+    if scenario.groups is None:
+        lam = scenario.coverage
+        return float(theory.ideal_aoi(scenario.robot_speed, scenario.comm_radius, lam))
+    groups = [(g.count, g.robot_speed, g.comm_radius) for g in scenario.groups]
+    return theory.ideal_aoi_team(groups, scenario.arena_side)
+
+
+def link_delivery(scenario: Scenario) -> float:
+    """Share of contacts that exchange at least once (1 with perfect links): lossy links
+    thin encounters, and the AoI grows as its inverse
+    (:func:`~kinetrack.theory.team_contact_delivery`)."""
+    if scenario.link_success >= 1.0:
+        return 1.0
+    groups = [(g.count, g.robot_speed, g.comm_radius) for g in scenario.team_groups]
+    share = theory.team_contact_delivery(
+        groups, scenario.arena_side, scenario.link_success, scenario.dt
+    )
+    return max(share, 1e-12)
 
 
 def gamma_model(coverage, motion: str = "crw"):

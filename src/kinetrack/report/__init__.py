@@ -18,6 +18,15 @@ import pandas as pd
 from kinetrack.analysis.staleness import check_connected_threshold
 from kinetrack.config import ConfigError
 from kinetrack.outputs import claim_directory
+from kinetrack.report.extended import (
+    contacts_section,
+    heterogeneous_section,
+    lineage_section,
+    link_loss_section,
+    multi_target_section,
+    readings_section,
+    rendezvous_section,
+)
 from kinetrack.report.render import Report, Section, write_documents
 from kinetrack.report.sections import (
     SUMMARY_COLUMNS,
@@ -31,6 +40,8 @@ from kinetrack.report.sections import (
 
 MARKER = ".kinetrack-report"
 PAPER_STUDIES = ("factorial", "factorial-lawnmower", "geometry", "base-sweeps", "coverage-sweep")
+EXTENDED_STUDIES = ("heterogeneous", "multi-target", "link-loss", "rendezvous", "contacts")
+READING_NAMES = ("briefed", "uniform", "flood")  # besides the paper's own, "uninformed"
 
 
 def claim_report_dir(out: str | Path) -> Path:
@@ -46,6 +57,7 @@ def build_report(
     options: AnalysisOptions | None = None,
     notes: list[str] | None = None,
     partial: dict[str, str] | None = None,
+    contacts: dict[str, pd.DataFrame] | None = None,
 ) -> Report:
     """Run every analysis the available studies allow and write the report under ``out``.
 
@@ -86,12 +98,41 @@ def build_report(
     ):
         if name in tables:
             sweep_section(report, tables[name], stem, title, mark(name))
+    _extended_sections(report, tables, contacts or {}, opts, mark)
+    readings = {f"factorial-{r}" for r in READING_NAMES}
+    readings |= {f"factorial-lawnmower-{r}" for r in READING_NAMES}
     for name, runs in tables.items():
-        if name not in PAPER_STUDIES:
+        if name not in PAPER_STUDIES + EXTENDED_STUDIES and name not in readings:
             generic_section(report, name, runs, mark(name))
     wall = time.monotonic() - started if started is not None else None
     write_documents(report, tables, __version__, wall, notes or [])
     return report
+
+
+def _extended_sections(report, tables, contacts, opts, mark) -> None:
+    """The sections of the studies beyond the paper that ``tables`` holds."""
+    if "heterogeneous" in tables:
+        heterogeneous_section(
+            report, tables["heterogeneous"], opts, tables.get("factorial"), mark("heterogeneous")
+        )
+    if "multi-target" in tables:
+        multi_target_section(report, tables["multi-target"], opts, mark("multi-target"))
+    if "link-loss" in tables and "link-loss" in contacts:
+        link_loss_section(report, tables["link-loss"], contacts["link-loss"], mark("link-loss"))
+    if "rendezvous" in tables:
+        rendezvous_section(report, tables["rendezvous"], opts, mark("rendezvous"))
+    if "contacts" in tables and "contacts" in contacts:
+        contacts_section(report, tables["contacts"], contacts["contacts"], mark("contacts"))
+    if "factorial" in tables and any(f"factorial-{r}" in tables for r in READING_NAMES):
+        lineage_section(report, tables["factorial"], mark("factorial"))
+        names = [r for r in READING_NAMES if f"factorial-{r}" in tables]
+        factorials = {"uninformed": tables["factorial"]}
+        factorials |= {r: tables[f"factorial-{r}"] for r in names}
+        lawnmowers = {"uninformed": tables.get("factorial-lawnmower")}
+        lawnmowers |= {r: tables.get(f"factorial-lawnmower-{r}") for r in names}
+        lawnmowers = {k: v for k, v in lawnmowers.items() if v is not None}
+        marks = [f"factorial-{r}" for r in names] + ["factorial"]
+        readings_section(report, factorials, lawnmowers, opts, mark(*marks))
 
 
 def analyze_stores(
@@ -107,9 +148,10 @@ def analyze_stores(
     named like a bundled study that holds another definition. Incomplete stores are
     analysed and marked; unreadable part files are skipped and listed as warnings.
     """
-    from kinetrack.studies.store import load_results, saved_study
+    from kinetrack.studies.store import load_contacts, load_results, saved_study
 
     tables: dict[str, pd.DataFrame] = {}
+    contacts: dict[str, pd.DataFrame] = {}
     partial: dict[str, str] = {}
     where: dict[str, Path] = {}
     warnings: list[str] = []
@@ -131,9 +173,13 @@ def analyze_stores(
             )
         where[study.name] = directory
         tables[study.name] = table
+        if study.contacts:
+            contacts[study.name] = load_contacts(directory)
         if len(table) < study.n_runs:
             partial[study.name] = f"{len(table)} of {study.n_runs} runs"
-    report = build_report(tables, out, started=started, options=options, partial=partial)
+    report = build_report(
+        tables, out, started=started, options=options, partial=partial, contacts=contacts
+    )
     report.warnings += warnings
     return report
 
@@ -161,6 +207,7 @@ def _check_bundled(study, directory: Path) -> None:
 
 
 __all__ = [
+    "EXTENDED_STUDIES",
     "SUMMARY_COLUMNS",
     "AnalysisOptions",
     "Report",
