@@ -54,11 +54,16 @@ def reproduce(
     Every check (options, executor, scheduler, the report directory, memory) is made
     before the first study starts.
     """
-    from kinetrack.studies.store import load_contacts
-
     start = time.monotonic()
     options = options or AnalysisOptions()
-    pool = make_executor(executor, workers, scheduler)
+    pool = make_executor(executor, workers, scheduler, keep_alive=True)
+    with pool:
+        return _reproduce(out, pool, quick, extended, progress, options, start)
+
+
+def _reproduce(out, pool, quick, extended, progress, options, start) -> Report:
+    from kinetrack.studies.store import load_contacts
+
     studies = [get_study(name) for name in PAPER_STUDIES]
     if extended:
         studies += [get_study(name) for name in EXTENDED_STUDIES]

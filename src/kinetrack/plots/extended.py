@@ -3,6 +3,7 @@ data and an optional ``ax`` and computes nothing."""
 
 from __future__ import annotations
 
+import matplotlib.ticker
 import numpy as np
 import pandas as pd
 
@@ -79,6 +80,8 @@ def prediction_scatter(
     if log:
         ax.set_xscale("log")
         ax.set_yscale("log")
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     ax.set_xlabel(xlabel or predicted)
     ax.set_ylabel(ylabel or measured)
     ax.legend(fontsize=7)

@@ -29,12 +29,33 @@ def default_workers() -> int:
 
 
 class LocalExecutor:
-    """Local worker processes (``spawn``ed, so safe with numba and threads)."""
+    """Local worker processes (``spawn``ed, so safe with numba and threads).
 
-    def __init__(self, workers: int | None = None, retries: int = 3) -> None:
+    With ``keep_alive``, the worker processes outlive one :meth:`map_unordered` and serve
+    the next (a pipeline running many studies starts them once; starting a pool costs
+    about a second); :meth:`close`, or leaving a ``with`` block, stops them.
+    """
+
+    def __init__(
+        self, workers: int | None = None, retries: int = 3, keep_alive: bool = False
+    ) -> None:
         require_count("workers", workers)
         self.workers = workers or default_workers()
         self.retries = retries
+        self.keep_alive = keep_alive
+        self._live: ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> LocalExecutor:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the kept worker processes, if any."""
+        if self._live is not None:
+            self._live.shutdown(wait=True)
+            self._live = None
 
     def describe(self) -> str:
         return f"local, {self.workers} process{'es' if self.workers > 1 else ''}"
@@ -81,6 +102,7 @@ class LocalExecutor:
                 if lost:  # a worker died: every queued task of that pool is lost with it
                     lost += list(pending.values())
                     pending.clear()
+                    self._live = None
                     _terminate(pool)
                     pool = self._pool()
                     for task in lost:
@@ -94,15 +116,22 @@ class LocalExecutor:
         except BaseException:
             finished = ready + [f for f in pending if f.done() and not f.cancelled()]
             self.leftovers = [f.result() for f in finished if f.exception() is None]
+            self._live = None
             _terminate(pool)
             raise
-        pool.shutdown(wait=True)
+        if not self.keep_alive:
+            self._live = None
+            pool.shutdown(wait=True)
 
     def _pool(self) -> ProcessPoolExecutor:
+        """The kept pool, or a new one."""
+        if self._live is not None:
+            return self._live
         context = multiprocessing.get_context("spawn")
-        return ProcessPoolExecutor(
+        self._live = ProcessPoolExecutor(
             self.workers, mp_context=context, initializer=worker_init, initargs=(os.getpid(),)
         )
+        return self._live
 
 
 def worker_init(parent_pid: int) -> None:
@@ -148,6 +177,15 @@ class DaskExecutor:
 
     def describe(self) -> str:
         return f"dask, scheduler {self.scheduler}" if self.scheduler else "dask, LocalCluster"
+
+    def __enter__(self) -> DaskExecutor:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Nothing to stop: each map connects and disconnects on its own."""
 
     def _client(self):
         from distributed import Client, LocalCluster
@@ -261,15 +299,19 @@ def probe_scheduler(address: str, timeout: float = PROBE_SECONDS) -> str:
 
 
 def make_executor(
-    kind: str = "local", workers: int | None = None, scheduler: str | None = None
+    kind: str = "local",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    keep_alive: bool = False,
 ) -> LocalExecutor | DaskExecutor:
-    """Build the executor named ``kind`` (``local`` or ``dask``)."""
+    """Build the executor named ``kind`` (``local`` or ``dask``); ``keep_alive`` keeps
+    local workers between studies until the executor is closed."""
     if kind == "local":
         if scheduler:
             raise ConfigError(
                 "scheduler needs executor 'dask' (got executor 'local')", param="scheduler"
             )
-        return LocalExecutor(workers)
+        return LocalExecutor(workers, keep_alive=keep_alive)
     if kind == "dask":
         return DaskExecutor(scheduler, workers)
     raise ConfigError(f"executor must be one of 'local', 'dask' (got {kind!r})")
