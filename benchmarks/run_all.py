@@ -1,8 +1,9 @@
 """Every benchmark, one after another: ``python benchmarks/run_all.py [--quick]``.
 
 Prints the engine table (ns per robot-step), the factorial study's wall time and peak
-memory, the full reproduce wall time, and the animation's speed and size. ``--quick``
-shortens the engine pass and runs ``reproduce --quick``.
+memory, the full reproduce wall time with and without ``--extended``, and the
+animation's speed and size. ``--quick`` shortens the engine pass and runs
+``reproduce --quick`` (and ``--quick --extended``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ def main() -> None:
     scripts = ("bench_engine.py", "bench_study.py", "bench_reproduce.py", "bench_animate.py")
     for script in scripts:
         flags = quick if script in ("bench_engine.py", "bench_reproduce.py") else []
+        if script == "bench_reproduce.py":
+            flags = [*flags, "--extended"]
         subprocess.run([sys.executable, str(HERE / script), *flags], check=True)
 
 
