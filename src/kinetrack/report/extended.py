@@ -227,16 +227,21 @@ def rendezvous_section(
     _add(report, section, "rendezvous_range", "Coverage where rendezvous lowers error", ranges)
     parts = []
     for row in ranges.itertuples():
+        span = (
+            f"Lambda {row.coverage_low:.2f}"
+            if row.coverage_low == row.coverage_high
+            else f"Lambda {row.coverage_low:.2f} to {row.coverage_high:.2f}"
+        )
         where = (
-            f"lowers error at {row.levels_lowered} of {row.levels} coverage levels "
-            f"(Lambda {row.coverage_low:.2f} to {row.coverage_high:.2f})"
+            f"lowers error at {row.levels_lowered} of {row.levels} coverage levels ({span})"
             if row.levels_lowered
             else f"lowers error significantly at none of {row.levels} coverage levels"
         )
+        significance = "" if row.best_upper < 0 else ", not significant"
         parts.append(
-            f"at v_t = {row.target_speed:g} m/s it {where}; its best is "
+            f"at v_t = {row.target_speed:g} m/s it {where}; its largest reduction is "
             f"{row.best_difference:+.3f} (95% {_interval(row.best_lower, row.best_upper)}, "
-            f"{row.best_relative:+.0%}) at Lambda = {row.best_coverage:.2f}"
+            f"{row.best_relative:+.0%}{significance}) at Lambda = {row.best_coverage:.2f}"
         )
     hurt = effects[effects["lower"] > 0]
     section.text.append(
