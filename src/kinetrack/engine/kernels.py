@@ -79,17 +79,54 @@ def move_mixed(step, row, settings, team, stamp, turns):
         team.heading[i] = h
 
 
+def uses_options(settings, n_targets: int, logging: bool) -> bool:
+    """Whether a run needs :func:`run_steps_options` (any engine option on) rather than
+    :func:`run_steps` (the paper's model): radii that differ, lossy links, a contact log
+    or several targets."""
+    return not settings.uniform_comm or settings.link_success < 1.0 or logging or n_targets > 1
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
 def run_steps(
     first_step, last_step, block_start, settings, team, targets, estimates, draws, work, acc,
     contacts,
 ):  # fmt: skip
-    """Advance the run through steps ``first_step .. last_step`` (inclusive).
+    """Advance a run of the paper's model through steps ``first_step .. last_step``
+    (inclusive), with the lean pair loop.
 
     ``block_start`` is the step whose draws are row 0 of ``draws.turns`` and
     ``draws.observation``. Containers as in :mod:`kinetrack.engine.state`; ``acc`` is
     :class:`kinetrack.metrics.Accumulators`. Returns ``STATUS_OK``, ``STATUS_ESCAPED``
     or ``STATUS_LOG_FULL`` (the run must then be restarted).
+    """
+    return _advance(
+        False, first_step, last_step, block_start, settings, team, targets, estimates, draws,
+        work, acc, contacts,
+    )  # fmt: skip
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def run_steps_options(
+    first_step, last_step, block_start, settings, team, targets, estimates, draws, work, acc,
+    contacts,
+):  # fmt: skip
+    """:func:`run_steps` for a run with engine options (:func:`uses_options`), with the
+    general pair loop."""
+    return _advance(
+        True, first_step, last_step, block_start, settings, team, targets, estimates, draws,
+        work, acc, contacts,
+    )  # fmt: skip
+
+
+@njit(error_model="numpy", inline="always")
+def _advance(
+    general, first_step, last_step, block_start, settings, team, targets, estimates, draws,
+    work, acc, contacts,
+):  # fmt: skip
+    """The body of both kernels; ``general`` is a constant at each (inlined) call, so each
+    kernel is compiled with one pair loop only. One kernel holding both loops, chosen at
+    run time, made every option 20-60% slower (the compiler optimises a smaller body
+    better).
 
     The steps are handed the arrays they touch, unpacked here once per block: a
     function that takes a container and calls another costs numba about 200 ns a call
@@ -139,10 +176,12 @@ def run_steps(
     motion = settings.team_motion
     need_series = series.shape[0] > 0
     protocol = settings.protocol
+    uniform_comm = settings.uniform_comm
+    max_radius = settings.comm_radius
+    link_success = settings.link_success
+    link_key = settings.link_key
+    cells_per_side = settings.cells_per_side
     logging = contact_start.shape[0] > 0
-    general = (
-        not settings.uniform_comm or settings.link_success < 1.0 or logging or stamp.shape[0] > 1
-    )
     breakdown = by_group.shape[0] + hop_counts.shape[0] > 0
     stamp_0, source_0, best_0 = stamp[0], source[0], best[0]  # target 0's rows, for the lean loop
     limited = settings.bandwidth > 0 and settings.bandwidth < stamp.shape[0]
@@ -175,8 +214,8 @@ def run_steps(
         # 3. exchange (and neighbour counts, onsets and contacts: the same pair search)
         if logging:
             close_contacts(
-                k, settings, pos, comm_radius, slot_of, contact_robots, contact_end,
-                contact_open, contact_sizes,
+                k, uniform_comm, max_radius, pos, comm_radius, slot_of, contact_robots,
+                contact_end, contact_open, contact_sizes,
             )  # fmt: skip
         if in_window or protocol == PAIRWISE or protocol == FLOOD or logging:
             status = build_cells(
@@ -192,8 +231,9 @@ def run_steps(
                     parent[i] = i
             if general:
                 pairs, onsets, status = visit_pairs(
-                    k, settings, prev_pos, robot_id, stamp, cell_start, cell_robots,
-                    sorted_pos, sorted_cell, sorted_comm, source, best, parent, contact_robots,
+                    k, cells_per_side, protocol, uniform_comm, max_radius, link_success,
+                    link_key, prev_pos, robot_id, stamp, cell_start, cell_robots, sorted_pos,
+                    sorted_cell, sorted_comm, source, best, parent, contact_robots,
                     contact_start, contact_end, contact_open, contact_sizes, in_window, False,
                 )  # fmt: skip
             else:

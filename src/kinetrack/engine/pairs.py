@@ -91,39 +91,14 @@ def offer(receiver, best, source, giver, giver_stamp):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def offer_both(stamp, best, source, robot_id, i, j):
-    """Pairwise rule for one target (``stamp``, ``best``, ``source`` (N,) rows of it) in
-    any storage order: robots ``i`` and ``j`` each consider the other's estimate (freshest
-    wins; ties keep a robot's own, else the lower robot id)."""
-    sj = stamp[j]
-    if sj > best[i]:
-        best[i] = sj
-        source[i] = j
-    elif sj == best[i] and source[i] != i and robot_id[j] < robot_id[source[i]]:
-        source[i] = j
-    si = stamp[i]
-    if si > best[j]:
-        best[j] = si
-        source[j] = i
-    elif si == best[j] and source[j] != j and robot_id[i] < robot_id[source[j]]:
-        source[j] = i
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def stencil(a, c, m, cell_start):
-    """Slot ranges paired with slot ``a`` of cell ``c`` (of ``m`` per side): the rest of
-    its row, ``a + 1 .. row_end`` (its own cell and ``(cx+1, cy)``), and the three cells
-    above, ``up_begin .. up_end``."""
-    cy = c // m
-    cx = c - cy * m
-    row_end = cell_start[c + 2] if cx + 1 < m else cell_start[c + 1]
-    up_begin = 0
-    up_end = 0
-    if cy + 1 < m:
-        up = c + m
-        up_begin = cell_start[up - 1] if cx > 0 else cell_start[up]
-        up_end = cell_start[up + 2] if cx + 1 < m else cell_start[up + 1]
-    return row_end, up_begin, up_end
+def offer_ranked(receiver, best, source, source_rank, giver, giver_rank, giver_stamp):
+    """:func:`offer` in any storage order: ties go to the lower robot id (``*_rank``)
+    rather than the lower slot. Scalars only, for the same reason."""
+    if giver_stamp > best:
+        return giver_stamp, giver
+    if giver_stamp == best and source != receiver and giver_rank < source_rank:
+        return best, giver
+    return best, source
 
 
 @njit(cache=True, error_model="numpy")
@@ -186,9 +161,10 @@ def visit_pairs_lean(
 
 @njit(cache=True, error_model="numpy")
 def visit_pairs(
-    step, settings, prev_pos, robot_id, stamp, cell_start, cell_robots, sorted_pos,
-    sorted_cell, sorted_comm, source, best, parent, contact_robots, contact_start,
-    contact_end, contact_open, contact_sizes, count_onsets, initial,
+    step, cells_per_side, protocol, uniform, rc, link_success, link_key, prev_pos, robot_id,
+    stamp, cell_start, cell_robots, sorted_pos, sorted_cell, sorted_comm, source, best,
+    parent, contact_robots, contact_start, contact_end, contact_open, contact_sizes,
+    count_onsets, initial,
 ):  # fmt: skip
     """Visit every pair within range once; log, act for the protocol, count.
 
@@ -199,14 +175,13 @@ def visit_pairs(
     their components in ``parent``. A pair that was out of range at the previous step
     is an onset; with a contact log it opens a contact (``initial``: every pair opens one
     at step 0). Returns ``(pairs, onsets, status)``. The paper's model (one target, one
-    radius, no link loss, no log) takes :func:`visit_pairs_lean` instead.
+    radius, no link loss, no log) takes :func:`visit_pairs_lean` instead. The settings
+    come as scalars (``rc`` the largest radius; ``uniform`` when all are equal): a call
+    that passes a container costs numba far more than the loop saves at small N.
     """
-    m = settings.cells_per_side
-    protocol = settings.protocol
-    uniform = settings.uniform_comm
-    rc = settings.comm_radius  # the largest radius when they differ
+    m = cells_per_side
     rc2 = rc * rc
-    lossy = settings.link_success < 1.0
+    lossy = link_success < 1.0
     logging = contact_start.shape[0] > 0
     n_targets = stamp.shape[0]
     pairs = 0
@@ -215,9 +190,21 @@ def visit_pairs(
     for a in range(n):
         xa = sorted_pos[a, 0]
         ya = sorted_pos[a, 1]
-        row_end, up_begin, up_end = stencil(a, sorted_cell[a], m, cell_start)
+        c = sorted_cell[a]  # the stencil of visit_pairs_lean, inlined: a helper returning a
+        cy = c // m  # tuple costs the loop a third of its speed
+        cx = c - cy * m
+        row_end = cell_start[c + 2] if cx + 1 < m else cell_start[c + 1]
+        up_begin = 0
+        up_end = 0
+        if cy + 1 < m:
+            up = c + m
+            up_begin = cell_start[up - 1] if cx > 0 else cell_start[up]
+            up_end = cell_start[up + 2] if cx + 1 < m else cell_start[up + 1]
         for part in range(2):
-            b_first, b_last = (a + 1, row_end) if part == 0 else (up_begin, up_end)
+            if part == 0:
+                b_first, b_last = a + 1, row_end
+            else:
+                b_first, b_last = up_begin, up_end
             for b in range(b_first, b_last):
                 dx = xa - sorted_pos[b, 0]
                 dy = ya - sorted_pos[b, 1]
@@ -249,12 +236,21 @@ def visit_pairs(
                         if status != STATUS_OK:
                             return pairs, onsets, status
                 if lossy:
-                    draw = link_draw(settings.link_key, step, robot_id[i], robot_id[j])
-                    if not draw < settings.link_success:
+                    draw = link_draw(link_key, step, robot_id[i], robot_id[j])
+                    if not draw < link_success:
                         continue
                 if protocol == PAIRWISE:
+                    id_i = robot_id[i]
+                    id_j = robot_id[j]
                     for t in range(n_targets):
-                        offer_both(stamp[t], best[t], source[t], robot_id, i, j)
+                        held = source[t, i]
+                        best[t, i], source[t, i] = offer_ranked(
+                            i, best[t, i], held, robot_id[held], j, id_j, stamp[t, j]
+                        )
+                        held = source[t, j]
+                        best[t, j], source[t, j] = offer_ranked(
+                            j, best[t, j], held, robot_id[held], i, id_i, stamp[t, i]
+                        )
                 elif protocol == FLOOD:
                     ri = _find(parent, i)
                     rj = _find(parent, j)
@@ -283,15 +279,16 @@ def open_contact(robots, start, end, open_list, sizes, id_i, id_j, step):
 
 
 @njit(cache=True, error_model="numpy")
-def close_contacts(step, settings, pos, comm_radius, slot_of, robots, end, open_list, sizes):
-    """End the open contacts whose pair is out of range at ``step`` (end = ``step``)."""
+def close_contacts(step, uniform, rc, pos, comm_radius, slot_of, robots, end, open_list, sizes):
+    """End the open contacts whose pair is out of range at ``step`` (end = ``step``);
+    ``rc`` is the radius when ``uniform``, else each pair's is the smaller of theirs."""
     kept = 0
     for u in range(sizes[1]):
         c = open_list[u]
         i = slot_of[robots[c, 0]]
         j = slot_of[robots[c, 1]]
-        r = settings.comm_radius
-        if not settings.uniform_comm:
+        r = rc
+        if not uniform:
             r = min(comm_radius[i], comm_radius[j])
         dx = pos[i, 0] - pos[j, 0]
         dy = pos[i, 1] - pos[j, 1]

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from kinetrack.config import ROBOT_MOTIONS, TARGET_MOTIONS, Scenario
-from kinetrack.engine.kernels import run_steps
+from kinetrack.engine.kernels import run_steps, run_steps_options, uses_options
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_LOG_FULL, build_cells, visit_pairs
 from kinetrack.engine.state import (
     SORT_EVERY,
@@ -195,6 +195,7 @@ class Run:
             series=np.zeros((sc.n_steps if series else 0, len(SERIES_NAMES))),
         )
         self.contacts = ContactLog.empty(contacts)
+        self._options = uses_options(self.settings, k, self.contacts.start.shape[0] > 0)
         self._draws = Draws(np.zeros((1, n)), np.zeros((1, n, k, 2)), replay_pos)
         self.step = 0
         if contacts:
@@ -214,8 +215,10 @@ class Run:
         team, work, log = self.team, self.work, self.contacts
         status = self._build_cells()
         self._check(status, 0, 0)
+        st = self.settings
         _, _, status = visit_pairs(
-            0, self.settings, team.prev_pos, team.robot_id, self.estimates.stamp,
+            0, st.cells_per_side, st.protocol, st.uniform_comm, st.comm_radius,
+            st.link_success, st.link_key, team.prev_pos, team.robot_id, self.estimates.stamp,
             work.cell_start, work.cell_robots, work.sorted_pos, work.sorted_cell,
             work.sorted_comm, work.source, work.best, work.parent, log.robots, log.start,
             log.end, log.open, log.sizes, False, True,
@@ -272,7 +275,8 @@ class Run:
         if self._sorting:  # draws belong to robot ids; the kernel reads them by slot
             turns = turns[:, self.team.robot_id]
             observation = observation[:, self.team.robot_id]
-        status = run_steps(
+        kernel = run_steps_options if self._options else run_steps
+        status = kernel(
             first, last, first, self.settings, self.team, self.targets, self.estimates,
             Draws(turns, observation, replay), self.work, self.acc, self.contacts,
         )  # fmt: skip

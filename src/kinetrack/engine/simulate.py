@@ -21,7 +21,7 @@ from kinetrack.config import (
     make_scenario,
     require_count,
 )
-from kinetrack.engine.kernels import run_steps
+from kinetrack.engine.kernels import run_steps, run_steps_options
 from kinetrack.engine.run import (  # noqa: F401  (EngineError, grid_shape: public here too)
     ContactLogFull,
     EngineError,
@@ -213,7 +213,8 @@ def simulate(
         results = [one(r) for r in range(replicates)]
     else:
         # The first run compiles (or loads the cache) once, not in every thread.
-        results = [] if run_steps.signatures else [one(0)]
+        compiled = run_steps.signatures and run_steps_options.signatures
+        results = [] if compiled else [one(0)]
         with ThreadPoolExecutor(max_workers=workers) as pool:
             results += list(pool.map(one, range(len(results), replicates)))
     rows = [run_record(scenario, seed, condition, r, res.metrics) for r, res in enumerate(results)]
