@@ -296,6 +296,22 @@ def test_cell_ordered_storage_gives_the_same_run(monkeypatch, seed):
     assert ordered.contacts.equals(plain.contacts)
 
 
+def test_cell_ordered_storage_of_a_mixed_noisy_team(monkeypatch, seed):
+    groups = [
+        {"name": "walkers", "count": 120, "robot_speed": 3.0, "comm_radius": 8.0},
+        {"name": "mowers", "count": 50, "robot_motion": "lawnmower", "sense_radius": 6.0},
+        {"name": "meeters", "count": 30, "robot_motion": "rendezvous", "comm_radius": 14.0},
+    ]
+    sc = make_scenario(duration=30.0, arena_side=220.0, groups=groups, obs_noise=1.5)
+    plain = simulate_run(sc, seed)
+    monkeypatch.setattr(engine_run, "SORT_THRESHOLD", 1)
+    monkeypatch.setattr(engine_run, "SORT_EVERY", 3)
+    monkeypatch.setattr("kinetrack.engine.simulate.DRAWS_PER_BLOCK", 400)
+    ordered = simulate_run(sc, seed)
+    for key, value in plain.metrics.items():
+        assert ordered.metrics[key] == pytest.approx(value, rel=1e-12, nan_ok=True), key
+
+
 # ----------------------------------------------------------------------------- replay
 def test_replay_accepts_link_loss(seed):
     steps = 50

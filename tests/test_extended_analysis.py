@@ -173,7 +173,15 @@ def test_contact_rate_check_on_regular_onsets():
             rows.append((pair, pair + 10, k * period, k * period + 5.0, "r0"))
     log = pd.DataFrame(rows, columns=["i", "j", "start", "end", "run_id"])
     runs = pd.DataFrame(
-        [{"run_id": "r0", "n_robots": 5, "robot_speed": 2.0, "comm_radius": 10.0, "arena_side": 100.0}]
+        [
+            {
+                "run_id": "r0",
+                "n_robots": 5,
+                "robot_speed": 2.0,
+                "comm_radius": 10.0,
+                "arena_side": 100.0,
+            }
+        ]
     )
     row = contact_rate_check(runs, log).iloc[0]
     rate = float(theory.pair_encounter_rate(2.0, 10.0, 100.0))

@@ -117,7 +117,7 @@ def test_surrogate_knows_groups_links_and_rendezvous():
 
 
 def test_interventions_for_groups_and_links():
-    from kinetrack.design.diagnose import apply_intervention, applicable, diagnose
+    from kinetrack.design.diagnose import applicable, apply_intervention, diagnose
     from kinetrack.design.inverse import with_value
 
     mixed = make_scenario({"groups": GROUPS, "link_success": 0.1})

@@ -21,6 +21,7 @@ from kinetrack.engine.state import (
     initial_estimates,
     initial_team,
     permute,
+    unmoved_fields,
     workspace,
 )
 from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, Accumulators, fresh_steps, summarize
@@ -158,6 +159,7 @@ class Run:
         self._turning = replay is None and any(g.robot_motion in walking for g in sc.team_groups)
         self._sorting = replay is None and n >= SORT_THRESHOLD
         self._sorted_at = 0
+        self._unmoved: frozenset[str] | None = None
         per_side, cell_size = grid_shape(sc)
         radii = {g.comm_radius for g in sc.team_groups}
         meet_x, meet_y = sc.meeting_point
@@ -273,8 +275,10 @@ class Run:
         if sc.obs_noise > 0.0:
             observation = self.streams.observation.standard_normal((rows, n, k, 2))
         if self._sorting:  # draws belong to robot ids; the kernel reads them by slot
-            turns = turns[:, self.team.robot_id]
-            observation = observation[:, self.team.robot_id]
+            if self._turning:
+                turns = turns[:, self.team.robot_id]
+            if sc.obs_noise > 0.0:  # else a placeholder of zeros, never read
+                observation = observation[:, self.team.robot_id]
         kernel = run_steps_options if self._options else run_steps
         status = kernel(
             first, last, first, self.settings, self.team, self.targets, self.estimates,
@@ -290,7 +294,9 @@ class Run:
         status = self._build_cells()
         self._check(status, self.step, self.step)
         order = self.work.cell_robots.copy()
-        self.team, self.estimates = permute(self.team, self.estimates, order)
+        if self._unmoved is None:
+            self._unmoved = unmoved_fields(self.team)
+        self.team, self.estimates = permute(self.team, self.estimates, order, self._unmoved)
         self._sorted_at = self.step
 
     # ---- results -----------------------------------------------------------------------

@@ -301,10 +301,31 @@ def workspace(scenario: Scenario, n_targets: int, cells_per_side: int) -> Worksp
     )
 
 
-def permute(team: Team, estimates: Estimates, order: np.ndarray) -> tuple[Team, Estimates]:
+def unmoved_fields(team: Team) -> frozenset[str]:
+    """Team arrays that a permutation may leave in place: ``prev_pos`` (overwritten at
+    the start of every step), per-robot arrays holding one value for every robot, and
+    the lane arrays of a team with no mowers (never read)."""
+    keep = {"prev_pos"}
+    for name in ("speed", "sense_radius", "comm_radius", "motion", "group"):
+        array = getattr(team, name)
+        if array.size and np.all(array == array[0]):
+            keep.add(name)
+    if not np.any(team.motion == ROBOT_LAWNMOWER):
+        keep |= {name for name in Team._fields if name.startswith("lane_")}
+    return frozenset(keep)
+
+
+def permute(
+    team: Team, estimates: Estimates, order: np.ndarray, unmoved: frozenset[str] = frozenset()
+) -> tuple[Team, Estimates]:
     """Containers with slot ``s`` holding what slot ``order[s]`` held (``slot_of``
-    updated), so that robots can be kept in cell order."""
-    fields = {name: getattr(team, name)[order] for name in Team._fields if name != "slot_of"}
+    updated), so that robots can be kept in cell order; the ``unmoved`` team arrays
+    (:func:`unmoved_fields`) are kept as they are, which saves most of the copying."""
+    fields = {
+        name: getattr(team, name) if name in unmoved else getattr(team, name)[order]
+        for name in Team._fields
+        if name != "slot_of"
+    }
     slot_of = team.slot_of
     slot_of[fields["robot_id"]] = np.arange(order.shape[0])
     moved = Estimates(*(array[:, order] for array in estimates))
