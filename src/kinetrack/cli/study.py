@@ -41,6 +41,15 @@ def study_list() -> None:
         )
 
 
+def _shown(value) -> str:
+    """A condition's field for the table: groups as ``name count x v m/s r_c m``."""
+    if isinstance(value, tuple) and value and hasattr(value[0], "count"):
+        return "; ".join(
+            f"{g.name} {g.count} x {g.robot_speed:g} m/s r_c {g.comm_radius:.3g} m" for g in value
+        )
+    return str(value)
+
+
 @study_group.command("show")
 @click.argument("study")
 @override_replicates_option
@@ -70,7 +79,7 @@ def study_show(study: str, replicates: int | None, workers: int | None, show_all
     if not show_all:
         shown = itertools.islice(shown, SHOWN_CONDITIONS)
     for cond in shown:
-        values = "".join(f" {getattr(cond.scenario, k)!s:>13}" for k in varied)
+        values = "".join(f" {_shown(getattr(cond.scenario, k)):>13}" for k in varied)
         click.echo(f"{cond.index:>4} {cond.group:<22}{values} {cond.scenario.coverage:>8.3f}")
     if not show_all and spec.n_conditions > SHOWN_CONDITIONS:
         click.echo(f"... and {spec.n_conditions - SHOWN_CONDITIONS} more (--all lists them)")
