@@ -5,7 +5,8 @@ timing is the best of ``--repeats`` runs on one core (one thread), with every me
 docs/model.md section 6 on and ``pairwise`` exchange. Constant density keeps Lambda ~ 1.26 by
 scaling the arena side as ``L = 100 sqrt(N / 40)``. The option rows run the base condition
 with one option on (two groups, four targets, p = 0.5, the contact log) and give their
-cost per robot-step as a multiple of the base (target: at most 1.5x). ``--baseline DIR``
+cost per robot-step as a multiple of the base timed in the same round (median over 10
+rounds; target: at most 1.5x). ``--baseline DIR``
 times another source tree's base condition (``DIR/src``) in alternation with this one, for
 a before/after ratio measured in one run.
 """
@@ -47,14 +48,42 @@ OPTION_ROWS = {
 }
 
 
-def option_rows(repeats: int) -> list[tuple[str, float]]:
-    """ns per robot-step of the base condition with each option on."""
-    rows = []
+def option_rows(repeats: int, rounds: int = 10) -> tuple[float, list[tuple[str, float, float]]]:
+    """The base condition, and it with each option on, timed in turn ``rounds`` times.
+
+    Returns the base's best ns per robot-step and, per option, its best and the median
+    over rounds of its ratio to the base timed in the same round: the machine's speed
+    drifts, and a ratio within one round is what it does not move.
+    """
+    cases = {"base": (make_scenario(), {})}
     for label, fields in OPTION_ROWS.items():
-        sc = make_scenario(**fields)
         extra = {"contacts": True} if label == "contact log" else {}
-        rows.append((label, ns_per_robot_step(sc, repeats, **extra)))
-    return rows
+        cases[label] = (make_scenario(**fields), extra)
+    times: dict[str, list[float]] = {label: [] for label in cases}
+    for _ in range(rounds):
+        for label, (sc, extra) in cases.items():
+            times[label].append(ns_per_robot_step(sc, repeats, **extra))
+    base = times.pop("base")
+    rows = []
+    for label, values in times.items():
+        ratios = sorted(v / b for v, b in zip(values, base, strict=True))
+        rows.append((label, min(values), ratios[len(ratios) // 2]))
+    return min(base), rows
+
+
+def large_ratio(budget: float, rounds: int = 2) -> tuple[float, float]:
+    """Best ns per robot-step of N = 1000 and N = 1 000 000 at constant density, timed in
+    turn ``rounds`` times."""
+    cases = []
+    for n in (1000, 1000000):
+        steps = int(min(2000, max(100, budget // n)))
+        side = 100.0 * math.sqrt(n / 40)
+        cases.append(make_scenario(n_robots=n, arena_side=side, duration=round(steps * 0.1, 10)))
+    best = [math.inf, math.inf]
+    for _ in range(rounds):
+        for index, sc in enumerate(cases):
+            best[index] = min(best[index], ns_per_robot_step(sc, 1))
+    return best[0], best[1]
 
 
 def baseline_ratio(tree: str, rounds: int = 3) -> list[tuple[float, float]]:
@@ -123,10 +152,16 @@ def main() -> None:
             f"N={big} / N=1000 per robot-step: {ratio:.2f}x (target <= 1.5x): "
             f"{'met' if ratio <= 1.5 else 'NOT met'}"
         )
+    small, big = large_ratio(budget)
+    print(
+        f"N=1000000 / N=1000 timed in turn (best of 2 each): {big:.1f} / {small:.1f} ns = "
+        f"{big / small:.2f}x"
+    )
 
+    option_base, options = option_rows(args.repeats)
     print(f"\n{'option (base condition)':<26} {'ns/robot-step':>14} {'x base':>7}")
-    for label, ns in option_rows(args.repeats):
-        cost = ns / base_ns
+    print(f"{'base (timed with them)':<26} {option_base:>14.1f} {1:>6.2f}x")
+    for label, ns, cost in options:
         print(f"{label:<26} {ns:>14.1f} {cost:>6.2f}x  {'ok' if cost <= 1.5 else 'over 1.5x'}")
     if args.baseline:
         print(f"\nbase before ({args.baseline}) / after (this tree), alternating:")

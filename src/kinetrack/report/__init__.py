@@ -99,8 +99,10 @@ def build_report(
         if name in tables:
             sweep_section(report, tables[name], stem, title, mark(name))
     _extended_sections(report, tables, contacts or {}, opts, mark)
-    readings = {f"factorial-{r}" for r in READING_NAMES}
-    readings |= {f"factorial-lawnmower-{r}" for r in READING_NAMES}
+    readings = set()
+    if "factorial" in tables:  # else a reading's store gets the generic section
+        readings = {f"factorial-{r}" for r in READING_NAMES}
+        readings |= {f"factorial-lawnmower-{r}" for r in READING_NAMES}
     for name, runs in tables.items():
         if name not in PAPER_STUDIES + EXTENDED_STUDIES and name not in readings:
             generic_section(report, name, runs, mark(name))
