@@ -10,6 +10,19 @@ import pandas as pd
 from kinetrack.plots import CMAP, OKABE_ITO, _axes
 
 
+def _finish(ax, xlabel: str, ylabel: str, title: str, logx: bool = False, logy: bool = False):
+    """Scales, labels, legend and title: the common end of these figures."""
+    if logx:
+        ax.set_xscale("log")
+    if logy:
+        ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.legend(fontsize=7)
+    ax.set_title(title)
+    return ax
+
+
 def lines_by(
     table: pd.DataFrame,
     x: str,
@@ -39,15 +52,7 @@ def lines_by(
             color=colour,
             label=f"{hue_label or hue} = {value}",
         )
-    if logx:
-        ax.set_xscale("log")
-    if logy:
-        ax.set_yscale("log")
-    ax.set_xlabel(xlabel or x)
-    ax.set_ylabel(ylabel or y)
-    ax.legend(fontsize=7)
-    ax.set_title(title)
-    return ax
+    return _finish(ax, xlabel or x, ylabel or y, title, logx, logy)
 
 
 def prediction_scatter(
@@ -82,11 +87,7 @@ def prediction_scatter(
         ax.set_yscale("log")
         for axis in (ax.xaxis, ax.yaxis):
             axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-    ax.set_xlabel(xlabel or predicted)
-    ax.set_ylabel(ylabel or measured)
-    ax.legend(fontsize=7)
-    ax.set_title(title)
-    return ax
+    return _finish(ax, xlabel or predicted, ylabel or measured, title)
 
 
 def paired_effects(
@@ -116,13 +117,7 @@ def paired_effects(
             label=f"{hue} = {value}",
         )
     ax.axhline(0, color="k", lw=0.8)
-    if logx:
-        ax.set_xscale("log")
-    ax.set_xlabel(xlabel or x)
-    ax.set_ylabel(ylabel)
-    ax.legend(fontsize=7)
-    ax.set_title(title)
-    return ax
+    return _finish(ax, xlabel or x, ylabel, title, logx)
 
 
 def holds_grid(table: pd.DataFrame, ax=None, title: str = "Paper's conclusions by reading"):
