@@ -216,3 +216,23 @@ def test_analyze_finds_contact_logs(extended_report, tmp_path):
         main(["analyze", str(copy), "--out", str(tmp_path / "r")])
     assert info.value.code == 0
     assert "## Lossy links" in (tmp_path / "r" / "report.md").read_text()
+
+
+def test_partial_extended_stores_say_what_they_lack(extended_report, tmp_path):
+    import kinetrack
+    from kinetrack.report import build_report
+    from kinetrack.report.sections import AnalysisOptions
+    from kinetrack.studies.store import load_contacts
+
+    stores = extended_report / "store"
+    tables = {n: kinetrack.load_results(stores / f"{n}-quick").iloc[:2] for n in EXTENDED}
+    logs = {n: load_contacts(stores / f"{n}-quick") for n in ("link-loss", "contacts")}
+    partial = {n: f"{len(t)} runs" for n, t in tables.items()}
+    options = AnalysisOptions(n_boot=20)
+    report = build_report(tables, tmp_path / "r", options=options, partial=partial, contacts=logs)
+    skipped = [w for w in report.warnings if "skipped on partial data" in w]
+    assert skipped and (tmp_path / "r" / "report.md").exists()
+    assert "Not enough finished runs" in (tmp_path / "r" / "report.md").read_text()
+    broken = {"rendezvous": tables["rendezvous"].drop(columns="robot_motion")}
+    with pytest.raises(KeyError):  # a complete store's failure is a bug, and says so
+        build_report(broken, tmp_path / "s", options=options)

@@ -111,20 +111,53 @@ def build_report(
     return report
 
 
+def _guarded(report: Report, title: str, partial: str | None, section, *args) -> None:
+    """Run one extended section. On an incomplete store an analysis may lack the runs it
+    needs (a split with two coverage levels, a comparison with no pairs yet): the report
+    then says so in that section's place instead of failing. On a complete store every
+    error is a bug and is raised."""
+    try:
+        section(report, *args)
+    except Exception as exc:  # noqa: BLE001 (re-raised unless the data are partial)
+        if partial is None:
+            raise
+        reason = f"{type(exc).__name__}: {exc}"
+        skipped = Section(title, partial=partial)
+        skipped.text.append(
+            "Not enough finished runs for this analysis yet "
+            f"({reason}); finish the study and analyse it again."
+        )
+        report.sections.append(skipped)
+        report.warnings.append(f"{title}: skipped on partial data ({reason})")
+
+
 def _extended_sections(report, tables, contacts, opts, mark) -> None:
     """The sections of the studies beyond the paper that ``tables`` holds."""
     if "heterogeneous" in tables:
-        heterogeneous_section(
-            report, tables["heterogeneous"], opts, tables.get("factorial"), mark("heterogeneous")
-        )
+        _guarded(
+            report, "Mixed teams", mark("heterogeneous"), heterogeneous_section,
+            tables["heterogeneous"], opts, tables.get("factorial"), mark("heterogeneous"),
+        )  # fmt: skip
     if "multi-target" in tables:
-        multi_target_section(report, tables["multi-target"], opts, mark("multi-target"))
+        _guarded(
+            report, "Several targets", mark("multi-target"), multi_target_section,
+            tables["multi-target"], opts, mark("multi-target"),
+        )  # fmt: skip
     if "link-loss" in tables and "link-loss" in contacts:
-        link_loss_section(report, tables["link-loss"], contacts["link-loss"], mark("link-loss"))
+        _guarded(
+            report, "Lossy links", mark("link-loss"), link_loss_section,
+            tables["link-loss"], contacts["link-loss"], mark("link-loss"),
+        )  # fmt: skip
     if "rendezvous" in tables:
-        rendezvous_section(report, tables["rendezvous"], opts, mark("rendezvous"))
+        _guarded(
+            report, "Rendezvous", mark("rendezvous"), rendezvous_section,
+            tables["rendezvous"], opts, mark("rendezvous"),
+        )  # fmt: skip
     if "contacts" in tables and "contacts" in contacts:
-        contacts_section(report, tables["contacts"], contacts["contacts"], mark("contacts"))
+        _guarded(
+            report, "Contacts", mark("contacts"), contacts_section,
+            tables["contacts"], contacts["contacts"], mark("contacts"),
+        )  # fmt: skip
     if "factorial" in tables and any(f"factorial-{r}" in tables for r in READING_NAMES):
         lineage_section(report, tables["factorial"], mark("factorial"))
         names = [r for r in READING_NAMES if f"factorial-{r}" in tables]
@@ -133,8 +166,12 @@ def _extended_sections(report, tables, contacts, opts, mark) -> None:
         lawnmowers = {"uninformed": tables.get("factorial-lawnmower")}
         lawnmowers |= {r: tables.get(f"factorial-lawnmower-{r}") for r in names}
         lawnmowers = {k: v for k, v in lawnmowers.items() if v is not None}
-        marks = [f"factorial-{r}" for r in names] + ["factorial"]
-        readings_section(report, factorials, lawnmowers, opts, mark(*marks))
+        marks = [f"factorial-{r}" for r in names] + ["factorial-lawnmower"]
+        marks += [f"factorial-lawnmower-{r}" for r in names] + ["factorial"]
+        _guarded(
+            report, "The paper's conclusions under other model readings", mark(*marks),
+            readings_section, factorials, lawnmowers, opts, mark(*marks),
+        )  # fmt: skip
 
 
 def analyze_stores(
