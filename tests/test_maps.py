@@ -1,0 +1,173 @@
+"""The map layer: rasterised obstacles, map files, bundled generators and line of sight
+against a plain-numpy reference (dense sampling along each segment)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from PIL import Image
+
+from kinetrack.errors import ConfigError
+from kinetrack.models.map_gen import MAP_NAMES, bundled_map
+from kinetrack.models.maps import OccupancyMap, from_rectangles, load_map
+from kinetrack.models.sight import segment_clear, segments_clear
+
+SAMPLES = 4000
+
+
+def dense_clear(occupied, resolution, start, end):
+    """Plain-numpy reference: sample the segment densely; clear when no sample lies in an
+    occupied cell. Returns (clear, step) with step the sampling step [m]."""
+    t = np.linspace(0.0, 1.0, SAMPLES)
+    points = start[None, :] + t[:, None] * (end - start)[None, :]
+    rows, cols = occupied.shape
+    col = np.clip(np.floor(points[:, 0] / resolution).astype(int), 0, cols - 1)
+    row = np.clip(np.floor(points[:, 1] / resolution).astype(int), 0, rows - 1)
+    step = float(np.hypot(*(end - start))) / (SAMPLES - 1)
+    return not occupied[row, col].any(), step
+
+
+def crossing_length(start, end, row, col, resolution):
+    """Length [m] of the segment inside cell (row, col) (Liang-Barsky clipping)."""
+    lo = np.array([col, row], dtype=float) * resolution
+    hi = lo + resolution
+    d = end - start
+    t0, t1 = 0.0, 1.0
+    for axis in range(2):
+        if d[axis] == 0:
+            if not lo[axis] <= start[axis] <= hi[axis]:
+                return 0.0
+            continue
+        a = (lo[axis] - start[axis]) / d[axis]
+        b = (hi[axis] - start[axis]) / d[axis]
+        t0, t1 = max(t0, min(a, b)), min(t1, max(a, b))
+    return max(0.0, t1 - t0) * float(np.hypot(*d))
+
+
+def blocked_by_grazing(occupied, resolution, start, end, step):
+    """Whether the segment enters occupied cells only for less than two sampling steps."""
+    rows, cols = np.nonzero(occupied)
+    lengths = [
+        crossing_length(start, end, r, c, resolution) for r, c in zip(rows, cols, strict=True)
+    ]
+    inside = [length for length in lengths if length > 0]
+    return bool(inside) and max(inside) < 2 * step
+
+
+def test_line_of_sight_against_dense_sampling(seed):
+    rng = np.random.default_rng(seed)
+    disagreements = 0
+    for _ in range(40):
+        occupied = rng.random((24, 24)) < 0.25
+        resolution = float(rng.uniform(0.5, 3.0))
+        side = 24 * resolution
+        starts = rng.uniform(0, side, (25, 2))
+        ends = rng.uniform(0, side, (25, 2))
+        fast = segments_clear(occupied, resolution, starts, ends)
+        for s in range(25):
+            slow, step = dense_clear(occupied, resolution, starts[s], ends[s])
+            if fast[s] == slow:
+                continue
+            assert not fast[s], "the traversal missed a cell the samples found occupied"
+            assert blocked_by_grazing(occupied, resolution, starts[s], ends[s], step)
+            disagreements += 1
+    assert disagreements <= 10  # grazes of a corner, out of 1000 segments
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+)
+def test_line_of_sight_is_symmetric_and_sees_free_space(map_seed, a, b, c, d):
+    rng = np.random.default_rng(map_seed)
+    occupied = rng.random((16, 16)) < 0.2
+    start, end = np.array([a, b]) * 16.0, np.array([c, d]) * 16.0
+    forward = segment_clear(occupied, 1.0, *start, *end)
+    assert forward == segment_clear(occupied, 1.0, *end, *start) or blocked_by_grazing(
+        occupied, 1.0, start, end, 1e-9
+    )
+    assert segment_clear(np.zeros_like(occupied), 1.0, *start, *end)
+
+
+def test_line_of_sight_by_hand():
+    occupied = np.zeros((10, 10), dtype=bool)
+    occupied[:, 5] = True  # a wall x in [5, 6]
+    assert segment_clear(occupied, 1.0, 0.5, 0.5, 4.5, 9.5)
+    assert not segment_clear(occupied, 1.0, 0.5, 0.5, 9.5, 0.5)
+    assert not segment_clear(occupied, 1.0, 5.5, 2.0, 5.5, 2.0)  # both ends in the wall
+    assert segment_clear(occupied, 1.0, 2.0, 2.0, 2.0, 2.0)  # a point in free space
+    occupied[3, 5] = False  # a door
+    assert segment_clear(occupied, 1.0, 0.5, 3.5, 9.5, 3.5)
+
+
+def test_rectangles_rasterise_thin_walls_and_refuse_bad_ones():
+    walls = from_rectangles(100.0, [[49.95, 0.0, 50.05, 100.0]])  # 0.1 m, under a cell
+    assert walls.resolution == pytest.approx(100 / 512)
+    assert not segment_clear(walls.occupied, walls.resolution, 10.0, 30.0, 90.0, 30.0)
+    assert walls.components()[1] == 2  # the wall splits the arena
+    assert walls.free_area == pytest.approx(100.0**2 - 100.0 * walls.resolution, rel=0.02)
+    with pytest.raises(ConfigError, match=r"obstacles\[1\] must satisfy 0 <= x0 < x1 <= 100"):
+        from_rectangles(100.0, [[0, 0, 1, 1], [5, 5, 2, 8]])
+
+
+@pytest.mark.parametrize("name", ["cave", "office"])
+def test_generated_maps_are_one_connected_region(name):
+    for seed in range(20):
+        grid = bundled_map(name, 100.0, seed)
+        labels, count = grid.components()
+        assert count == 1, (name, seed)
+        assert 0.3 < grid.free_area / 100.0**2 < 0.99
+        assert grid.occupied[0].all() and grid.occupied[-1].all()  # walled in
+
+
+def test_bundled_names_and_open():
+    open_map = bundled_map("open", 80.0)
+    assert open_map.free_area == pytest.approx(6400.0)
+    assert open_map.longest_free_distance() == pytest.approx(80.0 * math.sqrt(2))
+    with pytest.raises(ConfigError, match="map must be one of open, cave, office.*'cave'"):
+        bundled_map("caev", 80.0)
+    assert set(MAP_NAMES) == {"open", "cave", "office"}
+
+
+def test_free_space_sampling_and_longest_distance(seed):
+    grid = bundled_map("cave", 100.0, seed % 100)
+    points = grid.sample_free(np.random.default_rng(seed), 20_000)
+    assert grid.is_free(points[:, 0], points[:, 1]).all()
+    block = np.ones((10, 10), dtype=bool)
+    block[2:4, 3:7] = False  # a free 4 x 2 block of 2 m cells
+    assert OccupancyMap(block, 2.0).longest_free_distance() == pytest.approx(math.hypot(8, 4))
+
+
+def test_ros_map_server_files(tmp_path):
+    pixels = np.full((4, 6), 254, dtype=np.uint8)  # free
+    pixels[0, :] = 0  # the top row occupied
+    pixels[2, 2] = 205  # unknown (between the thresholds): counts as occupied
+    Image.fromarray(pixels).save(tmp_path / "floor.pgm")
+    (tmp_path / "floor.yaml").write_text(
+        "image: floor.pgm\nresolution: 0.5\norigin: [-1.0, -2.0, 0.0]\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\nnegate: 0\n"
+    )
+    grid = load_map(tmp_path / "floor.yaml")
+    assert grid.extent == (3.0, 2.0)
+    assert grid.occupied[-1].all() and not grid.occupied[0].any()  # flipped: row 0 is y = 0
+    assert grid.occupied[1, 2]
+    (tmp_path / "negated.yaml").write_text("image: floor.pgm\nresolution: 0.5\nnegate: 1\n")
+    assert load_map(tmp_path / "negated.yaml").occupied[0].all()
+    (tmp_path / "turned.yaml").write_text("image: floor.pgm\nresolution: 1\norigin: [0, 0, 1.5]\n")
+    with pytest.raises(ConfigError, match="origin yaw must be 0"):
+        load_map(tmp_path / "turned.yaml")
+    (tmp_path / "lost.yaml").write_text("image: nowhere.pgm\nresolution: 1\n")
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_map(tmp_path / "lost.yaml")
+    np.save(tmp_path / "grid.npy", np.array([[1, 1], [0, 0]]))
+    assert load_map(tmp_path / "grid.npy", resolution=2.0).occupied[1].all()
+    with pytest.raises(ConfigError, match="map_resolution must be > 0"):
+        load_map(tmp_path / "grid.npy")
