@@ -4,9 +4,10 @@ Run with ``python benchmarks/bench_engine.py`` (``--quick`` for a shorter pass).
 timing is the best of ``--repeats`` runs on one core (one thread), with every metric of
 docs/model.md section 6 on and ``pairwise`` exchange. Constant density keeps Lambda ~ 1.26 by
 scaling the arena side as ``L = 100 sqrt(N / 40)``. The option rows run the base condition
-with one option on (two groups, four targets, p = 0.5, the contact log) and give their
-cost per robot-step as a multiple of the base timed in the same round (median over 10
-rounds; target: at most 1.5x). ``--baseline DIR``
+with one option on (two groups, four targets, p = 0.5, the contact log, the cave map
+with and without line of sight) and give their cost per robot-step as a multiple of the
+base timed in the same round (median over 10 rounds; target: at most 1.5x, 2x for the
+cave with line of sight). ``--baseline DIR``
 times another source tree's base condition (``DIR/src``) in alternation with this one, for
 a before/after ratio measured in one run.
 """
@@ -45,6 +46,8 @@ OPTION_ROWS = {
     "K = 4 targets": {"n_targets": 4},
     "p = 0.5": {"link_success": 0.5},
     "contact log": {},
+    "cave map": {"map_name": "cave"},
+    "cave map, line of sight": {"map_name": "cave", "line_of_sight": True},
 }
 
 
@@ -162,7 +165,9 @@ def main() -> None:
     print(f"\n{'option (base condition)':<26} {'ns/robot-step':>14} {'x base':>7}")
     print(f"{'base (timed with them)':<26} {option_base:>14.1f} {1:>6.2f}x")
     for label, ns, cost in options:
-        print(f"{label:<26} {ns:>14.1f} {cost:>6.2f}x  {'ok' if cost <= 1.5 else 'over 1.5x'}")
+        target = 2.0 if "line of sight" in label else 1.5
+        verdict = "ok" if cost <= target else f"over {target:g}x"
+        print(f"{label:<26} {ns:>14.1f} {cost:>6.2f}x  {verdict}")
     if args.baseline:
         print(f"\nbase before ({args.baseline}) / after (this tree), alternating:")
         for before, after in baseline_ratio(args.baseline):

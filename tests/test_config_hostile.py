@@ -14,7 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from kinetrack.config import FIELD_NAMES, ConfigError, check_seed, make_scenario
+from kinetrack.config import FIELD_NAMES, ConfigError, Scenario, check_seed, make_scenario
 from kinetrack.engine.simulate import simulate, simulate_run
 from kinetrack.studies.spec import STUDY_FIELDS, make_study
 
@@ -73,6 +73,9 @@ def test_every_field_gives_a_scenario_or_one_clear_error(field, value):
         return
     for name in FIELD_NAMES:  # every accepted number is finite and not a boolean
         got = getattr(scenario, name)
+        if Scenario.model_fields[name].annotation is bool:  # a switch (line_of_sight)
+            assert isinstance(got, bool)
+            continue
         assert not isinstance(got, bool)
         assert not isinstance(got, float) or math.isfinite(got)
     assert scenario.coverage > 0 and math.isfinite(scenario.coverage)

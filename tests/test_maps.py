@@ -12,8 +12,7 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from kinetrack.errors import ConfigError
-from kinetrack.models.map_gen import MAP_NAMES, bundled_map
-from kinetrack.models.maps import OccupancyMap, from_rectangles, load_map
+from kinetrack.maps import MAP_NAMES, OccupancyMap, bundled_map, from_rectangles, load_map
 from kinetrack.models.sight import segment_clear, segments_clear
 
 SAMPLES = 4000

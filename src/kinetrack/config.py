@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, ValidationError, model_validator
 
 from kinetrack import theory
 from kinetrack.errors import (  # noqa: F401  (re-exported: the public home of these names)
@@ -29,6 +29,7 @@ from kinetrack.errors import (  # noqa: F401  (re-exported: the public home of t
     read_text_file,
     require_count,
 )
+from kinetrack.maps.scenario import MAP_KEYS, check_map_fields, fill_map_side, scenario_map
 
 # The option families: each name's position is its integer code in the kernels.
 PROTOCOLS: tuple[str, ...] = ("pairwise", "flood", "none", "oracle")
@@ -139,6 +140,16 @@ class Scenario(BaseModel):
     rendezvous_point: tuple[float, float] | None = Field(
         None, description="rendezvous point [m] (from a config file); the arena centre"
     )
+    obstacles: tuple[tuple[float, float, float, float], ...] | None = Field(
+        None, description="axis-aligned obstacles [x0, y0, x1, y1] [m] (from a config file)"
+    )
+    map_name: Literal["open", "cave", "office"] | None = Field(None, description="bundled map")
+    map_seed: int = Field(0, ge=0, lt=SEED_LIMIT, description="seed of a generated map")
+    map_file: str | None = Field(None, description="map file: ROS YAML, or PNG/PGM/NPY")
+    map_resolution: float | None = Field(
+        None, gt=0, le=LENGTH_LIMIT, description="map cell side [m]; side / 512 for obstacles"
+    )
+    line_of_sight: StrictBool = Field(False, description="links and sensing need clear sight")
 
     @model_validator(mode="before")
     @classmethod
@@ -150,6 +161,7 @@ class Scenario(BaseModel):
                     raise ValueError(f"{key} must be a number, not a boolean (got {value})")
             if data.get("groups") is not None:
                 data = _fill_groups(data)
+            data = fill_map_side(data)
         return data
 
     @model_validator(mode="after")
@@ -192,6 +204,7 @@ class Scenario(BaseModel):
                         f"groups.{group.name}.robot_speed must be < arena_side / dt = "
                         f"{self.arena_side / self.dt:g} (got {group.robot_speed})"
                     )
+        check_map_fields(self)
         if not self.coverage > 0.0:
             raise ValueError(
                 f"comm_radius must be large enough for coverage N pi r_c^2 / L^2 to be > 0 "
@@ -217,18 +230,28 @@ class Scenario(BaseModel):
 
     @property
     def d_max(self) -> float:
-        """Largest separation in the arena, L * sqrt(2) [m]."""
-        return theory.diagonal(self.arena_side)
+        """Largest separation in the arena, L * sqrt(2) [m]; with a map, the longest
+        straight distance between points of free cells."""
+        grid = self.occupancy
+        return theory.diagonal(self.arena_side) if grid is None else grid.longest_free_distance()
+
+    @functools.cached_property
+    def occupancy(self):
+        """The map's grid (:class:`kinetrack.maps.OccupancyMap`), None without obstacles."""
+        return scenario_map(self)
 
     @property
     def coverage(self) -> float:
         """Communication coverage Lambda = sum_i pi r_c,i^2 / A (dimensionless); for one
-        homogeneous team N pi r_c^2 / A."""
+        homogeneous team N pi r_c^2 / A. With a map, A is the free area A_free."""
         if self.groups is None:
-            return float(theory.coverage(self.n_robots, self.comm_radius, self.arena_side))
-        return float(
-            sum(theory.coverage(g.count, g.comm_radius, self.arena_side) for g in self.groups)
-        )
+            value = float(theory.coverage(self.n_robots, self.comm_radius, self.arena_side))
+        else:
+            value = float(
+                sum(theory.coverage(g.count, g.comm_radius, self.arena_side) for g in self.groups)
+            )
+        grid = self.occupancy
+        return value if grid is None else value * self.area / grid.free_area
 
     @functools.cached_property
     def team_groups(self) -> tuple[RobotGroup, ...]:
@@ -270,20 +293,9 @@ NUMERIC_FIELDS = frozenset(
     if info.annotation in (int, float, float | None, int | None)
 )
 """Fields that hold numbers (a boolean given for one is refused)."""
-TRACK_SETTINGS: tuple[str, ...] = (
-    "comm_radius",
-    "sense_radius",
-    "robot_speed",
-    "target_speed",
-    "protocol",
-    "prior",
-    "uninformed_error",
-    "estimator",
-    "obs_noise",
-    "steady_fraction",
-    "tau_fresh",
-    "bandwidth",
-    "link_success",
+TRACK_SETTINGS: tuple[str, ...] = tuple(
+    "comm_radius sense_radius robot_speed target_speed protocol prior uninformed_error "
+    "estimator obs_noise steady_fraction tau_fresh bandwidth link_success".split()
 )
 """Fields a replay of logged tracks may set (the others come from the data)."""
 PARAMETER_UNITS: dict[str, str] = {
@@ -303,12 +315,15 @@ PARAMETER_UNITS: dict[str, str] = {
     "n_targets": "targets",
     "bandwidth": "estimates/step",
     "link_success": "1",
+    "map_seed": "seed",
+    "map_resolution": "m",
 }
 """Unit of every numeric scenario field ("1": dimensionless)."""
 FLAG_FIELDS: tuple[str, ...] = tuple(
-    name for name in FIELD_NAMES if name not in ("groups", "rendezvous_point")
+    name for name in FIELD_NAMES if name not in ("groups", "rendezvous_point", *MAP_KEYS)
 )
-"""Fields that have a command-line flag; groups and the rendezvous point come from files."""
+"""Fields that have a command-line flag; groups, the rendezvous point and the map come
+from files."""
 DESIGN_PARAMETERS = ("n_robots", "comm_radius", "arena_side", "sense_radius", "link_success")
 """Fields that ``design`` can size."""
 

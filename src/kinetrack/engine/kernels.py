@@ -40,6 +40,7 @@ from kinetrack.models.motion import (
     ROBOT_REPLAY,
     crw_move,
     crw_step,
+    crw_step_map,
     lawnmower_point,
     lawnmower_positions,
     rendezvous_move,
@@ -82,8 +83,14 @@ def move_mixed(step, row, settings, team, stamp, turns):
 def uses_options(settings, n_targets: int, logging: bool) -> bool:
     """Whether a run needs :func:`run_steps_options` (any engine option on) rather than
     :func:`run_steps` (the paper's model): radii that differ, lossy links, a contact log
-    or several targets."""
-    return not settings.uniform_comm or settings.link_success < 1.0 or logging or n_targets > 1
+    several targets, or a map."""
+    return (
+        not settings.uniform_comm
+        or settings.link_success < 1.0
+        or logging
+        or n_targets > 1
+        or settings.has_map
+    )
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -100,8 +107,8 @@ def run_steps(
     or ``STATUS_LOG_FULL`` (the run must then be restarted).
     """
     return _advance(
-        False, first_step, last_step, block_start, settings, team, targets, estimates, draws,
-        work, acc, contacts,
+        False, False, first_step, last_step, block_start, settings, team, targets, estimates,
+        draws, work, acc, contacts,
     )  # fmt: skip
 
 
@@ -110,22 +117,36 @@ def run_steps_options(
     first_step, last_step, block_start, settings, team, targets, estimates, draws, work, acc,
     contacts,
 ):  # fmt: skip
-    """:func:`run_steps` for a run with engine options (:func:`uses_options`), with the
-    general pair loop."""
+    """:func:`run_steps` for a run with engine options (:func:`uses_options`) and no map,
+    with the general pair loop."""
     return _advance(
-        True, first_step, last_step, block_start, settings, team, targets, estimates, draws,
-        work, acc, contacts,
+        True, False, first_step, last_step, block_start, settings, team, targets, estimates,
+        draws, work, acc, contacts,
+    )  # fmt: skip
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def run_steps_map(
+    first_step, last_step, block_start, settings, team, targets, estimates, draws, work, acc,
+    contacts,
+):  # fmt: skip
+    """:func:`run_steps_options` on a map: movers reflect off obstacles, and with
+    ``line_of_sight`` links and fixes need a clear line."""
+    return _advance(
+        True, True, first_step, last_step, block_start, settings, team, targets, estimates,
+        draws, work, acc, contacts,
     )  # fmt: skip
 
 
 @njit(error_model="numpy", inline="always")
 def _advance(
-    general, first_step, last_step, block_start, settings, team, targets, estimates, draws,
+    general, on_map, first_step, last_step, block_start, settings, team, targets, estimates, draws,
     work, acc, contacts,
 ):  # fmt: skip
-    """The body of both kernels; ``general`` is a constant at each (inlined) call, so each
-    kernel is compiled with one pair loop only. One kernel holding both loops, chosen at
-    run time, made every option 20-60% slower (the compiler optimises a smaller body
+    """The body of the three kernels; ``general`` and ``on_map`` are constants at each
+    (inlined) call, so each kernel is compiled with only the code it runs. One kernel
+    holding both pair loops, chosen at run time, made every option 20-60% slower, and the
+    map's code in the options kernel another 5-10% (the compiler optimises a smaller body
     better).
 
     The steps are handed the arrays they touch, unpacked here once per block: a
@@ -167,6 +188,9 @@ def _advance(
     gathered_stamp = work.gathered_stamp
     changed = work.changed
     gains = work.gains
+    occupied = work.occupied
+    sight = on_map and settings.line_of_sight  # constant False off the map kernel
+    map_resolution = settings.map_resolution
     contact_robots = contacts.robots
     contact_start = contacts.start
     contact_end = contacts.end
@@ -192,7 +216,12 @@ def _advance(
             prev_pos[i, 0] = pos[i, 0]
             prev_pos[i, 1] = pos[i, 1]
         # 1. move
-        if motion == ROBOT_CRW:
+        if motion == ROBOT_CRW and on_map:
+            crw_step_map(
+                pos, heading, turns[row], speed, settings.turn_noise, settings.dt, settings.side,
+                occupied, map_resolution,
+            )  # fmt: skip
+        elif motion == ROBOT_CRW:
             crw_step(
                 pos, heading, turns[row], speed, settings.turn_noise, settings.dt, settings.side
             )
@@ -209,7 +238,7 @@ def _advance(
         obs_row = observation[row if settings.obs_noise > 0.0 else 0]
         sense(
             pos, sense_radius, targets_pos, targets_vel, k, value, stamp, hops, obs_row,
-            settings.obs_noise, settings.side,
+            settings.obs_noise, settings.side, sight, occupied, map_resolution,
         )  # fmt: skip
         # 3. exchange (and neighbour counts, onsets and contacts: the same pair search)
         if logging:
@@ -235,6 +264,7 @@ def _advance(
                     link_key, prev_pos, robot_id, stamp, cell_start, cell_robots, sorted_pos,
                     sorted_cell, sorted_comm, source, best, parent, contact_robots,
                     contact_start, contact_end, contact_open, contact_sizes, in_window, False,
+                    sight, occupied, map_resolution,
                 )  # fmt: skip
             else:
                 pairs, onsets = visit_pairs_lean(

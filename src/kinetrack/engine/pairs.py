@@ -14,6 +14,7 @@ from __future__ import annotations
 from numba import njit
 
 from kinetrack.models.exchange import FLOOD, PAIRWISE, link_draw
+from kinetrack.models.sight import segment_clear
 
 STATUS_OK = 0
 STATUS_ESCAPED = 1  # a robot ended a step outside the arena (reflection failed)
@@ -164,18 +165,20 @@ def visit_pairs(
     step, cells_per_side, protocol, uniform, rc, link_success, link_key, prev_pos, robot_id,
     stamp, cell_start, cell_robots, sorted_pos, sorted_cell, sorted_comm, source, best,
     parent, contact_robots, contact_start, contact_end, contact_open, contact_sizes,
-    count_onsets, initial,
+    count_onsets, initial, sight, occupied, map_resolution,
 ):  # fmt: skip
     """Visit every pair within range once; log, act for the protocol, count.
 
     Slot ``a`` (in cell order, cell ``(cx, cy)``) is paired with the later slots of its
     own cell and of ``(cx+1, cy)``, one contiguous range, and with those of the three cells
-    ``(cx-1..cx+1, cy+1)``, another. A pair whose link succeeds (``link_success``)
-    exchanges: ``pairwise`` offers each robot its neighbour's estimates, ``flood`` joins
-    their components in ``parent``. A pair that was out of range at the previous step
-    is an onset; with a contact log it opens a contact (``initial``: every pair opens one
-    at step 0). Returns ``(pairs, onsets, status)``. The paper's model (one target, one
-    radius, no link loss, no log) takes :func:`visit_pairs_lean` instead. The settings
+    ``(cx-1..cx+1, cy+1)``, another. A pair whose link succeeds (``link_success``), and
+    that sees each other when ``sight`` (no occupied cell of ``occupied`` on the segment
+    between them), exchanges: ``pairwise`` offers each robot its neighbour's estimates,
+    ``flood`` joins their components in ``parent``. A pair that was out of range at the
+    previous step is an onset; with a contact log it opens a contact (``initial``: every
+    pair opens one at step 0); both stay geometric, with or without sight. Returns
+    ``(pairs, onsets, status)``. The paper's model (one target, one radius, no link loss,
+    no log) takes :func:`visit_pairs_lean` instead. The settings
     come as scalars (``rc`` the largest radius; ``uniform`` when all are equal): a call
     that passes a container costs numba far more than the loop saves at small N.
     """
@@ -239,6 +242,10 @@ def visit_pairs(
                     draw = link_draw(link_key, step, robot_id[i], robot_id[j])
                     if not draw < link_success:
                         continue
+                if sight and not segment_clear(
+                    occupied, map_resolution, xa, ya, sorted_pos[b, 0], sorted_pos[b, 1]
+                ):
+                    continue  # a wall between them: in contact, but no exchange
                 if protocol == PAIRWISE:
                     id_i = robot_id[i]
                     id_j = robot_id[j]

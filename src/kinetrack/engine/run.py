@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from kinetrack.config import ROBOT_MOTIONS, TARGET_MOTIONS, Scenario
-from kinetrack.engine.kernels import run_steps, run_steps_options, uses_options
+from kinetrack.engine.kernels import run_steps, run_steps_map, run_steps_options, uses_options
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_LOG_FULL, build_cells, visit_pairs
 from kinetrack.engine.state import (
     SORT_EVERY,
@@ -81,8 +81,11 @@ def target_trajectories(scenario: Scenario, streams: RunStreams) -> Targets:
     rng = streams.target
     side = scenario.arena_side
     paths = []
+    grid = scenario.occupancy
+    occupied = np.zeros((0, 0), dtype=np.bool_) if grid is None else grid.occupied
+    resolution = 1.0 if grid is None else grid.resolution
     for _ in range(scenario.n_targets):
-        start = rng.uniform(0.0, side, 2)
+        start = rng.uniform(0.0, side, 2) if grid is None else grid.sample_free(rng, 1)[0]
         heading = rng.uniform(0.0, 2.0 * math.pi)
         turns = rng.standard_normal(scenario.n_steps)
         if scenario.target_motion == "waypoint":
@@ -100,6 +103,8 @@ def target_trajectories(scenario: Scenario, streams: RunStreams) -> Targets:
                 scenario.turn_noise,
                 scenario.dt,
                 side,
+                occupied,
+                resolution,
             )  # fmt: skip
         )
     if len(paths) == 1:
@@ -186,6 +191,9 @@ class Run:
             meet_x=float(meet_x),
             meet_y=float(meet_y),
             sorted_storage=self._sorting,
+            has_map=sc.occupancy is not None,
+            line_of_sight=sc.line_of_sight and sc.occupancy is not None,
+            map_resolution=sc.occupancy.resolution if sc.occupancy is not None else 1.0,
         )
         self.work = workspace(sc, k, per_side)
         groups = len(sc.groups) if sc.groups is not None else 0
@@ -223,7 +231,7 @@ class Run:
             st.link_success, st.link_key, team.prev_pos, team.robot_id, self.estimates.stamp,
             work.cell_start, work.cell_robots, work.sorted_pos, work.sorted_cell,
             work.sorted_comm, work.source, work.best, work.parent, log.robots, log.start,
-            log.end, log.open, log.sizes, False, True,
+            log.end, log.open, log.sizes, False, True, False, self.work.occupied, 1.0,
         )  # fmt: skip
         self._check(status, 0, 0)
 
@@ -280,6 +288,8 @@ class Run:
             if sc.obs_noise > 0.0:  # else a placeholder of zeros, never read
                 observation = observation[:, self.team.robot_id]
         kernel = run_steps_options if self._options else run_steps
+        if self.settings.has_map:
+            kernel = run_steps_map
         status = kernel(
             first, last, first, self.settings, self.team, self.targets, self.estimates,
             Draws(turns, observation, replay), self.work, self.acc, self.contacts,

@@ -133,10 +133,15 @@ def scenario_record(scenario: Scenario) -> dict[str, Any]:
     record["tau_fresh"] = scenario.fresh_threshold
     # Lists become JSON text, so that every column of a run table holds scalars.
     # Options left unset (no groups, unlimited bandwidth) are left out.
-    for name in ("groups", "rendezvous_point", "bandwidth"):
+    for name in ("groups", "rendezvous_point", "bandwidth", "obstacles"):
         value = record.pop(name)
         if value is not None:
             record[name] = value if name == "bandwidth" else json.dumps(value)
+    has_map = any(record.get(name) is not None for name in ("obstacles", "map_name", "map_file"))
+    for name in ("map_name", "map_file", "map_resolution", "map_seed", "line_of_sight"):
+        value = record.pop(name)
+        if has_map and value is not None:  # a run without a map keeps its old columns
+            record[name] = value
     return record
 
 

@@ -46,6 +46,8 @@ class Settings(NamedTuple):
     bandwidth : estimates a robot may receive per step, 0 for unlimited
     meet_x, meet_y : rendezvous point [m]
     sorted_storage : robots are kept in cell order (slots are not ids)
+    has_map : there are obstacles (``Workspace.occupied``); line_of_sight : links and
+    sensing need a clear line; map_resolution : the map's cell side [m]
     """
 
     protocol: int
@@ -69,6 +71,9 @@ class Settings(NamedTuple):
     meet_x: float
     meet_y: float
     sorted_storage: bool
+    has_map: bool = False
+    line_of_sight: bool = False
+    map_resolution: float = 1.0
 
 
 class Team(NamedTuple):
@@ -140,7 +145,8 @@ class Workspace(NamedTuple):
     steps). Cell list: ``cell_start`` (cells + 1,), ``cell_robots`` (N,), ``sorted_pos``
     (N, 2), ``sorted_cell`` (N,), ``sorted_comm`` (N,) r_c in cell order; exchange:
     ``source``/``best`` (K, N), ``parent``/``group_stamp``/``group_robot`` (N,),
-    ``gathered`` (N K, 4), ``gathered_stamp``/``changed`` (N K, 2), ``gains`` (K,)."""
+    ``gathered`` (N K, 4), ``gathered_stamp``/``changed`` (N K, 2), ``gains`` (K,);
+    ``occupied`` (rows, cols) the map's grid, (0, 0) without one (it never changes)."""
 
     cell_start: np.ndarray
     cell_robots: np.ndarray
@@ -156,6 +162,7 @@ class Workspace(NamedTuple):
     gathered_stamp: np.ndarray
     changed: np.ndarray
     gains: np.ndarray
+    occupied: np.ndarray
 
 
 class ContactLog(NamedTuple):
@@ -230,7 +237,8 @@ def initial_team(scenario: Scenario, streams: RunStreams) -> Team:
     pos = np.empty((n, 2))
     walkers = (motion == ROBOT_CRW) | (motion == ROBOT_RENDEZVOUS)
     if walkers.any():
-        pos = rng.uniform(0.0, side, (n, 2))
+        grid = scenario.occupancy
+        pos = rng.uniform(0.0, side, (n, 2)) if grid is None else grid.sample_free(rng, n)
         heading = rng.uniform(0.0, 2.0 * math.pi, n)
     mowers = motion == ROBOT_LAWNMOWER
     if mowers.any():
@@ -298,6 +306,11 @@ def workspace(scenario: Scenario, n_targets: int, cells_per_side: int) -> Worksp
         gathered_stamp=ints(n * k, 2),
         changed=ints(n * k, 2),
         gains=ints(k),
+        occupied=(
+            np.zeros((0, 0), dtype=np.bool_)
+            if scenario.occupancy is None
+            else np.ascontiguousarray(scenario.occupancy.occupied)
+        ),
     )
 
 

@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit
 
 from kinetrack.config import PROTOCOLS
+from kinetrack.models.sight import segment_clear
 
 PROTOCOL_CODES = {name: code for code, name in enumerate(PROTOCOLS)}
 PAIRWISE, FLOOD, NONE, ORACLE = (PROTOCOL_CODES[p] for p in ("pairwise", "flood", "none", "oracle"))
@@ -82,8 +83,9 @@ def contacts_delivered(key, low, high, first_step, last_step, link_success: floa
 
 @njit(cache=True, error_model="numpy")
 def sense(
-    pos, sense_radius, targets_pos, targets_vel, step, value, stamp, hops, noise, obs_noise, side
-):
+    pos, sense_radius, targets_pos, targets_vel, step, value, stamp, hops, noise, obs_noise, side,
+    sight, occupied, resolution,
+):  # fmt: skip
     """Robots within their sensing radius of a target observe it now (stamp = ``step``).
 
     ``sense_radius`` (N,) [m]; ``targets_pos``/``targets_vel`` (K, steps + 1, 2);
@@ -98,6 +100,10 @@ def sense(
             dx = pos[i, 0] - target_x
             dy = pos[i, 1] - target_y
             if dx * dx + dy * dy <= r2:
+                if sight and not segment_clear(
+                    occupied, resolution, pos[i, 0], pos[i, 1], target_x, target_y
+                ):
+                    continue  # a wall between robot and target: no fix
                 ex, ey = target_x, target_y
                 if obs_noise > 0.0:
                     ex = min(max(ex + obs_noise * noise[i, t, 0], 0.0), side)

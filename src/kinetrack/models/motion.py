@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from kinetrack.config import ROBOT_MOTIONS, TARGET_MOTIONS
+from kinetrack.models.sight import bounce
 
 TARGET_CRW, TARGET_BILLIARD, TARGET_WAYPOINT = (
     TARGET_MOTIONS.index(m) for m in ("crw", "billiard", "waypoint")
@@ -71,6 +72,21 @@ def crw_step(pos, heading, turn_noise_row, speed, turn_noise, dt, side):
         x, y, h = crw_move(
             pos[i, 0], pos[i, 1], heading[i], turn_noise_row[i], speed[i], kick, dt, side
         )
+        pos[i, 0] = x
+        pos[i, 1] = y
+        heading[i] = h
+
+
+@njit(cache=True, error_model="numpy")
+def crw_step_map(pos, heading, turn_noise_row, speed, turn_noise, dt, side, occupied, resolution):
+    """:func:`crw_step` on a map: each step is traced from the robot's cell and reflects
+    off occupied cells (:func:`~kinetrack.models.sight.bounce`)."""
+    kick = turn_noise * math.sqrt(dt)
+    for i in range(pos.shape[0]):
+        x0 = pos[i, 0]
+        y0 = pos[i, 1]
+        x, y, h = crw_move(x0, y0, heading[i], turn_noise_row[i], speed[i], kick, dt, side)
+        x, y, h = bounce(occupied, resolution, side, x0, y0, x, y, h)
         pos[i, 0] = x
         pos[i, 1] = y
         heading[i] = h
@@ -166,7 +182,10 @@ def lawnmower_cycle_length(
 
 
 @njit(cache=True, error_model="numpy")
-def target_path(kind, start, heading0, turn_noise_draws, waypoints, speed, turn_noise, dt, side):
+def target_path(
+    kind, start, heading0, turn_noise_draws, waypoints, speed, turn_noise, dt, side,
+    occupied, resolution,
+):  # fmt: skip
     """The target's positions and velocities at every step ``k = 0 .. steps``.
 
     Parameters
@@ -175,6 +194,8 @@ def target_path(kind, start, heading0, turn_noise_draws, waypoints, speed, turn_
     start : (2,) initial position [m]; heading0 : initial heading [rad]
     turn_noise_draws : (steps,) standard normals (crw only)
     waypoints : (steps + 1, 2) candidate waypoints [m] (waypoint only; else (0, 2))
+    occupied, resolution : the map's grid, (0, 0) without one (crw and billiard targets
+        then reflect off obstacles as robots do)
 
     Returns
     -------
@@ -206,9 +227,12 @@ def target_path(kind, start, heading0, turn_noise_draws, waypoints, speed, turn_
         else:
             if kind == TARGET_CRW:
                 h += kick * turn_noise_draws[k - 1]
+            x0, y0 = x, y
             x += step * math.cos(h)
             y += step * math.sin(h)
             x, y, h = reflect_heading(x, y, h, side)
+            if occupied.shape[0] > 0:
+                x, y, h = bounce(occupied, resolution, side, x0, y0, x, y, h)
         pos[k, 0], pos[k, 1] = x, y
         vel[k, 0], vel[k, 1] = speed * math.cos(h), speed * math.sin(h)
     return pos, vel

@@ -20,10 +20,19 @@ def _cell(value, resolution, count):
     return min(max(index, 0), count - 1)
 
 
+FACE_NONE = -1  # the segment starts in an occupied cell
+FACE_X = 0  # entered through a vertical face (a step in x)
+FACE_Y = 1  # through a horizontal face
+FACE_CORNER = 2  # through a corner (both at once)
+
+
 @njit(cache=True, error_model="numpy")
-def segment_clear(occupied, resolution, x0, y0, x1, y1):
-    """Whether the segment from ``(x0, y0)`` to ``(x1, y1)`` [m] crosses no occupied
-    cell (its end cells included). Points on the map's edge belong to the edge cells.
+def first_block(occupied, resolution, x0, y0, x1, y1):
+    """Where the segment from ``(x0, y0)`` to ``(x1, y1)`` [m] first enters an occupied
+    cell: ``(t, face, boundary_x, boundary_y)`` with ``t`` in [0, 1] the fraction of the
+    segment, ``face`` one of ``FACE_*`` and the grid line(s) crossed [m]; ``t = -1`` when
+    the segment is clear (its end cells included; points on the map's far edges belong to
+    the edge cells).
 
     The traversal steps from cell to cell across the nearer of the next vertical and
     horizontal grid lines; where the segment passes exactly through a grid corner it
@@ -36,52 +45,93 @@ def segment_clear(occupied, resolution, x0, y0, x1, y1):
     end_col = _cell(x1, resolution, cols)
     end_row = _cell(y1, resolution, rows)
     if occupied[row, col]:
-        return False
+        return 0.0, FACE_NONE, x0, y0
+    if col == end_col and row == end_row:  # most steps and many links stay in one cell
+        return -1.0, FACE_NONE, x1, y1
     dx = x1 - x0
     dy = y1 - y0
     step_col = 1 if dx > 0 else -1
     step_row = 1 if dy > 0 else -1
-    inf = math.inf
+    t_max_x = math.inf
+    t_delta_x = math.inf
+    t_max_y = math.inf
+    t_delta_y = math.inf
     if dx != 0.0:
-        next_x = (col + (1 if dx > 0 else 0)) * resolution
-        t_max_x = (next_x - x0) / dx
+        t_max_x = ((col + (1 if dx > 0 else 0)) * resolution - x0) / dx
         t_delta_x = resolution / abs(dx)
-    else:
-        t_max_x = inf
-        t_delta_x = inf
     if dy != 0.0:
-        next_y = (row + (1 if dy > 0 else 0)) * resolution
-        t_max_y = (next_y - y0) / dy
+        t_max_y = ((row + (1 if dy > 0 else 0)) * resolution - y0) / dy
         t_delta_y = resolution / abs(dy)
-    else:
-        t_max_y = inf
-        t_delta_y = inf
-    limit = abs(end_col - col) + abs(end_row - row)
-    for _ in range(limit + 1):
+    for _ in range(abs(end_col - col) + abs(end_row - row) + 1):
         if col == end_col and row == end_row:
-            return True
+            break
+        t = min(t_max_x, t_max_y)
+        if t > 1.0:
+            break
+        line_x = (col + (1 if dx > 0 else 0)) * resolution
+        line_y = (row + (1 if dy > 0 else 0)) * resolution
         if t_max_x < t_max_y:
-            if t_max_x > 1.0:
-                return True
+            face = FACE_X
             col += step_col
             t_max_x += t_delta_x
         elif t_max_y < t_max_x:
-            if t_max_y > 1.0:
-                return True
+            face = FACE_Y
             row += step_row
             t_max_y += t_delta_y
-        else:  # through a corner
-            if t_max_x > 1.0:
-                return True
+        else:
+            face = FACE_CORNER
             col += step_col
             row += step_row
             t_max_x += t_delta_x
             t_max_y += t_delta_y
         if col < 0 or col >= cols or row < 0 or row >= rows:
-            return True
+            break
         if occupied[row, col]:
-            return False
-    return True
+            return t, face, line_x, line_y
+    return -1.0, FACE_NONE, x1, y1
+
+
+@njit(cache=True, error_model="numpy")
+def segment_clear(occupied, resolution, x0, y0, x1, y1):
+    """Whether the segment from ``(x0, y0)`` to ``(x1, y1)`` [m] crosses no occupied
+    cell, its end cells included (:func:`first_block`)."""
+    return first_block(occupied, resolution, x0, y0, x1, y1)[0] < 0.0
+
+
+BOUNCES = 8  # reflections off obstacles within one step before a mover stops short
+_BACK = 1e-9  # how far inside its free cell a reflected mover is put, in cells
+
+
+@njit(cache=True, error_model="numpy")
+def bounce(occupied, resolution, side, x0, y0, x1, y1, heading):
+    """A mover going in a straight line from free ``(x0, y0)`` to ``(x1, y1)`` [m] that
+    reflects off occupied cells as off the arena walls: at the face it meets, the rest of
+    its step is mirrored (a vertical face flips ``v_x``, ``h -> pi - h``; a horizontal
+    one ``v_y``, ``h -> -h``; a corner both). After ``BOUNCES`` reflections in one step it
+    stops at the last face. It never ends in an occupied cell, and never crosses one, so
+    it stays in the free region it started in. Returns ``(x, y, heading)``.
+    """
+    h = heading
+    for _ in range(BOUNCES):
+        t, face, line_x, line_y = first_block(occupied, resolution, x0, y0, x1, y1)
+        if t < 0.0:
+            return x1, y1, h
+        px = x0 + t * (x1 - x0)
+        py = y0 + t * (y1 - y0)
+        rx = x1 - px
+        ry = y1 - py
+        if face == FACE_X or face == FACE_CORNER:
+            px = line_x - (_BACK * resolution if x1 > x0 else -_BACK * resolution)
+            rx = -rx
+            h = math.pi - h
+        if face == FACE_Y or face == FACE_CORNER:
+            py = line_y - (_BACK * resolution if y1 > y0 else -_BACK * resolution)
+            ry = -ry
+            h = -h
+        x0, y0 = px, py
+        x1 = min(max(px + rx, 0.0), side)
+        y1 = min(max(py + ry, 0.0), side)
+    return x0, y0, h
 
 
 @njit(cache=True, error_model="numpy")

@@ -18,9 +18,9 @@ lower-left corner is the arena's origin (a ROS ``origin`` is recorded, not appli
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
@@ -29,7 +29,6 @@ from scipy.spatial import ConvexHull
 from kinetrack.errors import ConfigError
 
 DEFAULT_CELLS = 512  # cells per side when rectangles give no resolution
-ROS_DEFAULTS = {"occupied_thresh": 0.65, "free_thresh": 0.196, "negate": 0}
 
 
 @dataclass(frozen=True)
@@ -45,7 +44,7 @@ class OccupancyMap:
         rows, cols = self.occupied.shape
         return cols * self.resolution, rows * self.resolution
 
-    @property
+    @functools.cached_property
     def free_area(self) -> float:
         """Free area A_free [m^2]."""
         return float((~self.occupied).sum()) * self.resolution**2
@@ -69,9 +68,14 @@ class OccupancyMap:
         return labels, int(count)
 
     def longest_free_distance(self) -> float:
-        """d_max for a map: the longest straight distance between two points of free
-        cells (over the corners of the free cells, through walls if need be: the scale
-        of the largest possible error, as the diagonal is for an empty arena)."""
+        """d_max for a map (computed once per map): the longest straight distance between
+        two points of free cells (over the corners of the free cells, through walls if
+        need be: the scale of the largest possible error, as the diagonal is for an empty
+        arena)."""
+        return self._longest_free_distance
+
+    @functools.cached_property
+    def _longest_free_distance(self) -> float:
         rows, cols = np.nonzero(~self.occupied)
         if rows.size == 0:
             return 0.0
@@ -118,48 +122,3 @@ def from_rectangles(side: float, rectangles, resolution: float | None = None) ->
         r1 = int(math.ceil(y1 / resolution))
         occupied[r0:r1, c0:c1] = True
     return OccupancyMap(occupied, resolution)
-
-
-def from_image(pixels: np.ndarray, resolution: float, settings: dict | None = None) -> OccupancyMap:
-    """A map from greyscale ``pixels`` (0-255, row 0 at the top) with the ROS thresholds."""
-    values = {**ROS_DEFAULTS, **(settings or {})}
-    grey = np.asarray(pixels, dtype=float)
-    if grey.ndim == 3:
-        grey = grey[..., :3].mean(axis=2)
-    occupancy = grey / 255.0 if values["negate"] else (255.0 - grey) / 255.0
-    free = occupancy < float(values["free_thresh"])
-    return OccupancyMap(np.flipud(~free).copy(), float(resolution))
-
-
-def load_map(path: str | Path, resolution: float | None = None) -> OccupancyMap:
-    """A map file: a ROS ``map_server`` YAML, or a PNG/PGM/NPY with ``resolution``."""
-    import yaml
-    from PIL import Image
-
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"map_file {str(path)!r} does not exist")
-    suffix = path.suffix.lower()
-    if suffix in (".yaml", ".yml"):
-        spec = yaml.safe_load(path.read_text()) or {}
-        for key in ("image", "resolution"):
-            if key not in spec:
-                raise ConfigError(f"map_file {path.name}: {key} is required")
-        origin = spec.get("origin", [0, 0, 0])
-        if len(origin) > 2 and float(origin[2]) != 0.0:
-            raise ConfigError(f"map_file {path.name}: origin yaw must be 0 (got {origin[2]})")
-        image = path.parent / spec["image"]
-        if not image.is_file():
-            raise ConfigError(f"map_file {path.name}: image {str(image)!r} does not exist")
-        pixels = np.asarray(Image.open(image).convert("L"))
-        return from_image(pixels, float(spec["resolution"]), spec)
-    if resolution is None or not resolution > 0:
-        raise ConfigError(f"map_resolution must be > 0 for {path.name} (got {resolution})")
-    if suffix == ".npy":
-        grid = np.load(path, allow_pickle=False)
-        if grid.ndim != 2:
-            raise ConfigError(f"map_file {path.name} must hold a 2-D array (got {grid.ndim}-D)")
-        return OccupancyMap(np.flipud(grid != 0).copy(), float(resolution))
-    if suffix in (".png", ".pgm"):
-        return from_image(np.asarray(Image.open(path).convert("L")), float(resolution))
-    raise ConfigError(f"map_file must be a .yaml, .png, .pgm or .npy file (got {path.name!r})")

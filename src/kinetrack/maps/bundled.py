@@ -7,7 +7,7 @@ import numpy as np
 from scipy import ndimage
 
 from kinetrack.errors import ConfigError, _nearest
-from kinetrack.models.maps import OccupancyMap
+from kinetrack.maps.grid import OccupancyMap
 
 MAP_NAMES = ("open", "cave", "office")
 CAVE_CELLS = 128  # cells per side of a generated cave

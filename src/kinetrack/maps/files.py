@@ -1,0 +1,58 @@
+"""Map files (docs/model.md section 16): a ROS ``map_server`` YAML beside a PGM or PNG,
+or a PNG, PGM or NPY with a resolution."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from kinetrack.errors import ConfigError
+from kinetrack.maps.grid import OccupancyMap
+
+ROS_DEFAULTS = {"occupied_thresh": 0.65, "free_thresh": 0.196, "negate": 0}
+
+
+def from_image(pixels: np.ndarray, resolution: float, settings: dict | None = None) -> OccupancyMap:
+    """A map from greyscale ``pixels`` (0-255, row 0 at the top) with the ROS thresholds."""
+    values = {**ROS_DEFAULTS, **(settings or {})}
+    grey = np.asarray(pixels, dtype=float)
+    if grey.ndim == 3:
+        grey = grey[..., :3].mean(axis=2)
+    occupancy = grey / 255.0 if values["negate"] else (255.0 - grey) / 255.0
+    free = occupancy < float(values["free_thresh"])
+    return OccupancyMap(np.flipud(~free).copy(), float(resolution))
+
+
+def load_map(path: str | Path, resolution: float | None = None) -> OccupancyMap:
+    """A map file: a ROS ``map_server`` YAML, or a PNG/PGM/NPY with ``resolution``."""
+    import yaml
+    from PIL import Image
+
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"map_file {str(path)!r} does not exist")
+    suffix = path.suffix.lower()
+    if suffix in (".yaml", ".yml"):
+        spec = yaml.safe_load(path.read_text()) or {}
+        for key in ("image", "resolution"):
+            if key not in spec:
+                raise ConfigError(f"map_file {path.name}: {key} is required")
+        origin = spec.get("origin", [0, 0, 0])
+        if len(origin) > 2 and float(origin[2]) != 0.0:
+            raise ConfigError(f"map_file {path.name}: origin yaw must be 0 (got {origin[2]})")
+        image = path.parent / spec["image"]
+        if not image.is_file():
+            raise ConfigError(f"map_file {path.name}: image {str(image)!r} does not exist")
+        pixels = np.asarray(Image.open(image).convert("L"))
+        return from_image(pixels, float(spec["resolution"]), spec)
+    if resolution is None or not resolution > 0:
+        raise ConfigError(f"map_resolution must be > 0 for {path.name} (got {resolution})")
+    if suffix == ".npy":
+        grid = np.load(path, allow_pickle=False)
+        if grid.ndim != 2:
+            raise ConfigError(f"map_file {path.name} must hold a 2-D array (got {grid.ndim}-D)")
+        return OccupancyMap(np.flipud(grid != 0).copy(), float(resolution))
+    if suffix in (".png", ".pgm"):
+        return from_image(np.asarray(Image.open(path).convert("L")), float(resolution))
+    raise ConfigError(f"map_file must be a .yaml, .png, .pgm or .npy file (got {path.name!r})")
