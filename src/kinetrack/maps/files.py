@@ -25,16 +25,30 @@ def from_image(pixels: np.ndarray, resolution: float, settings: dict | None = No
 
 
 def load_map(path: str | Path, resolution: float | None = None) -> OccupancyMap:
-    """A map file: a ROS ``map_server`` YAML, or a PNG/PGM/NPY with ``resolution``."""
+    """A map file: a ROS ``map_server`` YAML, or a PNG/PGM/NPY with ``resolution``.
+    A file that cannot be read gives one :class:`ConfigError` naming it."""
+    import yaml
+
+    try:
+        return _load_map(Path(path), resolution)
+    except (OSError, ValueError, yaml.YAMLError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ConfigError(f"map_file {Path(path).name!r} cannot be read ({reason})") from None
+
+
+def _load_map(path: Path, resolution: float | None) -> OccupancyMap:
     import yaml
     from PIL import Image
 
-    path = Path(path)
     if not path.is_file():
-        raise ConfigError(f"map_file {str(path)!r} does not exist")
+        raise ConfigError(f"map_file {str(path)!r} does not exist or is not a file")
     suffix = path.suffix.lower()
     if suffix in (".yaml", ".yml"):
         spec = yaml.safe_load(path.read_text()) or {}
+        if not isinstance(spec, dict):
+            raise ConfigError(f"map_file {path.name} must be a YAML mapping (got {spec!r})")
         for key in ("image", "resolution"):
             if key not in spec:
                 raise ConfigError(f"map_file {path.name}: {key} is required")
@@ -44,8 +58,21 @@ def load_map(path: str | Path, resolution: float | None = None) -> OccupancyMap:
         image = path.parent / spec["image"]
         if not image.is_file():
             raise ConfigError(f"map_file {path.name}: image {str(image)!r} does not exist")
+        cell = spec["resolution"]
+        if isinstance(cell, bool) or not isinstance(cell, (int, float)) or not 0 < cell < 1e9:
+            raise ConfigError(f"map_file {path.name}: resolution must be > 0 (got {cell!r})")
+        for key in ("occupied_thresh", "free_thresh"):
+            value = spec.get(key, ROS_DEFAULTS[key])
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float))
+                or not 0 <= value <= 1
+            ):
+                raise ConfigError(
+                    f"map_file {path.name}: {key} must be between 0 and 1 (got {value!r})"
+                )
         pixels = np.asarray(Image.open(image).convert("L"))
-        return from_image(pixels, float(spec["resolution"]), spec)
+        return from_image(pixels, float(cell), spec)
     if resolution is None or not resolution > 0:
         raise ConfigError(f"map_resolution must be > 0 for {path.name} (got {resolution})")
     if suffix == ".npy":

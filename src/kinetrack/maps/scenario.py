@@ -33,9 +33,16 @@ def file_map(path: str, resolution: float | None) -> OccupancyMap:
 def fill_map_side(data: dict[str, Any]) -> dict[str, Any]:
     """With ``map_file``, the arena is the map's extent: ``arena_side`` is set from it (a
     square map is required; an ``arena_side`` given as well must agree)."""
-    if data.get("map_file") is None:
-        return data
-    grid = file_map(str(data["map_file"]), data.get("map_resolution"))
+    path, resolution = data.get("map_file"), data.get("map_resolution")
+    if not isinstance(path, str) or not path:
+        return data  # absent, or not text: the field's own check reports it
+    if resolution is not None and (
+        isinstance(resolution, bool)
+        or not isinstance(resolution, (int, float))
+        or not 0 < resolution < float("inf")
+    ):
+        return data  # map_resolution's own check reports it
+    grid = file_map(path, resolution)
     width, height = grid.extent
     if abs(width - height) > 1e-9 * max(width, height):
         raise ValueError(f"map_file must hold a square map (got {width:g} x {height:g} m)")
