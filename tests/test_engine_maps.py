@@ -35,7 +35,7 @@ rectangles = st.lists(
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(rectangles, st.integers(0, 2**31), st.sampled_from(["crw", "billiard"]))
+@given(rectangles, st.integers(0, 2**31), st.sampled_from(["crw", "billiard", "waypoint"]))
 def test_movers_never_enter_an_obstacle(boxes, seed, target_motion):
     obstacles = [[x, y, min(x + w, 100.0), min(y + h, 100.0)] for x, y, w, h in boxes]
     try:
@@ -106,8 +106,11 @@ def test_coverage_and_d_max_on_a_map():
             "robot_motion must be 'crw' with a map",
         ),
         (
-            {"map_name": "cave", "target_motion": "waypoint"},
-            "target_motion must be 'crw', 'billiard'",
+            {
+                "map_name": "cave",
+                "groups": [{"name": "a", "count": 3, "robot_motion": "rendezvous"}],
+            },
+            "robot_motion must be 'crw' with a map",
         ),
         ({"map_name": "caev"}, "map_name"),
         ({"map_file": "no/such/map.yaml"}, "does not exist"),

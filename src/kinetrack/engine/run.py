@@ -89,7 +89,10 @@ def target_trajectories(scenario: Scenario, streams: RunStreams) -> Targets:
         heading = rng.uniform(0.0, 2.0 * math.pi)
         turns = rng.standard_normal(scenario.n_steps)
         if scenario.target_motion == "waypoint":
-            waypoints = rng.uniform(0.0, side, (scenario.n_steps + 1, 2))
+            count = scenario.n_steps + 1
+            waypoints = (
+                rng.uniform(0.0, side, (count, 2)) if grid is None else grid.sample_free(rng, count)
+            )
         else:
             waypoints = np.zeros((0, 2))
         paths.append(

@@ -14,7 +14,7 @@ from kinetrack.maps.grid import OccupancyMap, from_rectangles
 MAP_FIELDS = ("obstacles", "map_name", "map_file")
 MAP_KEYS = (*MAP_FIELDS, "map_seed", "map_resolution", "line_of_sight")
 """Every scenario field of the map (config files only; recorded only with a map)."""
-MAP_MOTIONS = {"robot_motion": ("crw",), "target_motion": ("crw", "billiard")}
+MAP_MOTIONS = {"robot_motion": ("crw",), "target_motion": ("crw", "billiard", "waypoint")}
 """Motions that know about obstacles so far; the others are refused with a map."""
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 from kinetrack.config import ROBOT_MOTIONS, TARGET_MOTIONS
-from kinetrack.models.sight import bounce
+from kinetrack.models.sight import bounce, segment_clear
 
 TARGET_CRW, TARGET_BILLIARD, TARGET_WAYPOINT = (
     TARGET_MOTIONS.index(m) for m in ("crw", "billiard", "waypoint")
@@ -75,6 +75,17 @@ def crw_step(pos, heading, turn_noise_row, speed, turn_noise, dt, side):
         pos[i, 0] = x
         pos[i, 1] = y
         heading[i] = h
+
+
+@njit(cache=True, error_model="numpy")
+def next_visible(waypoints, first, x, y, occupied, resolution):
+    """Index of the first candidate waypoint from ``first`` on that is in clear sight of
+    ``(x, y)`` on the map (so that the straight way there crosses no wall and stays in the
+    mover's region), or -1 when none is."""
+    for index in range(first, waypoints.shape[0]):
+        if segment_clear(occupied, resolution, x, y, waypoints[index, 0], waypoints[index, 1]):
+            return index
+    return -1
 
 
 @njit(cache=True, error_model="numpy")
@@ -194,8 +205,9 @@ def target_path(
     start : (2,) initial position [m]; heading0 : initial heading [rad]
     turn_noise_draws : (steps,) standard normals (crw only)
     waypoints : (steps + 1, 2) candidate waypoints [m] (waypoint only; else (0, 2))
-    occupied, resolution : the map's grid, (0, 0) without one (crw and billiard targets
-        then reflect off obstacles as robots do)
+    occupied, resolution : the map's grid, (0, 0) without one: crw and billiard targets
+        then reflect off obstacles as robots do, and a waypoint target skips candidates
+        it cannot see (waiting where it is if none is left)
 
     Returns
     -------
@@ -206,24 +218,35 @@ def target_path(
     vel = np.empty((steps + 1, 2))
     x, y, h = start[0], start[1], heading0
     pos[0, 0], pos[0, 1] = x, y
+    on_map = occupied.shape[0] > 0
     goal = 0
     if kind == TARGET_WAYPOINT:
-        h = math.atan2(waypoints[0, 1] - y, waypoints[0, 0] - x)
+        if on_map:
+            goal = next_visible(waypoints, 0, x, y, occupied, resolution)
+        if goal >= 0:
+            h = math.atan2(waypoints[goal, 1] - y, waypoints[goal, 0] - x)
     vel[0, 0], vel[0, 1] = speed * math.cos(h), speed * math.sin(h)
     kick = turn_noise * math.sqrt(dt)
     step = speed * dt
     for k in range(1, steps + 1):
+        moving = True
         if kind == TARGET_WAYPOINT:
-            gx, gy = waypoints[goal, 0], waypoints[goal, 1]
-            dist = math.hypot(gx - x, gy - y)
-            if dist <= step:
-                x, y = gx, gy
-                goal += 1
-                h = math.atan2(waypoints[goal, 1] - y, waypoints[goal, 0] - x)
+            if goal < 0:  # no candidate left in sight: the target waits
+                moving = False
             else:
-                h = math.atan2(gy - y, gx - x)
-                x += step * math.cos(h)
-                y += step * math.sin(h)
+                gx, gy = waypoints[goal, 0], waypoints[goal, 1]
+                dist = math.hypot(gx - x, gy - y)
+                if dist <= step:
+                    x, y = gx, gy
+                    goal += 1
+                    if on_map:
+                        goal = next_visible(waypoints, goal, x, y, occupied, resolution)
+                    if goal >= 0:
+                        h = math.atan2(waypoints[goal, 1] - y, waypoints[goal, 0] - x)
+                else:
+                    h = math.atan2(gy - y, gx - x)
+                    x += step * math.cos(h)
+                    y += step * math.sin(h)
         else:
             if kind == TARGET_CRW:
                 h += kick * turn_noise_draws[k - 1]
@@ -231,8 +254,11 @@ def target_path(
             x += step * math.cos(h)
             y += step * math.sin(h)
             x, y, h = reflect_heading(x, y, h, side)
-            if occupied.shape[0] > 0:
+            if on_map:
                 x, y, h = bounce(occupied, resolution, side, x0, y0, x, y, h)
         pos[k, 0], pos[k, 1] = x, y
-        vel[k, 0], vel[k, 1] = speed * math.cos(h), speed * math.sin(h)
+        if moving:
+            vel[k, 0], vel[k, 1] = speed * math.cos(h), speed * math.sin(h)
+        else:
+            vel[k, 0], vel[k, 1] = 0.0, 0.0
     return pos, vel
