@@ -160,6 +160,7 @@ EXTENDED_FIGURES = (
     "contact_gaps",
     "gamma_paths",
     "readings",
+    "obstacles",
 )
 EXTENDED_TABLES = (
     "heterogeneous_bands",
@@ -171,6 +172,8 @@ EXTENDED_TABLES = (
     "contact_times",
     "gamma_paths",
     "readings",
+    "obstacles_bands",
+    "line_of_sight_cost",
 )
 
 
@@ -192,7 +195,8 @@ def test_extended_report_has_every_section_file_and_number(extended_report):
         assert len(pd.read_csv(extended_report / "tables" / f"{name}.csv")) > 0
         assert (extended_report / "tables" / f"{name}.md").read_text().startswith("|")
     md = (extended_report / "report.md").read_text()
-    for title in ("Mixed teams", "Several targets", "Lossy links", "Rendezvous", "Contacts"):
+    titles = ("Mixed teams", "Several targets", "Lossy links", "Rendezvous", "Contacts", "Caves")
+    for title in titles:
         assert f"## {title}" in md
     assert "## The paper's conclusions under other model readings" in md
     assert "## Access limit" in md  # the paper's sections stay
@@ -206,6 +210,9 @@ def test_extended_report_has_every_section_file_and_number(extended_report):
     assert (perfect["rate_measured"] == perfect["rate_geometric"]).all()
     stores = {p.name for p in (extended_report / "store").iterdir()}
     assert "factorial-lawnmower-flood-quick" in stores and "contacts-quick" in stores
+    sight = pd.read_csv(extended_report / "tables" / "line_of_sight_cost.csv")
+    assert (sight.loc[sight["map_name"] == "open", "difference"] == 0).all()  # no walls
+    assert (sight.loc[sight["map_name"] != "open", "difference"] >= -0.05).all()
 
 
 def test_analyze_finds_contact_logs(extended_report, tmp_path):

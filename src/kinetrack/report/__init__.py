@@ -27,6 +27,7 @@ from kinetrack.report.extended import (
     readings_section,
     rendezvous_section,
 )
+from kinetrack.report.maps import obstacles_section
 from kinetrack.report.render import Report, Section, write_documents
 from kinetrack.report.sections import (
     SUMMARY_COLUMNS,
@@ -40,7 +41,14 @@ from kinetrack.report.sections import (
 
 MARKER = ".kinetrack-report"
 PAPER_STUDIES = ("factorial", "factorial-lawnmower", "geometry", "base-sweeps", "coverage-sweep")
-EXTENDED_STUDIES = ("heterogeneous", "multi-target", "link-loss", "rendezvous", "contacts")
+EXTENDED_STUDIES = (
+    "heterogeneous",
+    "multi-target",
+    "link-loss",
+    "rendezvous",
+    "contacts",
+    "obstacles",
+)
 READING_NAMES = ("briefed", "uniform", "flood")  # besides the paper's own, "uninformed"
 
 
@@ -157,6 +165,11 @@ def _extended_sections(report, tables, contacts, opts, mark) -> None:
         _guarded(
             report, "Contacts", mark("contacts"), contacts_section,
             tables["contacts"], contacts["contacts"], mark("contacts"),
+        )  # fmt: skip
+    if "obstacles" in tables:
+        _guarded(
+            report, "Caves and buildings", mark("obstacles"), obstacles_section,
+            tables["obstacles"], opts, tables.get("factorial"), mark("obstacles"),
         )  # fmt: skip
     if "factorial" in tables and any(f"factorial-{r}" in tables for r in READING_NAMES):
         lineage_section(report, tables["factorial"], mark("factorial"))

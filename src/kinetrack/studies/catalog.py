@@ -10,7 +10,7 @@ from kinetrack.config import ConfigError, _nearest
 from kinetrack.studies.spec import Study, load_study, make_study
 
 PAPER = ("base-sweeps", "coverage-sweep", "factorial", "factorial-lawnmower", "geometry")
-EXTENDED = ("heterogeneous", "multi-target", "link-loss", "rendezvous", "contacts")
+EXTENDED = ("heterogeneous", "multi-target", "link-loss", "rendezvous", "contacts", "obstacles")
 """Studies beyond the paper (docs/model.md section 14), run by ``reproduce --extended``."""
 BUNDLED = PAPER + EXTENDED
 
