@@ -49,8 +49,9 @@ def reproduce(
     """Run (or reuse) every study the paper needs under ``out/store`` and build the report.
 
     ``extended`` adds the studies beyond the paper (``heterogeneous``, ``multi-target``,
-    ``link-loss``, ``rendezvous``, ``contacts``, ``obstacles``) and the factorial and its lawnmower twin
-    under the ``briefed``, ``uniform`` and ``flood`` readings, with a section each.
+    ``link-loss``, ``rendezvous``, ``contacts``, ``obstacles``) and the factorial and its
+    lawnmower twin under the ``briefed``, ``uniform`` and ``flood`` readings, with a
+    section each.
     Every check (options, executor, scheduler, the report directory, memory) is made
     before the first study starts.
     """

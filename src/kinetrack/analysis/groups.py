@@ -4,9 +4,11 @@ Lambda = sum_i pi r_c,i^2 / A still organise the access transition?"""
 from __future__ import annotations
 
 import json
+import warnings
 
 import numpy as np
 import pandas as pd
+from scipy.optimize import OptimizeWarning
 
 from kinetrack.analysis.access import _fit
 
@@ -54,31 +56,10 @@ def split_access_bands(
     rng = np.random.default_rng(seed)
     tail = (1 - level) / 2
     rows = []
-    for value, part in runs.groupby(split, sort=True):
-        means = part.groupby("condition")[["coverage", "error"]].mean()
-        x = np.log10(means["coverage"].to_numpy(float))
-        errors = [g["error"].to_numpy(float) for _, g in part.groupby("condition")]
-        full = _fit(x, means["error"].to_numpy(float))
-        mids = []
-        for _ in range(n_boot):
-            y = np.array([e[rng.integers(0, len(e), len(e))].mean() for e in errors])
-            try:
-                mids.append(_fit(x, y, start=full)[3])
-            except RuntimeError:  # a resample that does not converge
-                continue
-        low, high = 10 ** np.quantile(mids, [tail, 1 - tail]) if mids else (np.nan, np.nan)
-        slope, mid = full[2], full[3]
-        rows.append(
-            {
-                split: value,
-                "midpoint": 10**mid,
-                "interval_low": float(low),
-                "interval_high": float(high),
-                "band_low": 10 ** (mid + np.log(1 / 3) / slope),
-                "band_high": 10 ** (mid + np.log(3) / slope),
-                "conditions": len(means),
-            }
-        )
+    with warnings.catch_warnings():  # few levels: curve_fit's covariance is not used here
+        warnings.simplefilter("ignore", OptimizeWarning)
+        for value, part in runs.groupby(split, sort=True):
+            rows.append(_split_band(part, split, value, n_boot, tail, rng))
     table = pd.DataFrame(rows)
     if reference is not None:
         low, high = reference
@@ -87,3 +68,29 @@ def split_access_bands(
         )
         table["midpoint_ratio"] = table["midpoint"] / np.sqrt(low * high)
     return table
+
+
+def _split_band(part, split, value, n_boot, tail, rng) -> dict:
+    """One split's logistic fit and its replicate-bootstrap interval."""
+    means = part.groupby("condition")[["coverage", "error"]].mean()
+    x = np.log10(means["coverage"].to_numpy(float))
+    errors = [g["error"].to_numpy(float) for _, g in part.groupby("condition")]
+    full = _fit(x, means["error"].to_numpy(float))
+    mids = []
+    for _ in range(n_boot):
+        y = np.array([e[rng.integers(0, len(e), len(e))].mean() for e in errors])
+        try:
+            mids.append(_fit(x, y, start=full)[3])
+        except RuntimeError:  # a resample that does not converge
+            continue
+    low, high = 10 ** np.quantile(mids, [tail, 1 - tail]) if mids else (np.nan, np.nan)
+    slope, mid = full[2], full[3]
+    return {
+        split: value,
+        "midpoint": 10**mid,
+        "interval_low": float(low),
+        "interval_high": float(high),
+        "band_low": 10 ** (mid + np.log(1 / 3) / slope),
+        "band_high": 10 ** (mid + np.log(3) / slope),
+        "conditions": len(means),
+    }
