@@ -62,11 +62,21 @@ class AccessBand:
         return pd.DataFrame(rows, columns=["quantity", "value", "lower", "upper"])
 
 
-def _fit(x: np.ndarray, y: np.ndarray, start=None) -> np.ndarray:
+def logistic_jacobian(x, low, high, slope, mid):
+    """Derivatives of :func:`logistic_drop` in its four parameters, (len(x), 4)."""
+    s = 1.0 / (1.0 + np.exp(slope * (x - mid)))
+    ds = (high - low) * s * (1.0 - s)
+    return np.column_stack([1.0 - s, s, -ds * (x - mid), ds * slope])
+
+
+def _fit(x: np.ndarray, y: np.ndarray, start=None, exact: bool = False) -> np.ndarray:
+    """Least-squares logistic; ``exact`` uses the analytic Jacobian (about twice as
+    fast; the paper's access band keeps the finite differences it was published with)."""
     if start is None:
         start = [float(np.min(y)), float(np.max(y)), 5.0, float(np.median(x))]
     bounds = ([-1.0, -1.0, 1e-3, x.min() - 2.0], [2.0, 2.0, 1e3, x.max() + 2.0])
-    params, _ = curve_fit(logistic_drop, x, y, p0=start, bounds=bounds, maxfev=20000)
+    jac = logistic_jacobian if exact else None
+    params, _ = curve_fit(logistic_drop, x, y, p0=start, bounds=bounds, maxfev=20000, jac=jac)
     return params
 
 
@@ -79,6 +89,7 @@ def access_band(
     coverage: str = "coverage",
     error: str = "error",
     midpoint_quantile: float = 0.5,
+    exact: bool = False,
 ) -> AccessBand:
     """Fit the access transition to condition means (columns ``coverage``, ``error``).
 
@@ -89,6 +100,7 @@ def access_band(
     midpoint_quantile : completion fraction reported as the midpoint (0.5: inflection)
     level : confidence level of the bootstrap interval of the midpoint
     n_boot : bootstrap resamples of conditions
+    exact : fit with the analytic Jacobian (faster; the paper's band keeps the default)
     """
     q0, q1 = quantiles
     if not 0 < q0 < q1 < 1:
@@ -98,7 +110,7 @@ def access_band(
     shift = math.log(midpoint_quantile / (1 - midpoint_quantile))
     x = np.log10(means[coverage].to_numpy(float))
     y = means[error].to_numpy(float)
-    low, high, slope, mid = _fit(x, y)
+    low, high, slope, mid = _fit(x, y, exact=exact)
 
     def completed(q: float) -> float:  # x where the drop is q complete
         return 10 ** (mid + math.log(q / (1 - q)) / slope)
@@ -108,7 +120,7 @@ def access_band(
     for _ in range(n_boot):
         pick = rng.integers(0, len(x), len(x))
         try:
-            boot = _fit(x[pick], y[pick])
+            boot = _fit(x[pick], y[pick], exact=exact)
             mids.append(boot[3] + shift / boot[2])
         except RuntimeError:  # a degenerate resample that does not converge
             continue

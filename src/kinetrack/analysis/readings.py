@@ -17,6 +17,8 @@ from kinetrack.analysis.predictive import cross_validation, held_out_levels
 from kinetrack.analysis.staleness import staleness_families, subset_kind
 from kinetrack.analysis.tables import condition_means
 
+STALENESS_RESAMPLES = 20  # the staleness fits' bootstrap, whose interval no conclusion uses
+
 
 def _ordering(scores: dict[str, float]) -> str:
     """Feature sets from worst to best R^2, e.g. ``X < Lambda < Lambda, X``."""
@@ -54,7 +56,7 @@ def conclusions(
         ours = _ordering(summary.to_dict())
         theirs = _ordering({k: v[2] for k, v in published.items()})
         rows.append((label, theirs, ours, ours == theirs))
-    band = access_band(means, n_boot=n_boot, seed=seed)
+    band = access_band(means, n_boot=n_boot, seed=seed, exact=True)
     low, high = paper.ACCESS_BAND["lower"], paper.ACCESS_BAND["upper"]
     rows.append(
         (
@@ -64,8 +66,8 @@ def conclusions(
             bool(low <= band.midpoint <= high),
         )
     )
-    fits = staleness_families(
-        factorial, coverage_threshold=coverage_threshold, n_boot=n_boot, seed=seed
+    fits = staleness_families(  # only the best family is read: its gain's interval is not
+        factorial, coverage_threshold=coverage_threshold, n_boot=STALENESS_RESAMPLES, seed=seed
     )
     for _, gain in fits.gains.iterrows():
         kind = subset_kind(gain["subset"])

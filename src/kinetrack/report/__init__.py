@@ -15,7 +15,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from kinetrack.analysis.access import access_band
 from kinetrack.analysis.staleness import check_connected_threshold
+from kinetrack.analysis.tables import condition_means
 from kinetrack.config import ConfigError
 from kinetrack.outputs import claim_directory
 from kinetrack.report.extended import (
@@ -141,10 +143,14 @@ def _guarded(report: Report, title: str, partial: str | None, section, *args) ->
 
 def _extended_sections(report, tables, contacts, opts, mark) -> None:
     """The sections of the studies beyond the paper that ``tables`` holds."""
+    reference = None  # the empty-arena, homogeneous access band, fitted once
+    if "factorial" in tables and ("heterogeneous" in tables or "obstacles" in tables):
+        means = condition_means(tables["factorial"])
+        reference = access_band(means, n_boot=opts.n_boot, seed=opts.seed, exact=True).interval
     if "heterogeneous" in tables:
         _guarded(
             report, "Mixed teams", mark("heterogeneous"), heterogeneous_section,
-            tables["heterogeneous"], opts, tables.get("factorial"), mark("heterogeneous"),
+            tables["heterogeneous"], opts, reference, mark("heterogeneous"),
         )  # fmt: skip
     if "multi-target" in tables:
         _guarded(
@@ -169,7 +175,7 @@ def _extended_sections(report, tables, contacts, opts, mark) -> None:
     if "obstacles" in tables:
         _guarded(
             report, "Caves and buildings", mark("obstacles"), obstacles_section,
-            tables["obstacles"], opts, tables.get("factorial"), mark("obstacles"),
+            tables["obstacles"], opts, reference, mark("obstacles"),
         )  # fmt: skip
     if "factorial" in tables and any(f"factorial-{r}" in tables for r in READING_NAMES):
         lineage_section(report, tables["factorial"], mark("factorial"))

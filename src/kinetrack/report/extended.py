@@ -7,7 +7,6 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import pandas as pd
 
-from kinetrack.analysis.access import access_band
 from kinetrack.analysis.contacts import contact_rate_check, gap_survival
 from kinetrack.analysis.groups import group_counts, split_access_bands
 from kinetrack.analysis.lineage import gamma_agreement
@@ -31,27 +30,29 @@ def _add(report: Report, section: Section, name: str, caption: str, table: pd.Da
     section.tables.append((caption, table))
 
 
+SPLIT_RESAMPLES = 200
+"""Bootstrap resamples of each split's access band (at most: ``n_boot`` if smaller).
+A split is a small fixed design, and each resample is a fit."""
+
+
 def heterogeneous_section(
     report: Report,
     runs: pd.DataFrame,
     opts: AnalysisOptions,
-    factorial: pd.DataFrame | None = None,
+    reference: tuple[float, float] | None = None,
     partial: str | None = None,
 ) -> None:
-    """Mixed teams: the access band fitted per split, against the homogeneous band."""
+    """Mixed teams: the access band fitted per split, against the homogeneous band
+    (``reference``: the factorial's 95% interval of the inflection)."""
     section = Section("Mixed teams: does generalised coverage organise access?", partial=partial)
     counted = group_counts(runs)
     means = condition_means(counted)
     means["relays"] = means["condition"].map(counted.groupby("condition")["count_relays"].first())
-    reference = None
-    if factorial is not None:
-        band = access_band(condition_means(factorial), n_boot=opts.n_boot, seed=opts.seed)
-        reference = band.interval
     bands = split_access_bands(
         counted.rename(columns={"count_relays": "relays"}),
         "relays",
         reference,
-        n_boot=opts.n_boot,
+        n_boot=min(opts.n_boot, SPLIT_RESAMPLES),
         seed=opts.seed,
     )
     _add(report, section, "heterogeneous_bands", "Access band per split (relays of 20)", bands)

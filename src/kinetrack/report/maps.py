@@ -7,12 +7,12 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import pandas as pd
 
-from kinetrack.analysis.access import access_band
 from kinetrack.analysis.groups import split_access_bands
 from kinetrack.analysis.paired import paired_effect
 from kinetrack.analysis.tables import condition_means
 from kinetrack.plots import ERROR
 from kinetrack.plots.extended import lines_by, paired_effects
+from kinetrack.report.extended import SPLIT_RESAMPLES
 from kinetrack.report.render import Report, Section, save_figure, save_table
 from kinetrack.report.sections import AnalysisOptions
 
@@ -29,16 +29,15 @@ def obstacles_section(
     report: Report,
     runs: pd.DataFrame,
     opts: AnalysisOptions,
-    factorial: pd.DataFrame | None = None,
+    reference: tuple[float, float] | None = None,
     partial: str | None = None,
 ) -> None:
-    """Access band per map and sight setting; the paired cost of line of sight."""
+    """Access band per map and sight setting (beside ``reference``, the empty-arena
+    factorial's interval); the paired cost of line of sight."""
     section = Section("Caves and buildings: free-area coverage and line of sight", partial=partial)
     labelled = map_labels(runs)
-    reference = None
-    if factorial is not None:
-        reference = access_band(condition_means(factorial), n_boot=opts.n_boot).interval
-    bands = split_access_bands(labelled, "layout", reference, n_boot=opts.n_boot, seed=opts.seed)
+    resamples = min(opts.n_boot, SPLIT_RESAMPLES)
+    bands = split_access_bands(labelled, "layout", reference, n_boot=resamples, seed=opts.seed)
     save_table(report, section, "obstacles_bands", bands)
     section.tables.append(("Access band per map and sight setting", bands))
     effects = paired_effect(
