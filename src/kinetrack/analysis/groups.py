@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import OptimizeWarning
 
-from kinetrack.analysis.access import _fit
+from kinetrack.analysis.access import _fit, refit
 
 
 def group_counts(runs: pd.DataFrame) -> pd.DataFrame:
@@ -80,7 +80,7 @@ def _split_band(part, split, value, n_boot, tail, rng) -> dict:
     for _ in range(n_boot):
         y = np.array([e[rng.integers(0, len(e), len(e))].mean() for e in errors])
         try:
-            mids.append(_fit(x, y, start=full)[3])
+            mids.append(refit(x, y, full)[3])
         except RuntimeError:  # a resample that does not converge
             continue
     low, high = 10 ** np.quantile(mids, [tail, 1 - tail]) if mids else (np.nan, np.nan)
