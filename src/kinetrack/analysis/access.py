@@ -74,9 +74,10 @@ def refit(x: np.ndarray, y: np.ndarray, start) -> np.ndarray:
     with the analytic Jacobian, ten times faster than the bounded fit and the same to
     about 1e-6; when it leaves the bounds of :func:`_fit`, that fit instead."""
     try:
-        params, _ = curve_fit(
-            logistic_drop, x, y, p0=start, jac=logistic_jacobian, method="lm", maxfev=2000
-        )
+        with np.errstate(over="ignore"):  # a trial step may try a huge slope: exp -> inf
+            params, _ = curve_fit(
+                logistic_drop, x, y, p0=start, jac=logistic_jacobian, method="lm", maxfev=2000
+            )
         low, high, slope, mid = params
         inside = -1 <= low <= 2 and -1 <= high <= 2 and 1e-3 <= slope <= 1e3
         if inside and x.min() - 2 <= mid <= x.max() + 2:
