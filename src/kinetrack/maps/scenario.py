@@ -59,7 +59,7 @@ def check_map_fields(scenario) -> None:
     given = [name for name in MAP_FIELDS if getattr(scenario, name) is not None]
     if len(given) > 1:
         raise ValueError(f"give one of obstacles, map_name, map_file (got {', '.join(given)})")
-    if scenario_map(scenario) is None:
+    if scenario.occupancy is None:  # built once: the scenario caches it
         return
     motions = {"robot_motion": {g.robot_motion for g in scenario.team_groups}}
     motions["target_motion"] = {scenario.target_motion}
