@@ -96,6 +96,26 @@ def test_line_of_sight_is_symmetric_and_sees_free_space(map_seed, a, b, c, d):
     assert segment_clear(np.zeros_like(occupied), 1.0, *start, *end)
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(0.05, 0.5))
+def test_clearance_never_hides_a_wall(map_seed, fill):
+    """Every segment shorter than its start cell's clearance is clear, by the traversal
+    and by dense sampling; the clearance is zero on occupied cells."""
+    rng = np.random.default_rng(map_seed)
+    grid = OccupancyMap(rng.random((32, 32)) < fill, float(rng.uniform(0.3, 2.0)))
+    clearance = grid.clearance
+    assert (clearance[grid.occupied] == 0).all()
+    starts = rng.uniform(0, 32 * grid.resolution, (300, 2))
+    row, col = grid.cell_of(starts[:, 0], starts[:, 1])
+    radius = clearance[row, col] * np.sqrt(rng.random(300))
+    angle = rng.uniform(0, 2 * math.pi, 300)
+    ends = starts + radius[:, None] * np.column_stack([np.cos(angle), np.sin(angle)])
+    keep = radius > 0
+    assert segments_clear(grid.occupied, grid.resolution, starts[keep], ends[keep]).all()
+    for start, end in zip(starts[keep][:40], ends[keep][:40], strict=True):
+        assert dense_clear(grid.occupied, grid.resolution, start, end)[0]
+
+
 def test_line_of_sight_by_hand():
     occupied = np.zeros((10, 10), dtype=bool)
     occupied[:, 5] = True  # a wall x in [5, 6]

@@ -189,6 +189,7 @@ def _advance(
     changed = work.changed
     gains = work.gains
     occupied = work.occupied
+    clearance = work.clearance
     sight = on_map and settings.line_of_sight  # constant False off the map kernel
     map_resolution = settings.map_resolution
     contact_robots = contacts.robots
@@ -219,7 +220,7 @@ def _advance(
         if motion == ROBOT_CRW and on_map:
             crw_step_map(
                 pos, heading, turns[row], speed, settings.turn_noise, settings.dt, settings.side,
-                occupied, map_resolution,
+                occupied, clearance, map_resolution,
             )  # fmt: skip
         elif motion == ROBOT_CRW:
             crw_step(
@@ -264,7 +265,7 @@ def _advance(
                     link_key, prev_pos, robot_id, stamp, cell_start, cell_robots, sorted_pos,
                     sorted_cell, sorted_comm, source, best, parent, contact_robots,
                     contact_start, contact_end, contact_open, contact_sizes, in_window, False,
-                    sight, occupied, map_resolution,
+                    sight, occupied, clearance, map_resolution,
                 )  # fmt: skip
             else:
                 pairs, onsets = visit_pairs_lean(

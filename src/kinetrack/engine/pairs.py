@@ -14,7 +14,7 @@ from __future__ import annotations
 from numba import njit
 
 from kinetrack.models.exchange import FLOOD, PAIRWISE, link_draw
-from kinetrack.models.sight import segment_clear
+from kinetrack.models.sight import segment_clear, surely_clear
 
 STATUS_OK = 0
 STATUS_ESCAPED = 1  # a robot ended a step outside the arena (reflection failed)
@@ -102,6 +102,15 @@ def offer_ranked(receiver, best, source, source_rank, giver, giver_rank, giver_s
     return best, source
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def would_change(receiver, best, source, source_rank, giver_rank, giver_stamp):
+    """Whether :func:`offer_ranked` of the giver's estimate would change the receiver's
+    choice (the same conditions, without making the offer)."""
+    return giver_stamp > best or (
+        giver_stamp == best and source != receiver and giver_rank < source_rank
+    )
+
+
 @njit(cache=True, error_model="numpy")
 def visit_pairs_lean(
     prev_pos, comm_radius, cells_per_side, cell_start, cell_robots, sorted_pos, sorted_cell,
@@ -165,7 +174,7 @@ def visit_pairs(
     step, cells_per_side, protocol, uniform, rc, link_success, link_key, prev_pos, robot_id,
     stamp, cell_start, cell_robots, sorted_pos, sorted_cell, sorted_comm, source, best,
     parent, contact_robots, contact_start, contact_end, contact_open, contact_sizes,
-    count_onsets, initial, sight, occupied, map_resolution,
+    count_onsets, initial, sight, occupied, clearance, map_resolution,
 ):  # fmt: skip
     """Visit every pair within range once; log, act for the protocol, count.
 
@@ -176,7 +185,10 @@ def visit_pairs(
     between them), exchanges: ``pairwise`` offers each robot its neighbour's estimates,
     ``flood`` joins their components in ``parent``. A pair that was out of range at the
     previous step is an onset; with a contact log it opens a contact (``initial``: every
-    pair opens one at step 0); both stay geometric, with or without sight. Returns
+    pair opens one at step 0); both stay geometric, with or without sight. The line is
+    traced only for a pair whose exchange would change something (:func:`would_change`;
+    components not yet joined under ``flood``) and that ``clearance`` does not already
+    show clear: the same outcome, for a fraction of the traversals. Returns
     ``(pairs, onsets, status)``. The paper's model (one target, one radius, no link loss,
     no log) takes :func:`visit_pairs_lean` instead. The settings
     come as scalars (``rc`` the largest radius; ``uniform`` when all are equal): a call
@@ -242,10 +254,31 @@ def visit_pairs(
                     draw = link_draw(link_key, step, robot_id[i], robot_id[j])
                     if not draw < link_success:
                         continue
-                if sight and not segment_clear(
-                    occupied, map_resolution, xa, ya, sorted_pos[b, 0], sorted_pos[b, 1]
-                ):
-                    continue  # a wall between them: in contact, but no exchange
+                if sight:
+                    if protocol == PAIRWISE:
+                        useful = False
+                        for t in range(n_targets):
+                            if would_change(
+                                i, best[t, i], source[t, i], robot_id[source[t, i]],
+                                robot_id[j], stamp[t, j],
+                            ) or would_change(
+                                j, best[t, j], source[t, j], robot_id[source[t, j]],
+                                robot_id[i], stamp[t, i],
+                            ):  # fmt: skip
+                                useful = True
+                                break
+                    else:
+                        useful = protocol == FLOOD and _find(parent, i) != _find(parent, j)
+                    if not useful:
+                        continue  # nothing to pass on, whether they see each other or not
+                    xb = sorted_pos[b, 0]
+                    yb = sorted_pos[b, 1]
+                    if not (
+                        surely_clear(clearance, map_resolution, xa, ya, xb, yb)
+                        or surely_clear(clearance, map_resolution, xb, yb, xa, ya)
+                        or segment_clear(occupied, map_resolution, xa, ya, xb, yb)
+                    ):
+                        continue  # a wall between them: in contact, but no exchange
                 if protocol == PAIRWISE:
                     id_i = robot_id[i]
                     id_j = robot_id[j]

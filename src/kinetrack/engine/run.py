@@ -234,7 +234,8 @@ class Run:
             st.link_success, st.link_key, team.prev_pos, team.robot_id, self.estimates.stamp,
             work.cell_start, work.cell_robots, work.sorted_pos, work.sorted_cell,
             work.sorted_comm, work.source, work.best, work.parent, log.robots, log.start,
-            log.end, log.open, log.sizes, False, True, False, self.work.occupied, 1.0,
+            log.end, log.open, log.sizes, False, True, False, work.occupied, work.clearance,
+            1.0,
         )  # fmt: skip
         self._check(status, 0, 0)
 

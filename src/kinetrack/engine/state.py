@@ -146,7 +146,9 @@ class Workspace(NamedTuple):
     (N, 2), ``sorted_cell`` (N,), ``sorted_comm`` (N,) r_c in cell order; exchange:
     ``source``/``best`` (K, N), ``parent``/``group_stamp``/``group_robot`` (N,),
     ``gathered`` (N K, 4), ``gathered_stamp``/``changed`` (N K, 2), ``gains`` (K,);
-    ``occupied`` (rows, cols) the map's grid, (0, 0) without one (it never changes)."""
+    ``occupied`` (rows, cols) the map's grid and ``clearance`` (rows, cols) its cells'
+    clearance [m] (:attr:`kinetrack.maps.OccupancyMap.clearance`), (0, 0) without a map
+    (they never change)."""
 
     cell_start: np.ndarray
     cell_robots: np.ndarray
@@ -163,6 +165,7 @@ class Workspace(NamedTuple):
     changed: np.ndarray
     gains: np.ndarray
     occupied: np.ndarray
+    clearance: np.ndarray
 
 
 class ContactLog(NamedTuple):
@@ -310,6 +313,11 @@ def workspace(scenario: Scenario, n_targets: int, cells_per_side: int) -> Worksp
             np.zeros((0, 0), dtype=np.bool_)
             if scenario.occupancy is None
             else np.ascontiguousarray(scenario.occupancy.occupied)
+        ),
+        clearance=(
+            np.zeros((0, 0))
+            if scenario.occupancy is None
+            else np.ascontiguousarray(scenario.occupancy.clearance)
         ),
     )
 

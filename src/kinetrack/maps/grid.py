@@ -49,6 +49,18 @@ class OccupancyMap:
         """Free area A_free [m^2]."""
         return float((~self.occupied).sum()) * self.resolution**2
 
+    @functools.cached_property
+    def clearance(self) -> np.ndarray:
+        """A radius [m] per cell, (rows, cols): from any point of a free cell, every point
+        closer than it lies in free cells (0 on occupied cells). Conservative: the centre
+        distance to the nearest occupied cell, less 1.5 cells (two points of two cells
+        are at least their centres' distance less sqrt(2) cells apart). The engine uses
+        it to skip exact traversals that cannot meet a wall."""
+        if not self.occupied.any():
+            return np.full(self.occupied.shape, np.inf)
+        centre = ndimage.distance_transform_edt(~self.occupied)
+        return np.clip(centre - 1.5, 0.0, None) * self.resolution
+
     def cell_of(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """(row, col) of points [m] (points on the far edges belong to the edge cells)."""
         rows, cols = self.occupied.shape

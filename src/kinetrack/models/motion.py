@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit
 
 from kinetrack.config import ROBOT_MOTIONS, TARGET_MOTIONS
-from kinetrack.models.sight import bounce, segment_clear
+from kinetrack.models.sight import bounce, segment_clear, surely_clear
 
 TARGET_CRW, TARGET_BILLIARD, TARGET_WAYPOINT = (
     TARGET_MOTIONS.index(m) for m in ("crw", "billiard", "waypoint")
@@ -89,15 +89,19 @@ def next_visible(waypoints, first, x, y, occupied, resolution):
 
 
 @njit(cache=True, error_model="numpy")
-def crw_step_map(pos, heading, turn_noise_row, speed, turn_noise, dt, side, occupied, resolution):
+def crw_step_map(
+    pos, heading, turn_noise_row, speed, turn_noise, dt, side, occupied, clearance, resolution
+):
     """:func:`crw_step` on a map: each step is traced from the robot's cell and reflects
-    off occupied cells (:func:`~kinetrack.models.sight.bounce`)."""
+    off occupied cells (:func:`~kinetrack.models.sight.bounce`); a step shorter than its
+    start cell's ``clearance`` cannot meet one and is not traced."""
     kick = turn_noise * math.sqrt(dt)
     for i in range(pos.shape[0]):
         x0 = pos[i, 0]
         y0 = pos[i, 1]
         x, y, h = crw_move(x0, y0, heading[i], turn_noise_row[i], speed[i], kick, dt, side)
-        x, y, h = bounce(occupied, resolution, side, x0, y0, x, y, h)
+        if not surely_clear(clearance, resolution, x0, y0, x, y):
+            x, y, h = bounce(occupied, resolution, side, x0, y0, x, y, h)
         pos[i, 0] = x
         pos[i, 1] = y
         heading[i] = h

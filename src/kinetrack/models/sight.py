@@ -98,6 +98,18 @@ def segment_clear(occupied, resolution, x0, y0, x1, y1):
     return first_block(occupied, resolution, x0, y0, x1, y1)[0] < 0.0
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def surely_clear(clearance, resolution, x0, y0, x1, y1):
+    """Whether the segment is clear because it is shorter than the clearance of its start
+    cell (:attr:`kinetrack.maps.OccupancyMap.clearance`): a test that never errs when it
+    says yes, and lets :func:`segment_clear` decide otherwise."""
+    rows, cols = clearance.shape
+    radius = clearance[_cell(y0, resolution, rows), _cell(x0, resolution, cols)]
+    dx = x1 - x0
+    dy = y1 - y0
+    return dx * dx + dy * dy < radius * radius
+
+
 BOUNCES = 8  # reflections off obstacles within one step before a mover stops short
 _BACK = 1e-9  # how far inside its free cell a reflected mover is put, in cells
 
