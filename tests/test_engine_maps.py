@@ -34,14 +34,27 @@ rectangles = st.lists(
 )
 
 
+MIXED = [
+    {"name": "walkers", "count": 10, "robot_motion": "crw"},
+    {"name": "mowers", "count": 10, "robot_motion": "lawnmower"},
+    {"name": "meeters", "count": 10, "robot_motion": "rendezvous"},
+]
+
+
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(rectangles, st.integers(0, 2**31), st.sampled_from(["crw", "billiard", "waypoint"]))
-def test_movers_never_enter_an_obstacle(boxes, seed, target_motion):
+@given(
+    rectangles,
+    st.integers(0, 2**31),
+    st.sampled_from(["crw", "billiard", "waypoint"]),
+    st.sampled_from(["crw", "lawnmower", "rendezvous", "mixed"]),
+)
+def test_movers_never_enter_an_obstacle(boxes, seed, target_motion, robot_motion):
     obstacles = [[x, y, min(x + w, 100.0), min(y + h, 100.0)] for x, y, w, h in boxes]
+    team = {"groups": MIXED} if robot_motion == "mixed" else {"robot_motion": robot_motion}
     try:
         sc = make_scenario(
             n_robots=30, duration=30.0, obstacles=obstacles, target_motion=target_motion,
-            robot_speed=3.0, map_resolution=0.5,
+            robot_speed=3.0, map_resolution=0.5, prior="briefed", tau_fresh=1e6, **team,
         )  # fmt: skip
     except ConfigError:  # obstacles that leave no free cell
         return
@@ -52,6 +65,8 @@ def test_movers_never_enter_an_obstacle(boxes, seed, target_motion):
     rows, cols = grid.cell_of(path[..., 0], path[..., 1])
     regions = labels[rows, cols]
     assert (regions == regions[0]).all()  # every robot stays in its region
+    steps = np.hypot(*np.diff(path, axis=0).transpose(2, 0, 1))
+    assert steps.max() <= 3.0 * sc.dt * (1 + 1e-9)  # never faster than v: no jumps
     target = run.targets.pos[0]
     assert grid.is_free(target[:, 0], target[:, 1]).all()
     target_region = labels[grid.cell_of(target[:, 0], target[:, 1])]
@@ -102,15 +117,12 @@ def test_coverage_and_d_max_on_a_map():
         ({"obstacles": [[5, 5, 2, 8]]}, r"obstacles\[0\] must satisfy 0 <= x0 < x1 <= 100"),
         ({"obstacles": [[0, 0, 1, 1]], "map_name": "cave"}, "give one of obstacles, map_name"),
         (
-            {"map_name": "cave", "robot_motion": "lawnmower"},
-            "robot_motion must be 'crw' with a map",
-        ),
-        (
             {
-                "map_name": "cave",
-                "groups": [{"name": "a", "count": 3, "robot_motion": "rendezvous"}],
+                "obstacles": [[40, 40, 60, 60]],
+                "robot_motion": "rendezvous",
+                "rendezvous_point": [50, 50],
             },
-            "robot_motion must be 'crw' with a map",
+            r"rendezvous_point must lie in free space on the map \(got \[50, 50\]",
         ),
         ({"map_name": "caev"}, "map_name"),
         ({"map_file": "no/such/map.yaml"}, "does not exist"),
@@ -136,3 +148,111 @@ def test_map_files_set_the_arena(tmp_path):
     np.save(tmp_path / "long.npy", np.zeros((10, 20)))
     with pytest.raises(ConfigError, match="map_file must hold a square map"):
         make_scenario(map_file=str(tmp_path / "long.npy"), map_resolution=1.0)
+
+
+def test_mowers_skip_blocked_stretches_at_their_speed(seed):
+    """A mower's route keeps every free stretch of its lanes in its region, in order,
+    and it travels it at v_r: per step exactly v_r dt along the route."""
+    from kinetrack.models.routes import lawnmower_corners
+
+    sc = make_scenario(
+        n_robots=6, duration=40.0, robot_motion="lawnmower", obstacles=[[30, 20, 45, 80]]
+    )
+    run = Run(sc, seed, 0, 0, False, None, 0, False)
+    work, team, grid = run.work, run.team, sc.occupancy
+    for i in range(sc.n_robots):
+        route = work.route_points[work.route_first[i] : work.route_first[i + 1]]
+        assert np.allclose(route[0], route[-1]) and np.allclose(team.pos[i], route[0])
+        corners = lawnmower_corners(
+            team.lane_axis[i], team.lane_offset[i], team.lane_forward[i], team.lane_count[i],
+            sc.arena_side, 2 * sc.sense_radius, team.lane_phase[i],
+        )  # fmt: skip
+        samples = np.concatenate(
+            [a + np.linspace(0, 1, 200)[:, None] * (b - a) for a, b in zip(corners, corners[1:])]
+        )
+        free = samples[grid.is_free(samples[:, 0], samples[:, 1])]
+        assert free.size  # the obstacle leaves free stretches on every lane pattern
+        # every free lane point lies on a segment of the route
+        seg_a, seg_b = route[:-1], route[1:]
+        d = seg_b - seg_a
+        share = np.clip(
+            ((free[:, None, :] - seg_a[None]) * d[None]).sum(-1)
+            / np.maximum((d**2).sum(-1), 1e-12)[None],
+            0,
+            1,
+        )
+        nearest = np.hypot(*(seg_a[None] + share[..., None] * d[None] - free[:, None]).T)
+        assert nearest.min(axis=0).max() < 1e-6
+    chords = []
+    for _ in range(50):
+        before = run.team.pos.copy()
+        run.advance(1)
+        chords.append(np.hypot(*(run.team.pos - before).T))
+    chords = np.concatenate(chords)  # a chord is v dt, or shorter across a turn
+    assert chords.max() <= sc.robot_speed * sc.dt * (1 + 1e-9)
+    assert np.median(chords) == pytest.approx(sc.robot_speed * sc.dt)
+
+
+def test_grid_routes_are_shortest(seed):
+    """A* routes are as short as scipy's Dijkstra over the same 8-neighbour graph, the
+    rendezvous guide follows shortest routes too, and other regions are unreachable."""
+    from scipy.sparse.csgraph import dijkstra
+
+    from kinetrack.models.routes import grid_route, meeting_guide
+
+    rng = np.random.default_rng(seed)
+    occupied = rng.random((30, 30)) < 0.3
+    occupied[:, 15] = True  # two sides, never joined
+    free = np.flatnonzero(~occupied.ravel())
+    goal = int(free[rng.integers(free.size)])
+    guide = meeting_guide(occupied, goal)
+    cost = np.full(occupied.size, np.inf)
+    parent = np.zeros(occupied.size, dtype=np.int64)
+    rows, cols = np.divmod(np.arange(occupied.size), 30)
+    for start in rng.choice(free, 20, replace=False):
+        route = grid_route(occupied, int(start), goal, cost, parent)
+        if (start % 30 < 15) != (goal % 30 < 15):
+            assert route.size == 0 and guide[start] == -1
+            continue
+        step = np.hypot(np.diff(rows[route]), np.diff(cols[route]))
+        assert set(np.round(step, 6)) <= {1.0, round(np.sqrt(2), 6)}
+        chain, cell = [int(start)], int(start)
+        while cell != goal:
+            cell = int(guide[cell])
+            chain.append(cell)
+        along = np.hypot(np.diff(rows[chain]), np.diff(cols[chain])).sum()
+        assert step.sum() == pytest.approx(along)
+    assert np.isinf(cost).all()  # the scratch array is restored
+    # independent check: Dijkstra on the dense 8-neighbour graph built here
+    n = occupied.size
+    weight = np.zeros((n, n))
+    for a in free:
+        for b in free:
+            dr, dc = abs(rows[a] - rows[b]), abs(cols[a] - cols[b])
+            if max(dr, dc) == 1 and (
+                dr + dc == 1 or not (occupied[rows[a], cols[b]] or occupied[rows[b], cols[a]])
+            ):
+                weight[a, b] = np.hypot(dr, dc)
+    distance = dijkstra(weight, indices=goal)
+    for start in rng.choice(free, 10, replace=False):
+        route = grid_route(occupied, int(start), goal, cost, parent)
+        if route.size:
+            length = np.hypot(np.diff(rows[route]), np.diff(cols[route])).sum()
+            assert length == pytest.approx(distance[start])
+
+
+def test_rendezvous_on_a_map_goes_round_walls(seed):
+    """Fresh rendezvous robots reach the point by routes round an obstacle, never
+    through it; on the far side of a wall with no door they walk at random."""
+    blocks = [[40.0, 30.0, 45.0, 100.0], [80.0, 0.0, 82.0, 100.0]]
+    sc = make_scenario(
+        n_robots=30, duration=150.0, robot_motion="rendezvous", obstacles=blocks,
+        prior="briefed", tau_fresh=1e6, rendezvous_point=[20.0, 50.0],
+    )  # fmt: skip
+    path, _ = positions_over_time(sc, seed, sc.n_steps)
+    reach = sc.comm_radius / 2
+    beyond = path[0, :, 0] > 82.0
+    near = np.hypot(path[-1, :, 0] - 20.0, path[-1, :, 1] - 50.0) <= reach + sc.robot_speed
+    assert near[~beyond].all()  # 150 s is enough to go round the block from anywhere
+    assert not near[beyond].any() and (path[:, beyond, 0] > 82.0).all()
+    assert sc.occupancy.is_free(path[..., 0], path[..., 1]).all()

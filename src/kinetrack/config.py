@@ -29,7 +29,7 @@ from kinetrack.errors import (  # noqa: F401  (re-exported: the public home of t
     read_text_file,
     require_count,
 )
-from kinetrack.maps.scenario import MAP_KEYS, check_map_fields, fill_map_side, scenario_map
+from kinetrack.maps import scenario as map_rules
 
 # The option families: each name's position is its integer code in the kernels.
 PROTOCOLS: tuple[str, ...] = ("pairwise", "flood", "none", "oracle")
@@ -161,7 +161,7 @@ class Scenario(BaseModel):
                     raise ValueError(f"{key} must be a number, not a boolean (got {value})")
             if data.get("groups") is not None:
                 data = _fill_groups(data)
-            data = fill_map_side(data)
+            data = map_rules.fill_map_side(data)
         return data
 
     @model_validator(mode="after")
@@ -204,7 +204,7 @@ class Scenario(BaseModel):
                         f"groups.{group.name}.robot_speed must be < arena_side / dt = "
                         f"{self.arena_side / self.dt:g} (got {group.robot_speed})"
                     )
-        check_map_fields(self)
+        map_rules.check_map_fields(self)
         if not self.coverage > 0.0:
             raise ValueError(
                 f"comm_radius must be large enough for coverage N pi r_c^2 / L^2 to be > 0 "
@@ -238,7 +238,7 @@ class Scenario(BaseModel):
     @functools.cached_property
     def occupancy(self):
         """The map's grid (:class:`kinetrack.maps.OccupancyMap`), None without obstacles."""
-        return scenario_map(self)
+        return map_rules.scenario_map(self)
 
     @property
     def coverage(self) -> float:
@@ -269,10 +269,11 @@ class Scenario(BaseModel):
 
     @property
     def meeting_point(self) -> tuple[float, float]:
-        """Rendezvous point [m]: ``rendezvous_point`` or the arena centre."""
+        """Rendezvous point [m]: ``rendezvous_point`` or the arena centre (on a map, the
+        free cell nearest it)."""
         if self.rendezvous_point is not None:
             return self.rendezvous_point
-        return (self.arena_side / 2.0, self.arena_side / 2.0)
+        return map_rules.default_meeting_point(self)
 
     @property
     def fresh_threshold(self) -> float:
@@ -320,7 +321,7 @@ PARAMETER_UNITS: dict[str, str] = {
 }
 """Unit of every numeric scenario field ("1": dimensionless)."""
 FLAG_FIELDS: tuple[str, ...] = tuple(
-    name for name in FIELD_NAMES if name not in ("groups", "rendezvous_point", *MAP_KEYS)
+    name for name in FIELD_NAMES if name not in ("groups", "rendezvous_point", *map_rules.MAP_KEYS)
 )
 """Fields that have a command-line flag; groups, the rendezvous point and the map come
 from files."""

@@ -44,28 +44,57 @@ from kinetrack.models.motion import (
     lawnmower_point,
     lawnmower_positions,
     rendezvous_move,
+    rendezvous_move_map,
     replay_positions,
 )
+from kinetrack.models.routes import route_point, route_positions
+from kinetrack.models.sight import bounce, surely_clear
 
 
 @njit(cache=True, error_model="numpy")
-def move_mixed(step, row, settings, team, stamp, turns):
+def move_mixed(
+    step, row, settings, team, stamp, turns, occupied, clearance, guide, route_points,
+    route_arc, route_first,
+):  # fmt: skip
     """Step 1 for a team whose robots do not all share crw, lawnmower or replay: each
-    robot moves by its own model (docs/model.md section 2, and "Rendezvous")."""
+    robot moves by its own model (docs/model.md section 2, "Rendezvous" and section 16;
+    on a map, ``occupied`` and the others are :class:`~kinetrack.engine.state.Workspace`'s
+    map arrays, each (0, ...) without one)."""
     kick = settings.turn_noise * math.sqrt(settings.dt)
     side = settings.side
     motion = settings.team_motion
+    on_map = occupied.shape[0] > 0
+    resolution = settings.map_resolution
     for i in range(team.pos.shape[0]):
         m = team.motion[i] if motion == MIXED_MOTION else motion
         x, y, h = team.pos[i, 0], team.pos[i, 1], team.heading[i]
-        if m == ROBOT_LAWNMOWER:
+        if m == ROBOT_LAWNMOWER and on_map:
+            r = team.robot_id[i]
+            x, y = route_point(
+                route_points, route_arc, route_first[r], route_first[r + 1],
+                team.speed[i] * (step * settings.dt),
+            )  # fmt: skip
+        elif m == ROBOT_LAWNMOWER:
             x, y = lawnmower_point(
                 team.lane_phase[i] + team.speed[i] * (step * settings.dt), team.lane_axis[i],
                 team.lane_offset[i], team.lane_forward[i], team.lane_count[i], side,
                 2.0 * team.sense_radius[i],
             )  # fmt: skip
         elif m == ROBOT_CRW:
+            x0, y0 = x, y
             x, y, h = crw_move(x, y, h, turns[row, i], team.speed[i], kick, settings.dt, side)
+            if on_map and not surely_clear(clearance, resolution, x0, y0, x, y):
+                x, y, h = bounce(occupied, resolution, side, x0, y0, x, y, h)
+        elif on_map:
+            fresh = False
+            for t in range(stamp.shape[0]):
+                if stamp[t, i] >= 0 and (step - 1) - stamp[t, i] <= settings.fresh_steps:
+                    fresh = True
+            x, y, h = rendezvous_move_map(
+                x, y, h, turns[row, i], team.speed[i], kick, settings.dt, side, fresh,
+                0.5 * team.comm_radius[i], settings.meet_x, settings.meet_y, occupied,
+                clearance, resolution, guide,
+            )  # fmt: skip
         else:  # rendezvous: fresh means some estimate no older than tau_fresh now
             fresh = False
             for t in range(stamp.shape[0]):
@@ -228,13 +257,21 @@ def _advance(
             )
         elif motion == ROBOT_REPLAY:
             replay_positions(pos, draws.replay, k, robot_id)
+        elif motion == ROBOT_LAWNMOWER and on_map:
+            route_positions(
+                pos, k * settings.dt, speed, robot_id, work.route_points, work.route_arc,
+                work.route_first,
+            )  # fmt: skip
         elif motion == ROBOT_LAWNMOWER:
             lawnmower_positions(
                 pos, k * settings.dt, team.lane_axis, team.lane_offset, team.lane_forward,
                 team.lane_count, team.lane_phase, speed, settings.side, sense_radius,
             )  # fmt: skip
         else:
-            move_mixed(k, row, settings, team, stamp, turns)
+            move_mixed(
+                k, row, settings, team, stamp, turns, occupied, clearance, work.guide,
+                work.route_points, work.route_arc, work.route_first,
+            )  # fmt: skip
         # 2. sense
         obs_row = observation[row if settings.obs_noise > 0.0 else 0]
         sense(

@@ -198,7 +198,12 @@ class Run:
             line_of_sight=sc.line_of_sight and sc.occupancy is not None,
             map_resolution=sc.occupancy.resolution if sc.occupancy is not None else 1.0,
         )
-        self.work = workspace(sc, k, per_side)
+        self.work = workspace(sc, k, per_side, self.team)
+        first = self.work.route_first
+        if first.shape[0] > 1:  # mowers on a map start where their routes do
+            mowing = np.flatnonzero(np.diff(first) > 0)
+            self.team.pos[mowing] = self.work.route_points[first[mowing]]
+            self.team.prev_pos[mowing] = self.team.pos[mowing]
         groups = len(sc.groups) if sc.groups is not None else 0
         self.acc = Accumulators(
             total=np.zeros(ACC_SIZE),

@@ -26,6 +26,7 @@ from kinetrack.models.motion import (
     lawnmower_cycle_length,
     lawnmower_positions,
 )
+from kinetrack.models.routes import meeting_guide, mower_routes
 from kinetrack.random import RunStreams
 
 SORT_THRESHOLD = 1 << 18
@@ -148,7 +149,11 @@ class Workspace(NamedTuple):
     ``gathered`` (N K, 4), ``gathered_stamp``/``changed`` (N K, 2), ``gains`` (K,);
     ``occupied`` (rows, cols) the map's grid and ``clearance`` (rows, cols) its cells'
     clearance [m] (:attr:`kinetrack.maps.OccupancyMap.clearance`), (0, 0) without a map
-    (they never change)."""
+    (they never change); ``route_points`` (M, 2), ``route_arc`` (M,) and ``route_first``
+    (N + 1,) the lawnmower routes on a map by robot id
+    (:func:`kinetrack.models.routes.mower_routes`), and ``guide`` (rows * cols,) the next
+    cell towards the rendezvous point (:func:`kinetrack.models.routes.meeting_guide`),
+    empty when unused."""
 
     cell_start: np.ndarray
     cell_robots: np.ndarray
@@ -166,6 +171,10 @@ class Workspace(NamedTuple):
     gains: np.ndarray
     occupied: np.ndarray
     clearance: np.ndarray
+    route_points: np.ndarray
+    route_arc: np.ndarray
+    route_first: np.ndarray
+    guide: np.ndarray
 
 
 class ContactLog(NamedTuple):
@@ -257,7 +266,7 @@ def initial_team(scenario: Scenario, streams: RunStreams) -> Team:
             mowed, 0.0, axis, offset, forward, count, phase, per_robot["speed"], side,
             per_robot["sense_radius"],
         )  # fmt: skip
-        pos[mowers] = mowed[mowers]
+        pos[mowers] = mowed[mowers]  # on a map, the engine puts them on their routes
     ids = np.arange(n, dtype=np.int64)
     return Team(
         pos=pos,
@@ -290,8 +299,11 @@ def initial_estimates(scenario: Scenario, streams: RunStreams, targets: Targets)
     return Estimates(value, stamp, np.zeros((k, n), dtype=np.int64))
 
 
-def workspace(scenario: Scenario, n_targets: int, cells_per_side: int) -> Workspace:
-    """Scratch arrays for a team of ``scenario.n_robots`` and ``n_targets`` targets."""
+def workspace(
+    scenario: Scenario, n_targets: int, cells_per_side: int, team: Team | None = None
+) -> Workspace:
+    """Scratch arrays for a team of ``scenario.n_robots`` and ``n_targets`` targets, and
+    the map's arrays (mower routes for ``team``, in id order)."""
     n, k = scenario.n_robots, n_targets
     ints = lambda *shape: np.zeros(shape, dtype=np.int64)  # noqa: E731
     return Workspace(
@@ -319,7 +331,34 @@ def workspace(scenario: Scenario, n_targets: int, cells_per_side: int) -> Worksp
             if scenario.occupancy is None
             else np.ascontiguousarray(scenario.occupancy.clearance)
         ),
+        **map_ways(scenario, team),
     )
+
+
+def map_ways(scenario: Scenario, team: Team | None) -> dict[str, np.ndarray]:
+    """The :class:`Workspace` arrays of routes on a map: mower routes and the rendezvous
+    guide where a robot needs them, empty arrays otherwise."""
+    grid = scenario.occupancy
+    motions = {g.robot_motion for g in scenario.team_groups}
+    ways = {
+        "route_points": np.zeros((0, 2)),
+        "route_arc": np.zeros(0),
+        "route_first": np.zeros(1, dtype=np.int64),
+        "guide": np.zeros(0, dtype=np.int64),
+    }
+    if grid is None:
+        return ways
+    if "lawnmower" in motions and team is not None:
+        points, arc, first = mower_routes(grid, team, scenario.arena_side)
+        ways.update(route_points=points, route_arc=arc, route_first=first)
+    if "rendezvous" in motions:
+        row, col = grid.cell_of(*scenario.meeting_point)
+        goal = int(row) * grid.occupied.shape[1] + int(col)
+        key = ("guide", goal)
+        if key not in grid.memo:
+            grid.memo[key] = meeting_guide(np.ascontiguousarray(grid.occupied), goal)
+        ways["guide"] = grid.memo[key]
+    return ways
 
 
 def unmoved_fields(team: Team) -> frozenset[str]:

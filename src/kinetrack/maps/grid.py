@@ -61,6 +61,12 @@ class OccupancyMap:
         centre = ndimage.distance_transform_edt(~self.occupied)
         return np.clip(centre - 1.5, 0.0, None) * self.resolution
 
+    @functools.cached_property
+    def memo(self) -> dict:
+        """Arrays derived from the map by the layers above, kept with it (the engine's
+        rendezvous guides), so that each is computed once per map."""
+        return {}
+
     def cell_of(self, x, y) -> tuple[np.ndarray, np.ndarray]:
         """(row, col) of points [m] (points on the far edges belong to the edge cells)."""
         rows, cols = self.occupied.shape

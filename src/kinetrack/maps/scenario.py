@@ -7,6 +7,8 @@ import functools
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from kinetrack.maps.bundled import bundled_map
 from kinetrack.maps.files import load_map
 from kinetrack.maps.grid import OccupancyMap, from_rectangles
@@ -14,8 +16,11 @@ from kinetrack.maps.grid import OccupancyMap, from_rectangles
 MAP_FIELDS = ("obstacles", "map_name", "map_file")
 MAP_KEYS = (*MAP_FIELDS, "map_seed", "map_resolution", "line_of_sight")
 """Every scenario field of the map (config files only; recorded only with a map)."""
-MAP_MOTIONS = {"robot_motion": ("crw",), "target_motion": ("crw", "billiard", "waypoint")}
-"""Motions that know about obstacles so far; the others are refused with a map."""
+MAP_MOTIONS = {
+    "robot_motion": ("crw", "lawnmower", "rendezvous"),
+    "target_motion": ("crw", "billiard", "waypoint"),
+}
+"""Motions that know about obstacles; the others are refused with a map."""
 
 
 @functools.lru_cache(maxsize=16)
@@ -71,6 +76,27 @@ def check_map_fields(scenario) -> None:
                     f"{field} must be {allowed} with a map (got {motion!r}; the others do "
                     "not know about obstacles yet)"
                 )
+    point = scenario.rendezvous_point
+    if point is not None and "rendezvous" in motions["robot_motion"]:
+        if not scenario.occupancy.is_free(*point):
+            raise ValueError(
+                f"rendezvous_point must lie in free space on the map (got [{point[0]:g}, "
+                f"{point[1]:g}], an occupied cell)"
+            )
+
+
+def default_meeting_point(scenario) -> tuple[float, float]:
+    """The arena centre; on a map whose centre cell is occupied, the centre of the free
+    cell nearest to it (ties to the lowest row, then column)."""
+    centre = (scenario.arena_side / 2.0, scenario.arena_side / 2.0)
+    grid = scenario.occupancy
+    if grid is None or grid.is_free(*centre):
+        return centre
+    rows, cols = np.nonzero(~grid.occupied)
+    x = (cols + 0.5) * grid.resolution
+    y = (rows + 0.5) * grid.resolution
+    nearest = int(np.argmin((x - centre[0]) ** 2 + (y - centre[1]) ** 2))
+    return float(x[nearest]), float(y[nearest])
 
 
 def scenario_map(scenario) -> OccupancyMap | None:

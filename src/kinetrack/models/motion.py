@@ -12,7 +12,8 @@ import numpy as np
 from numba import njit
 
 from kinetrack.config import ROBOT_MOTIONS, TARGET_MOTIONS
-from kinetrack.models.sight import bounce, segment_clear, surely_clear
+from kinetrack.models.routes import follow_guide
+from kinetrack.models.sight import _cell, bounce, segment_clear, surely_clear
 
 TARGET_CRW, TARGET_BILLIARD, TARGET_WAYPOINT = (
     TARGET_MOTIONS.index(m) for m in ("crw", "billiard", "waypoint")
@@ -127,6 +128,29 @@ def rendezvous_move(x, y, heading, turn_draw, speed, kick, dt, side, fresh, reac
             y = min(max(y + travel * math.sin(h), 0.0), side)
             return x, y, h
     return crw_move(x, y, heading, turn_draw, speed, kick, dt, side)
+
+
+@njit(cache=True, error_model="numpy")
+def rendezvous_move_map(
+    x, y, heading, turn_draw, speed, kick, dt, side, fresh, reach, meet_x, meet_y, occupied,
+    clearance, resolution, guide,
+):  # fmt: skip
+    """:func:`rendezvous_move` on a map (docs/model.md section 16): a fresh robot farther
+    than ``reach`` from the meeting point follows the shortest route there
+    (:func:`~kinetrack.models.routes.follow_guide` over ``guide``, the next cell towards
+    it) by ``speed * dt``; a robot in a region the point is not in, or not fresh, or
+    already near, takes a CRW step that reflects off obstacles."""
+    rows, cols = occupied.shape
+    if fresh and guide[_cell(y, resolution, rows) * cols + _cell(x, resolution, cols)] >= 0:
+        dx = meet_x - x
+        dy = meet_y - y
+        if dx * dx + dy * dy > reach * reach:
+            x, y, h = follow_guide(guide, resolution, cols, x, y, speed * dt, meet_x, meet_y)
+            return x, y, (heading if math.isnan(h) else h)
+    x1, y1, h = crw_move(x, y, heading, turn_draw, speed, kick, dt, side)
+    if surely_clear(clearance, resolution, x, y, x1, y1):
+        return x1, y1, h
+    return bounce(occupied, resolution, side, x, y, x1, y1, h)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
