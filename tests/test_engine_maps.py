@@ -168,7 +168,10 @@ def test_mowers_skip_blocked_stretches_at_their_speed(seed):
             sc.arena_side, 2 * sc.sense_radius, team.lane_phase[i],
         )  # fmt: skip
         samples = np.concatenate(
-            [a + np.linspace(0, 1, 200)[:, None] * (b - a) for a, b in zip(corners, corners[1:])]
+            [
+                a + np.linspace(0, 1, 200)[:, None] * (b - a)
+                for a, b in zip(corners[:-1], corners[1:], strict=True)
+            ]
         )
         free = samples[grid.is_free(samples[:, 0], samples[:, 1])]
         assert free.size  # the obstacle leaves free stretches on every lane pattern
