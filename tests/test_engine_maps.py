@@ -259,3 +259,18 @@ def test_rendezvous_on_a_map_goes_round_walls(seed):
     assert near[~beyond].all()  # 150 s is enough to go round the block from anywhere
     assert not near[beyond].any() and (path[:, beyond, 0] > 82.0).all()
     assert sc.occupancy.is_free(path[..., 0], path[..., 1]).all()
+
+
+def test_onsets_on_a_map_follow_the_measured_box_factor(seed):
+    """In the cave, pair onsets follow the lemma on the free area times the factor
+    measured on the map, not the empty square's (which is 0.88 against the cave's ~0.6)."""
+    from kinetrack import theory
+
+    sc = make_scenario(map_name="cave", n_robots=20, duration=800.0)
+    rates = [simulate_run(sc, seed + r).metrics["pair_encounter_rate"] for r in range(8)]
+    lemma = 8 * sc.robot_speed * sc.comm_radius / (np.pi * sc.occupancy.free_area)
+    measured = sc.occupancy.box_factor(sc.comm_radius)
+    square = float(theory.finite_box_factor(sc.comm_radius, sc.arena_side))
+    ratio = np.mean(rates) / lemma
+    assert ratio == pytest.approx(measured, rel=0.15)
+    assert abs(ratio - measured) < abs(ratio - square)

@@ -190,3 +190,46 @@ def test_ros_map_server_files(tmp_path):
     assert load_map(tmp_path / "grid.npy", resolution=2.0).occupied[1].all()
     with pytest.raises(ConfigError, match="map_resolution must be > 0"):
         load_map(tmp_path / "grid.npy")
+
+
+@pytest.mark.parametrize("radius", [5.0, 10.0, 30.0])
+def test_box_factor_of_an_empty_map_is_the_square_s(radius):
+    from kinetrack.theory import finite_box_factor
+
+    grid = OccupancyMap(np.zeros((50, 50), dtype=bool), 2.0)
+    assert grid.box_factor(radius) == pytest.approx(finite_box_factor(radius, 100.0), abs=0.005)
+    walled = np.zeros((50, 50), dtype=bool)
+    walled[:, 25:] = True  # the left half: a 50 x 100 box, whose own factor is smaller
+    half = OccupancyMap(walled, 2.0).box_factor(radius)
+    assert half < grid.box_factor(radius)
+
+
+def test_map_geometry_and_onset_check_on_known_rates():
+    import pandas as pd
+
+    from kinetrack.analysis.maps import map_geometry, onset_rate_check
+
+    runs = pd.DataFrame(
+        {
+            "map_name": ["open", "open", "cave", "cave"],
+            "map_seed": [0, 0, 0, 0],
+            "arena_side": 100.0,
+            "comm_radius": 10.0,
+            "robot_speed": 1.0,
+            "n_robots": [10, 20, 10, 20],
+        }
+    )
+    geo = map_geometry(runs)
+    cave = bundled_map("cave", 100.0, 0)
+    assert geo["free_area"].tolist()[:2] == [1e4, 1e4]
+    assert geo["free_area"].iloc[2] == pytest.approx(cave.free_area)
+    assert geo["box_factor"].iloc[3] == cave.box_factor(10.0)
+    lemma = 8 * 10.0 / (np.pi * geo["free_area"])
+    geo["pair_encounter_rate"] = lemma * geo["box_factor"] * np.array([1.0, 1.0, 1.2, 1.2])
+    geo["layout"] = geo["map_name"]
+    check = onset_rate_check(geo).set_index("layout")
+    assert check.loc["open", "ratio_measured"] == pytest.approx(1.0)
+    assert check.loc["cave", "ratio_measured"] == pytest.approx(1.2)
+    assert check.loc["cave", "ratio_square"] == pytest.approx(
+        1.2 * cave.box_factor(10.0) / check.loc["cave", "box_factor_square"]
+    )

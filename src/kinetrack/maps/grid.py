@@ -61,6 +61,28 @@ class OccupancyMap:
         centre = ndimage.distance_transform_edt(~self.occupied)
         return np.clip(centre - 1.5, 0.0, None) * self.resolution
 
+    def box_factor(self, radius: float, points: int = 20000, angles: int = 64) -> float:
+        """The lemma's finite-box factor measured on the map (docs/model.md section 16):
+        the mean share of the circle of ``radius`` [m] round a point uniform over the
+        free area that lies in free cells (inside the map). In the empty square it is
+        ``1 - 4 r/(pi L) + r^2/(pi L^2)``. Estimated from ``points`` x ``angles`` samples
+        drawn from a fixed seed, so each map and radius gives one number (standard error
+        about 0.002)."""
+        key = ("box_factor", float(radius), points, angles)
+        if key not in self.memo:
+            rng = np.random.default_rng(20260516)
+            centres = self.sample_free(rng, points)
+            turn = rng.uniform(0.0, 2.0 * math.pi, points)[:, None]
+            angle = turn + np.linspace(0.0, 2.0 * math.pi, angles, endpoint=False)[None, :]
+            x = centres[:, :1] + radius * np.cos(angle)
+            y = centres[:, 1:] + radius * np.sin(angle)
+            width, height = self.extent
+            inside = (x >= 0) & (x <= width) & (y >= 0) & (y <= height)
+            free = np.zeros_like(inside)
+            free[inside] = self.is_free(x[inside], y[inside])
+            self.memo[key] = float(free.mean())
+        return self.memo[key]
+
     @functools.cached_property
     def memo(self) -> dict:
         """Arrays derived from the map by the layers above, kept with it (the engine's

@@ -8,6 +8,7 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from kinetrack.analysis.groups import split_access_bands
+from kinetrack.analysis.maps import map_geometry, onset_rate_check
 from kinetrack.analysis.paired import paired_effect
 from kinetrack.analysis.tables import condition_means
 from kinetrack.plots import ERROR
@@ -72,6 +73,20 @@ def obstacles_section(
             " On the open map, with no wall to block a line, it changes error by at most "
             f"{open_map['difference'].abs().max():.3g}."
         )
+    rates = onset_rate_check(map_geometry(labelled))
+    save_table(report, section, "obstacles_onset_rates", rates)
+    section.tables.append(("Pair onset rate against the lemma on the free area", rates))
+    text += " Pair onset rate over the lemma on the free area: " + "; ".join(
+        f"{row.layout}: {row.rate_over_lemma:.3f} (measured box factor {row.box_factor:.3f};"
+        f" the square's {row.box_factor_square:.3f})"
+        for row in rates.itertuples()
+    )
+    text += (
+        f". With the factor measured on each map the median ratio of measured to predicted "
+        f"rate lies in [{rates['ratio_measured'].min():.3f}, "
+        f"{rates['ratio_measured'].max():.3f}]; with the square's, in "
+        f"[{rates['ratio_square'].min():.3f}, {rates['ratio_square'].max():.3f}]."
+    )
     section.text.append(text)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
     means = condition_means(labelled, by=("condition",))
