@@ -161,6 +161,7 @@ EXTENDED_FIGURES = (
     "gamma_paths",
     "readings",
     "obstacles",
+    "obstacles_regime_map",
 )
 EXTENDED_TABLES = (
     "heterogeneous_bands",
@@ -174,6 +175,7 @@ EXTENDED_TABLES = (
     "readings",
     "obstacles_bands",
     "line_of_sight_cost",
+    "obstacles_onset_rates",
 )
 
 
@@ -213,6 +215,10 @@ def test_extended_report_has_every_section_file_and_number(extended_report):
     sight = pd.read_csv(extended_report / "tables" / "line_of_sight_cost.csv")
     assert (sight.loc[sight["map_name"] == "open", "difference"] == 0).all()  # no walls
     assert (sight.loc[sight["map_name"] != "open", "difference"] >= -0.05).all()
+    rates = pd.read_csv(extended_report / "tables" / "obstacles_onset_rates.csv")
+    cave = rates[rates["layout"].str.startswith("cave")]
+    assert (cave["box_factor"] < cave["box_factor_square"] - 0.1).all()  # walls thin pairs
+    assert ((rates["ratio_measured"] - 1).abs() < 0.35).all()
 
 
 def test_analyze_finds_contact_logs(extended_report, tmp_path):

@@ -60,3 +60,15 @@ def onset_rate_check(runs: pd.DataFrame, by: str = "layout", min_robots: int = 2
             }
         )
     return pd.DataFrame(rows)
+
+
+def map_grids(runs: pd.DataFrame) -> dict[str, tuple]:
+    """The grid of every bundled map in ``runs``: ``{map_name: (occupied, resolution)}``
+    (the first map_seed and arena_side each was run with), for floor plans."""
+    grids = {}
+    for name, part in runs.groupby("map_name", sort=False):
+        first = part.iloc[0]
+        seed = int(first["map_seed"]) if "map_seed" in part else 0
+        grid = bundled_map(str(name), float(first["arena_side"]), seed)
+        grids[str(name)] = (grid.occupied, grid.resolution)
+    return grids

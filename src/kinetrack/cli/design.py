@@ -56,7 +56,7 @@ def diagnose_command(
         check_output_file(plot_path, (".png",), "plot")
     result = diagnose(scenario, aoi=aoi, simulate=do_simulate, replicates=replicates, seed=seed)
     if plot_path is not None:
-        plot_design(result, plot_path)
+        plot_design(result, plot_path, scenario)
     if as_json:
         click.echo(json.dumps(clean_json(result.to_dict()), indent=2))
         return
@@ -67,6 +67,8 @@ def diagnose_command(
         f"predicted error = {result.error:.3f} d_max (10-90% interval {result.error_low:.3f}"
         f" to {result.error_high:.3f}, surrogate)"
     )
+    if result.error_source != "surrogate":
+        click.echo(f"note: {result.error_source}")
     if result.simulated_error is not None:
         click.echo(
             f"simulated error = {result.simulated_error:.4f} +- "

@@ -19,14 +19,27 @@ from kinetrack.outputs import check_output_file
 
 
 def record_frames(scenario: Scenario, seed: int, every: int) -> dict[str, np.ndarray]:
-    """Positions, ages and the engine's own team AoI and error every ``every`` steps."""
-    pos, ages, target, times, aoi, error = [], [], [], [], [], []
+    """Positions, ages, the links that can carry an exchange (in range, and with
+    ``line_of_sight`` in clear sight) and the engine's own team AoI and error every
+    ``every`` steps."""
+    from kinetrack.models.sight import segments_clear
+
+    pos, ages, target, times, aoi, error, links = [], [], [], [], [], [], []
+    radius = np.array([g.comm_radius for g in scenario.team_groups for _ in range(g.count)])
+    grid = scenario.occupancy
     for run in iterate_run(scenario, seed, series=True):
         if run.step % every:
             continue
         k = run.step
         age = (k - np.maximum(run.state.stamp, 0)) * scenario.dt
-        pos.append(run.state.pos.copy())
+        p = run.state.pos.copy()
+        reach = np.minimum(radius[:, None], radius[None, :]) ** 2
+        a, b = np.nonzero(np.triu(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1) <= reach, 1))
+        if scenario.line_of_sight and grid is not None and len(a):
+            clear = segments_clear(grid.occupied, grid.resolution, p[a], p[b])
+            a, b = a[clear], b[clear]
+        links.append(np.stack([p[a], p[b]], axis=1))
+        pos.append(p)
         ages.append(age)
         target.append(tuple(run.target_pos[k]))
         times.append(k * scenario.dt)
@@ -40,6 +53,7 @@ def record_frames(scenario: Scenario, seed: int, every: int) -> dict[str, np.nda
         "t": np.array(times),
         "aoi": np.array(aoi),
         "error": np.array(error),
+        "links": links,
     }
 
 
@@ -176,6 +190,10 @@ def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int):
     ax_err = fig.add_subplot(grid[1, 1])
     ax_key = fig.add_subplot(grid[2, 1])
     ax_key.axis("off")
+    if scenario.occupancy is not None:
+        from kinetrack.plots.maps import floor_plan
+
+        floor_plan(scenario.occupancy.occupied, scenario.occupancy.resolution, ax=arena)
     arena.set_xlim(0, side)
     arena.set_ylim(0, side)
     arena.set_aspect("equal")
@@ -220,8 +238,15 @@ def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int):
     (target,) = arena.plot([], [], marker="*", ms=14, color="#D55E00", zorder=4, ls="")
     sensing = Circle((0, 0), scenario.sense_radius, fill=False, lw=1.0, color="#D55E00")
     arena.add_patch(sensing)
+    sighted = scenario.line_of_sight and scenario.occupancy is not None
+    walls = []
+    if scenario.occupancy is not None:
+        from kinetrack.plots.maps import WALL_COLOUR
+
+        walls = [Patch(facecolor=WALL_COLOUR, label="wall")]
     ax_key.legend(
         handles=[
+            *walls,
             Line2D([], [], marker="*", ls="", color="#D55E00", ms=10, label="target"),
             Patch(
                 facecolor="#999999",
@@ -233,7 +258,7 @@ def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int):
                 edgecolor="#56B4E9",
                 label=f"comm. disk r_c = {scenario.comm_radius:g} m",
             ),
-            Line2D([], [], color="#009E73", label="encounter link"),
+            Line2D([], [], color="#009E73", label="link in sight" if sighted else "encounter link"),
         ],
         loc="center",
         ncol=2,
@@ -256,7 +281,6 @@ def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int):
     ax_err.set_xlabel("t [s]")
     (aoi_line,) = ax_aoi.plot([], [], color="#0072B2")
     (err_line,) = ax_err.plot([], [], color="#D55E00")
-    rc2 = scenario.comm_radius**2
 
     def draw(i: int):
         p = frames["pos"][i]
@@ -264,9 +288,7 @@ def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int):
         robots.set_array(frames["age"][i])
         comm.set_offsets(p)
         sensing_disks.set_offsets(p)
-        d2 = ((p[:, None, :] - p[None, :, :]) ** 2).sum(-1)
-        a, b = np.nonzero(np.triu(d2 <= rc2, 1))
-        links.set_segments(np.stack([p[a], p[b]], axis=1) if len(a) else [])
+        links.set_segments(frames["links"][i] if len(frames["links"][i]) else [])
         target.set_data([frames["target"][i, 0]], [frames["target"][i, 1]])
         sensing.center = tuple(frames["target"][i])
         clock.set_text(

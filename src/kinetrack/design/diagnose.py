@@ -217,7 +217,7 @@ def diagnose(
         base.error,
         base.error_low,
         base.error_high,
-        "surrogate",
+        "surrogate" if scenario.occupancy is None else MAP_CAVEAT,
         base.gamma,
         limit,
         reason,
@@ -261,11 +261,19 @@ def regime_of(coverage: float, staleness: float) -> str:
     return binding_limit(coverage, staleness, Surrogate.load().access_band["interval_high"])
 
 
-def plot_design(result: Diagnosis, path: str | Path) -> Path:
-    """Write the regime map with the design marked (PNG)."""
+MAP_CAVEAT = (
+    "surrogate, fitted on empty arenas: on a map it sees coverage over the free area and "
+    "d_max, not walls that block sight or paths (--simulate measures them)"
+)
+
+
+def plot_design(result: Diagnosis, path: str | Path, scenario: Scenario | None = None) -> Path:
+    """Write the regime map with the design marked (PNG); a design on a map (``scenario``
+    with obstacles) shows its floor plan in the corner, with coverage over its free area."""
     import matplotlib.pyplot as plt
 
     from kinetrack import plots
+    from kinetrack.plots.maps import floor_inset
 
     band = Surrogate.load().access_band
     fig, ax = plt.subplots(figsize=(6, 4.4), constrained_layout=True)
@@ -276,6 +284,12 @@ def plot_design(result: Diagnosis, path: str | Path) -> Path:
         title=f"design: {result.limit}-limited",
     )
     plots.mark_design(ax, result.coverage, result.staleness, f"design (error {result.error:.2f})")
+    grid = scenario.occupancy if scenario is not None else None
+    if grid is not None:
+        sight = ", line of sight" if scenario.line_of_sight else ""
+        floor_inset(
+            ax, grid.occupied, grid.resolution, f"map (free area {grid.free_area:.0f} m²{sight})"
+        )
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return Path(path)

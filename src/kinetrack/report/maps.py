@@ -8,11 +8,12 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 from kinetrack.analysis.groups import split_access_bands
-from kinetrack.analysis.maps import map_geometry, onset_rate_check
+from kinetrack.analysis.maps import map_geometry, map_grids, onset_rate_check
 from kinetrack.analysis.paired import paired_effect
 from kinetrack.analysis.tables import condition_means
-from kinetrack.plots import ERROR
+from kinetrack.plots import ERROR, regime_map
 from kinetrack.plots.extended import lines_by, paired_effects
+from kinetrack.plots.maps import floor_plan
 from kinetrack.report.extended import SPLIT_RESAMPLES
 from kinetrack.report.render import Report, Section, save_figure, save_table
 from kinetrack.report.sections import AnalysisOptions
@@ -76,16 +77,17 @@ def obstacles_section(
     rates = onset_rate_check(map_geometry(labelled))
     save_table(report, section, "obstacles_onset_rates", rates)
     section.tables.append(("Pair onset rate against the lemma on the free area", rates))
-    text += " Pair onset rate over the lemma on the free area: " + "; ".join(
-        f"{row.layout}: {row.rate_over_lemma:.3f} (measured box factor {row.box_factor:.3f};"
-        f" the square's {row.box_factor_square:.3f})"
-        for row in rates.itertuples()
-    )
     text += (
-        f". With the factor measured on each map the median ratio of measured to predicted "
-        f"rate lies in [{rates['ratio_measured'].min():.3f}, "
-        f"{rates['ratio_measured'].max():.3f}]; with the square's, in "
-        f"[{rates['ratio_square'].min():.3f}, {rates['ratio_square'].max():.3f}]."
+        " Measured pair onset rate over the lemma on the free area times the finite-box "
+        "factor (median over runs): "
+        + "; ".join(
+            f"{row.layout}: {row.ratio_measured:.3f} with the factor measured on the map "
+            f"({row.box_factor:.3f}), {row.ratio_square:.3f} with the empty square's "
+            f"({row.box_factor_square:.3f})"
+            for row in rates.itertuples()
+            if not row.layout.endswith("sight")  # onsets are geometric: the same with sight
+        )
+        + "."
     )
     section.text.append(text)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
@@ -100,4 +102,14 @@ def obstacles_section(
         ylabel="error, sight minus no sight", title="Cost of line of sight (95% bootstrap)",
     )  # fmt: skip
     save_figure(report, section, fig, "obstacles")
+    grids = map_grids(labelled)
+    fig, axes = plt.subplots(
+        1, len(grids) + 1, figsize=(3.2 * len(grids) + 5, 3.6), constrained_layout=True,
+        gridspec_kw={"width_ratios": [1] * len(grids) + [1.6]},
+    )  # fmt: skip
+    for ax, (name, (occupied, resolution)) in zip(axes, grids.items(), strict=False):
+        floor_plan(occupied, resolution, ax=ax, title=name)
+    regime_map(means, ax=axes[-1], title="Map runs on the regime map (free-area coverage)")
+    axes[-1].set_xlabel(FREE_COVERAGE)
+    save_figure(report, section, fig, "obstacles_regime_map")
     report.sections.append(section)
