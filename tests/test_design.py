@@ -359,3 +359,30 @@ def test_tracks_too_long_for_memory_are_refused(tmp_path, cli):
     path.write_text("t,id,x,y\n" + "\n".join(rows) + "\n")
     code, _, err = cli("tracks", path, "--target-id", "a")
     assert code == 2 and "needs about" in err and "--dt" in err
+
+
+def test_animation_and_regime_plot_draw_the_map(tmp_path, cli, seed):
+    """On a map, the animation's arena shows the walls and draws only links in sight;
+    diagnose --plot puts the floor plan in the corner of the regime map."""
+    from kinetrack.design.animate import _figure, record_frames
+    from kinetrack.models.sight import segments_clear
+
+    wall = [[48.0, 0.0, 52.0, 100.0]]
+    sc = make_scenario(duration=4.0, n_robots=60, obstacles=wall, line_of_sight=True)
+    frames = record_frames(sc, seed, every=10)
+    blind = record_frames(sc.model_copy(update={"line_of_sight": False}), seed, every=10)
+    assert sum(map(len, frames["links"])) < sum(map(len, blind["links"]))
+    for links in frames["links"]:
+        if len(links):
+            grid = sc.occupancy
+            assert segments_clear(grid.occupied, grid.resolution, links[:, 0], links[:, 1]).all()
+    fig, _, _ = _figure(sc, frames, dpi=60)
+    assert fig.axes[0].get_images(), "the floor plan is drawn under the robots"
+    config = tmp_path / "cave.toml"
+    config.write_text('map_name = "cave"\nn_robots = 30\n')
+    plot = tmp_path / "cave.png"
+    code, out, err = cli("diagnose", "--config", str(config), "--plot", str(plot))
+    assert code == 0, err
+    assert "note: surrogate, fitted on empty arenas" in out
+    with Image.open(plot) as image:
+        image.verify()
