@@ -132,6 +132,16 @@ def run_command(
     help="arena side [m] (default: the bounding box of all samples)",
 )
 @click.option("--dt", type=FINITE, default=0.1, show_default=True, help="resampling step [s]")
+@click.option(
+    "--map",
+    "map_file",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="replay on this map with line of sight: a ROS map_server YAML, or PNG/PGM/NPY",
+)
+@click.option(
+    "--map-resolution", type=FINITE, default=None, help="cell side [m] of a PNG/PGM/NPY map"
+)
 @scenario_options(fields=TRACK_SETTINGS, config=False)
 @seed_option
 @json_option
@@ -144,6 +154,8 @@ def tracks_command(
     receive_time: bool,
     arena_side: float | None,
     dt: float,
+    map_file: Path | None,
+    map_resolution: float | None,
     seed: int,
     as_json: bool,
     **options: Any,
@@ -151,7 +163,8 @@ def tracks_command(
     """Replay logged positions (CSV, Parquet or a ROS bag) through sensing and exchange.
 
     A CSV or Parquet file has columns t, id, x, y (s, m) and --target-id names the
-    target; a bag picks robots with --robots and the target with --target."""
+    target; a bag picks robots with --robots and the target with --target. With --map,
+    positions are in the map's frame and links and fixes need a clear line of sight."""
     import pandas as pd
 
     from kinetrack.analysis.tables import replicate_summary
@@ -169,6 +182,8 @@ def tracks_command(
         robots=robot_patterns,
         target=target_pattern,
         receive_time=receive_time,
+        map_file=map_file,
+        map_resolution=map_resolution,
     )
     records = pd.DataFrame([{**scenario_record(scenario), **result.metrics}])
     summary = replicate_summary(records)
@@ -189,5 +204,10 @@ def tracks_command(
         f"{dt:g} s ({scenario.duration:g} s), arena {scenario.arena_side:g} m, mean "
         f"speeds v_r = {tracks.robot_speed:.3g}, v_t = {tracks.target_speed:.3g} m/s"
     )
+    if scenario.occupancy is not None:
+        click.echo(
+            f"map {Path(scenario.map_file).name}: free area {scenario.occupancy.free_area:.4g}"
+            " m^2; links and fixes need a clear line of sight"
+        )
     click.echo(f"encounter onsets in the window: {result.metrics['onsets']:.0f}")
     print_run_table(scenario, 1, seed, summary, _regime(summary))

@@ -154,8 +154,13 @@ def resample(
     dt: float,
     arena_side: float | None = None,
     name: str = "tracks",
+    origin: tuple[float, float] = (0.0, 0.0),
 ) -> Tracks:
-    """Put every track on the common grid of step ``dt`` and build the replay arrays."""
+    """Put every track on the common grid of step ``dt`` and build the replay arrays.
+
+    Without ``arena_side`` the arena is the samples' bounding box; with it, positions
+    less ``origin`` [m] (a map's lower-left corner in the world frame) must lie in
+    ``[0, arena_side]``."""
     target_id = str(target_id)
     ids = list(dict.fromkeys(frame["id"]))
     if target_id not in ids:
@@ -192,12 +197,12 @@ def resample(
         if arena_side <= 0:
             raise ConfigError(f"{name}: all positions coincide; the arena has no extent")
     else:
-        origin = (0.0, 0.0)
-        low = min(frame["x"].min(), frame["y"].min())
-        high = max(frame["x"].max(), frame["y"].max())
+        low = min(frame["x"].min() - origin[0], frame["y"].min() - origin[1])
+        high = max(frame["x"].max() - origin[0], frame["y"].max() - origin[1])
         if low < 0 or high > arena_side:
+            where = "" if origin == (0.0, 0.0) else f" (after the map's origin {origin})"
             raise ConfigError(
-                f"{name}: positions span [{low:g}, {high:g}] m, outside the arena "
+                f"{name}: positions span [{low:g}, {high:g}] m{where}, outside the arena "
                 f"[0, {arena_side:g}] m; omit --arena-side to use the bounding box"
             )
     shift = np.array(origin)
@@ -221,7 +226,7 @@ def resample(
 
 def tracks_scenario(tracks: Tracks, settings: dict[str, Any], dt: float) -> Scenario:
     """The scenario of a replay: data-derived fields plus the user's settings."""
-    given = [k for k in settings if k in DERIVED_FIELDS]
+    given = [k for k in settings if k in DERIVED_FIELDS]  # map fields come from --map
     if given:
         raise ConfigError(f"{', '.join(given)} cannot be set for tracks: taken from the data")
     tiny = 1e-9  # a fleet that never moves still needs a positive nominal speed
@@ -252,6 +257,8 @@ def analyze_tracks(
     robots: Sequence[str] = (),
     target: str | None = None,
     receive_time: bool = False,
+    map_file: str | Path | None = None,
+    map_resolution: float | None = None,
 ) -> tuple[Scenario, RunResult, Tracks]:
     """Read, resample and replay a track file or a ROS bag; return scenario, metrics and
     the tracks.
@@ -259,6 +266,9 @@ def analyze_tracks(
     A CSV or Parquet file names the target by ``target_id``; a bag (see
     :mod:`kinetrack.design.bags`) chooses robots and target by the ``robots`` and
     ``target`` patterns, with header stamps or, with ``receive_time``, receive times.
+    With ``map_file`` (a ROS ``map_server`` YAML, or a PNG/PGM/NPY with
+    ``map_resolution``) the arena is the map, positions are taken in its frame (less its
+    ROS origin), and links and fixes need a clear line of sight through it.
     """
     from kinetrack.design.bags import is_bag, read_bag
 
@@ -276,8 +286,23 @@ def analyze_tracks(
         if target_id is None:
             raise ConfigError(f"{name}: a track file needs --target-id (the target's id)")
         frame = read_tracks(path)
-    tracks = resample(frame, target_id, dt, arena_side, name)
-    scenario = tracks_scenario(tracks, dict(settings or {}), dt)
+    settings = dict(settings or {})
+    origin = (0.0, 0.0)
+    if map_file is not None:
+        from kinetrack.maps.scenario import file_map
+
+        grid = file_map(str(map_file), map_resolution)
+        width, height = grid.extent
+        if arena_side is not None and abs(arena_side - width) > 1e-9 * width:
+            raise ConfigError(
+                f"arena_side must equal the map's extent {width:g} m with --map (got {arena_side})"
+            )
+        arena_side, origin = max(width, height), grid.origin
+        settings.update(map_file=str(map_file), line_of_sight=True)
+        if map_resolution is not None:
+            settings["map_resolution"] = map_resolution
+    tracks = resample(frame, target_id, dt, arena_side, name, origin)
+    scenario = tracks_scenario(tracks, settings, dt)
     return scenario, replay_run(scenario, tracks.replay, seed), tracks
 
 

@@ -3,6 +3,8 @@ or a PNG, PGM or NPY with a resolution."""
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +55,18 @@ def _load_map(path: Path, resolution: float | None) -> OccupancyMap:
             if key not in spec:
                 raise ConfigError(f"map_file {path.name}: {key} is required")
         origin = spec.get("origin", [0, 0, 0])
+        if (
+            not isinstance(origin, list)
+            or not 2 <= len(origin) <= 3
+            or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in origin
+            )
+        ):
+            raise ConfigError(
+                f"map_file {path.name}: origin must be [x, y, yaw] in finite numbers "
+                f"(got {origin!r})"
+            )
         if len(origin) > 2 and float(origin[2]) != 0.0:
             raise ConfigError(f"map_file {path.name}: origin yaw must be 0 (got {origin[2]})")
         image = path.parent / spec["image"]
@@ -72,7 +86,8 @@ def _load_map(path: Path, resolution: float | None) -> OccupancyMap:
                     f"map_file {path.name}: {key} must be between 0 and 1 (got {value!r})"
                 )
         pixels = np.asarray(Image.open(image).convert("L"))
-        return from_image(pixels, float(cell), spec)
+        grid = from_image(pixels, float(cell), spec)
+        return dataclasses.replace(grid, origin=(float(origin[0]), float(origin[1])))
     if resolution is None or not resolution > 0:
         raise ConfigError(f"map_resolution must be > 0 for {path.name} (got {resolution})")
     if suffix == ".npy":

@@ -33,10 +33,13 @@ DEFAULT_CELLS = 512  # cells per side when rectangles give no resolution
 
 @dataclass(frozen=True)
 class OccupancyMap:
-    """A rasterised map: ``occupied`` (rows, cols) bool and ``resolution`` [m/cell]."""
+    """A rasterised map: ``occupied`` (rows, cols) bool and ``resolution`` [m/cell];
+    ``origin`` [m] is where the map's lower-left corner lies in the world frame of the
+    file it came from (a ROS ``origin``; logged tracks are shifted by it)."""
 
     occupied: np.ndarray
     resolution: float
+    origin: tuple[float, float] = (0.0, 0.0)
 
     @property
     def extent(self) -> tuple[float, float]:
