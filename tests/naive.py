@@ -14,6 +14,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+import naive_maps as walls  # the tests folder is on sys.path (conftest.py)
 from kinetrack.config import Scenario
 from kinetrack.random import RunStreams
 
@@ -32,9 +33,17 @@ def reflect(pos: np.ndarray, vel: np.ndarray, side: float) -> None:
 def crw(pos, heading, xi, speed, sc: Scenario):
     heading = heading + sc.turn_noise * math.sqrt(sc.dt) * xi
     vel = speed * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+    start = pos
     pos = pos + vel * sc.dt
     reflect(pos, vel, sc.arena_side)
-    return pos, np.arctan2(vel[:, 1], vel[:, 0])
+    heading = np.arctan2(vel[:, 1], vel[:, 0])
+    grid = sc.occupancy
+    if grid is not None:  # then off the obstacles, one robot at a time
+        for i in range(pos.shape[0]):
+            pos[i], heading[i] = walls.bounce(
+                grid.occupied, grid.resolution, sc.arena_side, start[i], pos[i], heading[i]
+            )
+    return pos, heading
 
 
 def lawnmower_vertices(axis, offset, forward, sc: Scenario, sense_radius=None) -> np.ndarray:
@@ -66,37 +75,55 @@ def lawnmower_at(vertices, phase, arc):
 
 
 def target_path(sc: Scenario, rng: np.random.Generator, steps: int):
-    side, step = sc.arena_side, sc.target_speed * sc.dt
-    start = rng.uniform(0, side, 2)
+    side, step, grid = sc.arena_side, sc.target_speed * sc.dt, sc.occupancy
+    free = (lambda n: walls.sample_free(grid.occupied, grid.resolution, rng, n)) if grid else None
+    start = rng.uniform(0, side, 2) if grid is None else free(1)[0]
     h = rng.uniform(0, 2 * math.pi)
     turns = rng.standard_normal(steps)
-    way = rng.uniform(0, side, (steps + 1, 2)) if sc.target_motion == "waypoint" else None
+    way = None
+    if sc.target_motion == "waypoint":
+        way = rng.uniform(0, side, (steps + 1, 2)) if grid is None else free(steps + 1)
+
+    def visible(first, p):  # on a map, candidates out of sight are skipped
+        for index in range(first, len(way)):
+            if grid is None or walls.clear(grid.occupied, grid.resolution, p, way[index]):
+                return index
+        return -1
+
     p = start.copy()
     pos, vel = [p.copy()], []
-    goal = 0
-    if way is not None:
-        h = math.atan2(way[0, 1] - p[1], way[0, 0] - p[0])
+    goal = visible(0, p) if way is not None else 0
+    if way is not None and goal >= 0:
+        h = math.atan2(way[goal, 1] - p[1], way[goal, 0] - p[0])
     vel.append(sc.target_speed * np.array([math.cos(h), math.sin(h)]))
     for k in range(steps):
-        if way is not None:
+        if way is not None and goal < 0:
+            v = np.zeros(2)  # nothing left in sight: it waits
+        elif way is not None:
             d = way[goal] - p
             if math.hypot(*d) <= step:
                 p = way[goal].copy()
-                goal += 1
+                goal = visible(goal + 1, p)
                 d = way[goal] - p
                 h = math.atan2(d[1], d[0])
             else:
                 h = math.atan2(d[1], d[0])
                 p = p + step * np.array([math.cos(h), math.sin(h)])
-            v = sc.target_speed * np.array([math.cos(h), math.sin(h)])
+            if goal >= 0:
+                v = sc.target_speed * np.array([math.cos(h), math.sin(h)])
+            else:
+                v = np.zeros(2)
         else:
             if sc.target_motion == "crw":
                 h += sc.turn_noise * math.sqrt(sc.dt) * turns[k]
             v = sc.target_speed * np.array([[math.cos(h), math.sin(h)]])
             q = p[None, :] + v * sc.dt
             reflect(q, v, side)
+            h = math.atan2(v[0, 1], v[0, 0])
+            if grid is not None:
+                q[0], h = walls.bounce(grid.occupied, grid.resolution, side, p, q[0], h)
+                v = sc.target_speed * np.array([[math.cos(h), math.sin(h)]])
             p, v = q[0], v[0]
-            h = math.atan2(v[1], v[0])
         pos.append(p.copy())
         vel.append(v)
     return np.array(pos), np.array(vel)
@@ -121,8 +148,12 @@ def derived(sc: Scenario) -> dict[str, float]:
         "steps": steps,
         "window": window,
         "tau_fresh": tau,
-        "d_max": math.hypot(sc.arena_side, sc.arena_side),
-        "area": sc.arena_side * sc.arena_side,
+        "d_max": math.hypot(sc.arena_side, sc.arena_side)
+        if sc.occupancy is None
+        else walls.longest_free_distance(sc.occupancy.occupied, sc.occupancy.resolution),
+        "area": sc.arena_side * sc.arena_side
+        if sc.occupancy is None
+        else float((~sc.occupancy.occupied).sum()) * sc.occupancy.resolution**2,
     }
 
 
@@ -187,8 +218,13 @@ def simulate(sc: Scenario, seed=2026, condition=0, replicate=0) -> dict:
     mow = motion == "lawnmower"
     pos = np.zeros((n, 2))
     heading = np.zeros(n)
+    grid = sc.occupancy
+    sight = grid is not None and sc.line_of_sight
     if walk.any():
-        pos = rng.uniform(0, side, (n, 2))
+        if grid is None:
+            pos = rng.uniform(0, side, (n, 2))
+        else:
+            pos = walls.sample_free(grid.occupied, grid.resolution, rng, n)
         heading = rng.uniform(0, 2 * math.pi, n)
     verts, phase = {}, {}
     if mow.any():
@@ -254,6 +290,8 @@ def simulate(sc: Scenario, seed=2026, condition=0, replicate=0) -> dict:
         for t in range(n_targets):
             target = tpos[t, k]
             seen = np.linalg.norm(pos - target, axis=1) <= r_s
+            for i in np.flatnonzero(seen) if sight else ():
+                seen[i] = walls.clear(grid.occupied, grid.resolution, pos[i], target)
             fix = np.broadcast_to(target, (n, 2)).copy()
             if obs is not None:
                 fix = np.clip(fix + sc.obs_noise * obs[k - 1, :, t], 0, side)
@@ -274,6 +312,8 @@ def simulate(sc: Scenario, seed=2026, condition=0, replicate=0) -> dict:
             for i, j in zip(*np.nonzero(np.triu(close)), strict=True):
                 ok = link_draw(key, k, int(i), int(j)) < sc.link_success
                 links[i, j] = links[j, i] = ok
+        if sight:
+            links &= walls.sight_matrix(grid.occupied, grid.resolution, pos, links)
         src = np.tile(np.arange(n)[:, None], (1, n_targets))
         if sc.protocol in ("pairwise", "flood", "oracle"):
             if sc.protocol == "pairwise":

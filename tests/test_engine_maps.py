@@ -274,3 +274,41 @@ def test_onsets_on_a_map_follow_the_measured_box_factor(seed):
     ratio = np.mean(rates) / lemma
     assert ratio == pytest.approx(measured, rel=0.15)
     assert abs(ratio - measured) < abs(ratio - square)
+
+
+REFERENCE_CASES = {
+    "cave, sight": {"map_name": "cave", "line_of_sight": True},
+    "walls, waypoint, flood": {
+        "obstacles": [[30, 20, 45, 80], [60, 0, 62, 70]],
+        "line_of_sight": True,
+        "target_motion": "waypoint",
+        "protocol": "flood",
+    },
+    "office, billiard": {"map_name": "office", "line_of_sight": True, "target_motion": "billiard"},
+    "cave, K = 2, p = 0.6": {
+        "map_name": "cave",
+        "n_targets": 2,
+        "link_success": 0.6,
+        "line_of_sight": True,
+    },  # fmt: skip
+    "office, no sight": {"map_name": "office", "map_seed": 5},
+}
+
+
+@pytest.mark.parametrize("case", sorted(REFERENCE_CASES))
+def test_engine_matches_the_plain_numpy_reference_on_maps(case, seed):
+    """tests/naive.py with tests/naive_maps.py (walls by clipping every cell, not by a
+    traversal) agrees with the engine on every metric."""
+    import naive
+
+    sc = make_scenario(n_robots=30, sense_radius=10.0, duration=40.0, **REFERENCE_CASES[case])
+    informed = 0.0
+    for replicate in range(6):  # until a run has sensed the target (it may hide in a room)
+        slow, _ = naive.run(sc, seed, 2, replicate)
+        fast = simulate_run(sc, seed, 2, replicate).metrics
+        for name, value in slow.items():
+            assert fast[name] == pytest.approx(value, rel=1e-9, abs=1e-12, nan_ok=True), name
+        informed = slow["informed_fraction"]
+        if informed > 0:
+            break
+    assert informed > 0  # the case exercised sensing and exchange

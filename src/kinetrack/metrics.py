@@ -266,10 +266,12 @@ def summarize(
     coverage: float,
     n_targets: int = 1,
     groups: tuple[tuple[str, int], ...] = (),
+    d_max: float | None = None,
 ) -> dict[str, float]:
     """Run metrics from the window sums ``acc`` (docs/model.md section 6 names).
 
-    ``coverage`` is Lambda = sum_i pi r_c,i^2 / A and ``staleness`` is X = v_t aoi / d_max.
+    ``coverage`` is Lambda = sum_i pi r_c,i^2 / A and ``staleness`` is X = v_t aoi / d_max
+    (``d_max`` the arena's diagonal unless given: a map's longest free distance).
     With K targets, ``error``, ``aoi``, ``informed_fraction``, ``fresh_fraction`` and
     ``staleness`` are means over targets, ``error_informed``, ``aoi_informed``, ``hops_mean``
     and ``relayed_fraction`` pool all robot-target pairs, and ``error_target_<k>`` and
@@ -297,7 +299,7 @@ def summarize(
             total[ACC_ONSETS] / (pairs_possible * window_seconds) if pairs_possible else math.nan
         ),
         "coverage": coverage,
-        "staleness": float(theory.staleness(target_speed, aoi, arena_side)),
+        "staleness": float(theory.staleness(target_speed, aoi, arena_side, d_max)),
         "hops_mean": total[ACC_HOPS] / informed if informed else math.nan,
         "relayed_fraction": total[ACC_RELAYED] / informed if informed else math.nan,
         "onsets": total[ACC_ONSETS],

@@ -78,9 +78,11 @@ def ideal_aoi(robot_speed, comm_radius, coverage_value):
     )
 
 
-def staleness(target_speed, aoi, arena_side):
-    """Normalized staleness X = v_t AoI / d_max (the one formula the engine also uses)."""
-    return np.asarray(target_speed) * np.asarray(aoi) / diagonal(np.asarray(arena_side))
+def staleness(target_speed, aoi, arena_side, d_max=None):
+    """Normalized staleness X = v_t AoI / d_max (the one formula the engine also uses);
+    d_max is the arena's diagonal unless given (a map's longest free distance)."""
+    scale = diagonal(np.asarray(arena_side)) if d_max is None else np.asarray(d_max)
+    return np.asarray(target_speed) * np.asarray(aoi) / scale
 
 
 def mean_relative_speed(speed_a, speed_b):

@@ -144,7 +144,8 @@ class Surrogate:
         if aoi is None:
             aoi = gamma * ideal_aoi_of(scenario) / link_delivery(scenario)
             aoi = min(aoi, scenario.duration)
-        x = float(theory.staleness(scenario.target_speed, aoi, scenario.arena_side))
+        d_max = scenario.d_max if scenario.occupancy is not None else None
+        x = float(theory.staleness(scenario.target_speed, aoi, scenario.arena_side, d_max))
         err, low, high = self.error(lam, x, scenario.estimator)
         return Prediction(lam, aoi, x, err, low, high, gamma)
 

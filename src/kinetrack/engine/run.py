@@ -325,7 +325,7 @@ class Run:
         groups = tuple((g.name, g.count) for g in sc.groups) if sc.groups is not None else ()
         return summarize(
             self.acc, sc.n_robots, sc.dt, sc.target_speed, sc.arena_side, sc.coverage,
-            self.targets.pos.shape[0], groups,
+            self.targets.pos.shape[0], groups, sc.d_max if sc.occupancy is not None else None,
         )  # fmt: skip
 
     def contact_table(self) -> pd.DataFrame:
