@@ -37,12 +37,8 @@ def crw(pos, heading, xi, speed, sc: Scenario):
     pos = pos + vel * sc.dt
     reflect(pos, vel, sc.arena_side)
     heading = np.arctan2(vel[:, 1], vel[:, 0])
-    grid = sc.occupancy
-    if grid is not None:  # then off the obstacles, one robot at a time
-        for i in range(pos.shape[0]):
-            pos[i], heading[i] = walls.bounce(
-                grid.occupied, grid.resolution, sc.arena_side, start[i], pos[i], heading[i]
-            )
+    for i in range(pos.shape[0]) if sc.occupancy is not None else ():  # off obstacles
+        pos[i], heading[i] = walls.bounce(sc.occupancy, sc.arena_side, start[i], pos[i], heading[i])
     return pos, heading
 
 
@@ -76,20 +72,13 @@ def lawnmower_at(vertices, phase, arc):
 
 def target_path(sc: Scenario, rng: np.random.Generator, steps: int):
     side, step, grid = sc.arena_side, sc.target_speed * sc.dt, sc.occupancy
-    free = (lambda n: walls.sample_free(grid.occupied, grid.resolution, rng, n)) if grid else None
-    start = rng.uniform(0, side, 2) if grid is None else free(1)[0]
+    start = rng.uniform(0, side, 2) if grid is None else walls.sample_free(grid, rng, 1)[0]
     h = rng.uniform(0, 2 * math.pi)
     turns = rng.standard_normal(steps)
-    way = None
+    way, count = None, steps + 1
     if sc.target_motion == "waypoint":
-        way = rng.uniform(0, side, (steps + 1, 2)) if grid is None else free(steps + 1)
-
-    def visible(first, p):  # on a map, candidates out of sight are skipped
-        for index in range(first, len(way)):
-            if grid is None or walls.clear(grid.occupied, grid.resolution, p, way[index]):
-                return index
-        return -1
-
+        way = walls.sample_free(grid, rng, count) if grid else rng.uniform(0, side, (count, 2))
+    visible = lambda first, p: walls.next_visible(grid, way, first, p)  # noqa: E731
     p = start.copy()
     pos, vel = [p.copy()], []
     goal = visible(0, p) if way is not None else 0
@@ -121,7 +110,7 @@ def target_path(sc: Scenario, rng: np.random.Generator, steps: int):
             reflect(q, v, side)
             h = math.atan2(v[0, 1], v[0, 0])
             if grid is not None:
-                q[0], h = walls.bounce(grid.occupied, grid.resolution, side, p, q[0], h)
+                q[0], h = walls.bounce(grid, side, p, q[0], h)
                 v = sc.target_speed * np.array([[math.cos(h), math.sin(h)]])
             p, v = q[0], v[0]
         pos.append(p.copy())
@@ -148,12 +137,9 @@ def derived(sc: Scenario) -> dict[str, float]:
         "steps": steps,
         "window": window,
         "tau_fresh": tau,
-        "d_max": math.hypot(sc.arena_side, sc.arena_side)
-        if sc.occupancy is None
-        else walls.longest_free_distance(sc.occupancy.occupied, sc.occupancy.resolution),
-        "area": sc.arena_side * sc.arena_side
-        if sc.occupancy is None
-        else float((~sc.occupancy.occupied).sum()) * sc.occupancy.resolution**2,
+        "d_max": math.hypot(sc.arena_side, sc.arena_side),
+        "area": sc.arena_side * sc.arena_side,
+        **walls.free_space(sc.occupancy),  # on a map: d_max and area of its free space
     }
 
 
@@ -221,10 +207,7 @@ def simulate(sc: Scenario, seed=2026, condition=0, replicate=0) -> dict:
     grid = sc.occupancy
     sight = grid is not None and sc.line_of_sight
     if walk.any():
-        if grid is None:
-            pos = rng.uniform(0, side, (n, 2))
-        else:
-            pos = walls.sample_free(grid.occupied, grid.resolution, rng, n)
+        pos = rng.uniform(0, side, (n, 2)) if grid is None else walls.sample_free(grid, rng, n)
         heading = rng.uniform(0, 2 * math.pi, n)
     verts, phase = {}, {}
     if mow.any():

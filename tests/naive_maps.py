@@ -18,12 +18,22 @@ BOUNCES = 8
 NUDGE = 1e-9  # cells
 
 
-def sample_free(occupied, resolution, rng, count):
+def sample_free(grid, rng, count):
     """Uniform over the free area: a free cell (row-major order), then a point in it."""
-    rows, cols = np.nonzero(~occupied)
+    rows, cols = np.nonzero(~grid.occupied)
     pick = rng.integers(0, rows.size, count)
     offset = rng.random((count, 2))
-    return np.column_stack([cols[pick] + offset[:, 0], rows[pick] + offset[:, 1]]) * resolution
+    points = np.column_stack([cols[pick] + offset[:, 0], rows[pick] + offset[:, 1]])
+    return points * grid.resolution
+
+
+def next_visible(grid, way, first, p):
+    """The first candidate waypoint from ``first`` on in clear sight of ``p`` (all are,
+    without a map), or -1."""
+    for index in range(first, len(way)):
+        if grid is None or clear(grid.occupied, grid.resolution, p, way[index]):
+            return index
+    return -1
 
 
 def _clip(occupied, resolution, p0, p1):
@@ -71,8 +81,9 @@ def clear(occupied, resolution, p0, p1) -> bool:
     return _clip(occupied, resolution, np.asarray(p0, float), np.asarray(p1, float))[0].size == 0
 
 
-def bounce(occupied, resolution, side, p0, p1, heading):
+def bounce(grid, side, p0, p1, heading):
     """Reflect the straight way from p0 to p1 off the first occupied face (docs)."""
+    occupied, resolution = grid.occupied, grid.resolution
     p0, p1, h = np.array(p0, float), np.array(p1, float), heading
     for _ in range(BOUNCES):
         t, face = _clip(occupied, resolution, p0, p1)
@@ -113,3 +124,11 @@ def longest_free_distance(occupied, resolution):
     points = np.array(corners, dtype=float)
     gaps = points[:, None, :] - points[None, :, :]
     return float(np.sqrt((gaps**2).sum(-1)).max()) * resolution
+
+
+def free_space(grid) -> dict[str, float]:
+    """``d_max`` and ``area`` of a map's free space (nothing without a map)."""
+    if grid is None:
+        return {}
+    area = float((~grid.occupied).sum()) * grid.resolution**2
+    return {"d_max": longest_free_distance(grid.occupied, grid.resolution), "area": area}

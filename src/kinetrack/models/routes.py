@@ -16,6 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
+from kinetrack.config import ROBOT_MOTIONS
 from kinetrack.models.sight import _cell
 
 _SQRT2 = math.sqrt(2.0)
@@ -260,8 +261,7 @@ def mower_routes(grid, team, side: float) -> tuple[np.ndarray, np.ndarray, np.nd
     [m], ``arc`` (M,) arc length from each route's start [m], and ``first`` (N + 1,)
     where robot ``i``'s route begins (``first[i]:first[i + 1]``; empty for a robot that
     does not mow)."""
-    from kinetrack.models.motion import ROBOT_LAWNMOWER
-
+    mower = ROBOT_MOTIONS.index("lawnmower")
     labels, _ = grid.components()
     cost = np.full(grid.occupied.size, np.inf)
     parent = np.zeros(grid.occupied.size, dtype=np.int64)
@@ -269,7 +269,7 @@ def mower_routes(grid, team, side: float) -> tuple[np.ndarray, np.ndarray, np.nd
     pieces, arcs = [], []
     first = np.zeros(team.pos.shape[0] + 1, dtype=np.int64)
     for i in range(team.pos.shape[0]):
-        if team.motion[i] == ROBOT_LAWNMOWER:
+        if team.motion[i] == mower:
             corners = lawnmower_corners(
                 team.lane_axis[i], team.lane_offset[i], team.lane_forward[i],
                 team.lane_count[i], side, 2.0 * team.sense_radius[i], team.lane_phase[i],
@@ -278,7 +278,7 @@ def mower_routes(grid, team, side: float) -> tuple[np.ndarray, np.ndarray, np.nd
             pieces.append(route)
             steps = np.hypot(*np.diff(route, axis=0).T) if len(route) > 1 else np.zeros(0)
             arcs.append(np.concatenate([[0.0], np.cumsum(steps)]))
-        first[i + 1] = first[i] + (len(pieces[-1]) if team.motion[i] == ROBOT_LAWNMOWER else 0)
+        first[i + 1] = first[i] + (len(pieces[-1]) if team.motion[i] == mower else 0)
     if not pieces:
         return np.zeros((0, 2)), np.zeros(0), first
     return np.concatenate(pieces), np.concatenate(arcs), first
