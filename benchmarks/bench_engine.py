@@ -7,7 +7,7 @@ scaling the arena side as ``L = 100 sqrt(N / 40)``. The option rows run the base
 with one option on (two groups, four targets, p = 0.5, the contact log, the cave map
 with and without line of sight) and give their cost per robot-step as a multiple of the
 base timed in the same round (median over 10 rounds; target: at most 1.5x, 2x for the
-cave with line of sight). ``--baseline DIR``
+cave map rows, whose free area holds the same team at 1.5 times the density). ``--baseline DIR``
 times another source tree's base condition (``DIR/src``) in alternation with this one, for
 a before/after ratio measured in one run.
 """
@@ -165,7 +165,7 @@ def main() -> None:
     print(f"\n{'option (base condition)':<26} {'ns/robot-step':>14} {'x base':>7}")
     print(f"{'base (timed with them)':<26} {option_base:>14.1f} {1:>6.2f}x")
     for label, ns, cost in options:
-        target = 2.0 if "line of sight" in label else 1.5
+        target = 2.0 if "map" in label else 1.5  # maps: the caves-and-buildings issue's 2x
         verdict = "ok" if cost <= target else f"over {target:g}x"
         print(f"{label:<26} {ns:>14.1f} {cost:>6.2f}x  {verdict}")
     if args.baseline:
