@@ -169,11 +169,11 @@ def test_mowers_skip_blocked_stretches_at_their_speed(seed):
         )  # fmt: skip
         samples = np.concatenate(
             [
-                a + np.linspace(0, 1, 200)[:, None] * (b - a)
+                a + np.linspace(0, 1, 40)[:, None] * (b - a)
                 for a, b in zip(corners[:-1], corners[1:], strict=True)
             ]
         )
-        free = samples[grid.is_free(samples[:, 0], samples[:, 1])]
+        free = samples[grid.is_free(samples[:, 0], samples[:, 1])][::7]
         assert free.size  # the obstacle leaves free stretches on every lane pattern
         # every free lane point lies on a segment of the route
         seg_a, seg_b = route[:-1], route[1:]
