@@ -85,25 +85,22 @@ def move_mixed(
             x, y, h = crw_move(x, y, h, turns[row, i], team.speed[i], kick, settings.dt, side)
             if on_map and not surely_clear(clearance, resolution, x0, y0, x, y):
                 x, y, h = bounce(occupied, resolution, side, x0, y0, x, y, h)
-        elif on_map:
-            fresh = False
-            for t in range(stamp.shape[0]):
-                if stamp[t, i] >= 0 and (step - 1) - stamp[t, i] <= settings.fresh_steps:
-                    fresh = True
-            x, y, h = rendezvous_move_map(
-                x, y, h, turns[row, i], team.speed[i], kick, settings.dt, side, fresh,
-                0.5 * team.comm_radius[i], settings.meet_x, settings.meet_y, occupied,
-                clearance, resolution, guide,
-            )  # fmt: skip
         else:  # rendezvous: fresh means some estimate no older than tau_fresh now
             fresh = False
             for t in range(stamp.shape[0]):
                 if stamp[t, i] >= 0 and (step - 1) - stamp[t, i] <= settings.fresh_steps:
                     fresh = True
-            x, y, h = rendezvous_move(
-                x, y, h, turns[row, i], team.speed[i], kick, settings.dt, side, fresh,
-                0.5 * team.comm_radius[i], settings.meet_x, settings.meet_y,
-            )  # fmt: skip
+            if on_map:
+                x, y, h = rendezvous_move_map(
+                    x, y, h, turns[row, i], team.speed[i], kick, settings.dt, side, fresh,
+                    0.5 * team.comm_radius[i], settings.meet_x, settings.meet_y, occupied,
+                    clearance, resolution, guide,
+                )  # fmt: skip
+            else:
+                x, y, h = rendezvous_move(
+                    x, y, h, turns[row, i], team.speed[i], kick, settings.dt, side, fresh,
+                    0.5 * team.comm_radius[i], settings.meet_x, settings.meet_y,
+                )  # fmt: skip
         team.pos[i, 0] = x
         team.pos[i, 1] = y
         team.heading[i] = h

@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from kinetrack.config import ROBOT_MOTIONS
-from kinetrack.models.sight import _cell
+from kinetrack.models.sight import _cell, traversal_start
 
 _SQRT2 = math.sqrt(2.0)
 _NUDGE = 1e-7  # how far into its free cell a stretch's end is put, in cells
@@ -102,16 +102,9 @@ def _crossings(occupied, resolution, x0, y0, x1, y1, ts, cells):
     ts[0] = 0.0
     cells[0] = row * cols + col
     count = 1
-    dx, dy = x1 - x0, y1 - y0
-    step_col = 1 if dx > 0 else -1
-    step_row = 1 if dy > 0 else -1
-    t_max_x = t_delta_x = t_max_y = t_delta_y = math.inf
-    if dx != 0.0:
-        t_max_x = ((col + (1 if dx > 0 else 0)) * resolution - x0) / dx
-        t_delta_x = resolution / abs(dx)
-    if dy != 0.0:
-        t_max_y = ((row + (1 if dy > 0 else 0)) * resolution - y0) / dy
-        t_delta_y = resolution / abs(dy)
+    step_col, step_row, t_max_x, t_delta_x, t_max_y, t_delta_y = traversal_start(
+        x0, y0, x1 - x0, y1 - y0, col, row, resolution
+    )
     while not (col == end_col and row == end_row) and count < ts.shape[0]:
         t = min(t_max_x, t_max_y)
         if t > 1.0:

@@ -20,6 +20,26 @@ def _cell(value, resolution, count):
     return min(max(index, 0), count - 1)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def traversal_start(x0, y0, dx, dy, col, row, resolution):
+    """Where a grid traversal of the segment from ``(x0, y0)`` along ``(dx, dy)`` [m],
+    starting in cell ``(row, col)``, begins: the cell steps ``(step_col, step_row)``, the
+    fraction of the segment at which it crosses the next vertical and horizontal grid
+    lines, and the fractions between successive lines (inf along an axis it does not
+    move in): ``(step_col, step_row, t_max_x, t_delta_x, t_max_y, t_delta_y)``."""
+    t_max_x = math.inf
+    t_delta_x = math.inf
+    t_max_y = math.inf
+    t_delta_y = math.inf
+    if dx != 0.0:
+        t_max_x = ((col + (1 if dx > 0 else 0)) * resolution - x0) / dx
+        t_delta_x = resolution / abs(dx)
+    if dy != 0.0:
+        t_max_y = ((row + (1 if dy > 0 else 0)) * resolution - y0) / dy
+        t_delta_y = resolution / abs(dy)
+    return 1 if dx > 0 else -1, 1 if dy > 0 else -1, t_max_x, t_delta_x, t_max_y, t_delta_y
+
+
 FACE_NONE = -1  # the segment starts in an occupied cell
 FACE_X = 0  # entered through a vertical face (a step in x)
 FACE_Y = 1  # through a horizontal face
@@ -50,18 +70,9 @@ def first_block(occupied, resolution, x0, y0, x1, y1):
         return -1.0, FACE_NONE, x1, y1
     dx = x1 - x0
     dy = y1 - y0
-    step_col = 1 if dx > 0 else -1
-    step_row = 1 if dy > 0 else -1
-    t_max_x = math.inf
-    t_delta_x = math.inf
-    t_max_y = math.inf
-    t_delta_y = math.inf
-    if dx != 0.0:
-        t_max_x = ((col + (1 if dx > 0 else 0)) * resolution - x0) / dx
-        t_delta_x = resolution / abs(dx)
-    if dy != 0.0:
-        t_max_y = ((row + (1 if dy > 0 else 0)) * resolution - y0) / dy
-        t_delta_y = resolution / abs(dy)
+    step_col, step_row, t_max_x, t_delta_x, t_max_y, t_delta_y = traversal_start(
+        x0, y0, dx, dy, col, row, resolution
+    )
     for _ in range(abs(end_col - col) + abs(end_row - row) + 1):
         if col == end_col and row == end_row:
             break
