@@ -312,3 +312,12 @@ def test_engine_matches_the_plain_numpy_reference_on_maps(case, seed):
         if informed > 0:
             break
     assert informed > 0  # the case exercised sensing and exchange
+
+
+def test_mower_routes_that_cannot_fit_are_refused(monkeypatch):
+    """Routes round many walls hold many points: a team whose routes would not fit in
+    memory gets one line naming them, not a crash."""
+    monkeypatch.setenv("KINETRACK_MEMORY_LIMIT", "100MB")
+    sc = make_scenario(map_name="office", robot_motion="lawnmower", n_robots=400, duration=1.0)
+    with pytest.raises(ConfigError, match="routing 400 lawnmower robots on this map needs"):
+        simulate_run(sc)

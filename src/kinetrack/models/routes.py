@@ -17,6 +17,7 @@ import numpy as np
 from numba import njit
 
 from kinetrack.config import ROBOT_MOTIONS
+from kinetrack.memory import require_memory
 from kinetrack.models.sight import _cell, traversal_start
 
 _SQRT2 = math.sqrt(2.0)
@@ -261,7 +262,14 @@ def mower_routes(grid, team, side: float) -> tuple[np.ndarray, np.ndarray, np.nd
     occupied = np.ascontiguousarray(grid.occupied)
     pieces, arcs = [], []
     first = np.zeros(team.pos.shape[0] + 1, dtype=np.int64)
+    mowers = int(np.count_nonzero(team.motion == mower))
     for i in range(team.pos.shape[0]):
+        if len(pieces) in (8, 1024) or (len(pieces) and len(pieces) % 65536 == 0):
+            projected = 24 * (first[i] / len(pieces)) * mowers  # a point and its arc
+            require_memory(
+                f"routing {mowers} lawnmower robots on this map", int(projected),
+                "use fewer mowers or a coarser map",
+            )  # fmt: skip
         if team.motion[i] == mower:
             corners = lawnmower_corners(
                 team.lane_axis[i], team.lane_offset[i], team.lane_forward[i],
