@@ -78,3 +78,27 @@ def test_tracks_replay_on_a_map_with_line_of_sight(tmp_path, cli, seed):
         "tracks", str(path), "--target-id", "T", "--map", str(tmp_path / "cave.yaml")
     )
     assert code == 2 and "outside the arena" in err and "origin" in err
+
+
+def test_tracks_map_errors_name_the_flags(tmp_path, cli):
+    """Bad maps for tracks get one line naming the command's own flag, exit status 2."""
+    from kinetrack.design.tracks import write_tracks as write
+
+    Image.fromarray(np.full((20, 20), 254, np.uint8)).save(tmp_path / "m.pgm")
+    (tmp_path / "bad.yaml").write_text("image: m.pgm\nresolution: 5\norigin: [a, 0, 0]\n")
+    (tmp_path / "ok.yaml").write_text("image: m.pgm\nresolution: 5\n")
+    rng = np.random.default_rng(1)
+    positions = rng.uniform(10, 90, (11, 3, 2))
+    write(tmp_path / "log.csv", np.arange(11) * 0.1, positions, positions[:, 0] + 1, "T")
+    for extra, needle in (
+        (["--map", str(tmp_path / "m.pgm")], "--map-resolution is required for m.pgm"),
+        (["--map", str(tmp_path / "m.pgm"), "--map-resolution", "-3"], "--map-resolution must"),
+        (["--map", str(tmp_path / "nope.yaml")], "--map "),
+        (["--map", str(tmp_path / "bad.yaml")], "origin must be [x, y, yaw]"),
+        (["--map", str(tmp_path / "ok.yaml"), "--arena-side", "50"], "--arena-side must equal"),
+    ):
+        code, _, err = cli("tracks", str(tmp_path / "log.csv"), "--target-id", "T", *extra)
+        assert code == 2 and needle in err and err.count("\n") == 1, (extra, err)
+    code, _, err = cli("tracks", str(tmp_path / "log.csv"), "--target-id", "T", "--map",
+                       str(tmp_path / "ok.yaml"))  # fmt: skip
+    assert code == 0, err

@@ -188,8 +188,10 @@ def test_ros_map_server_files(tmp_path):
         load_map(tmp_path / "lost.yaml")
     np.save(tmp_path / "grid.npy", np.array([[1, 1], [0, 0]]))
     assert load_map(tmp_path / "grid.npy", resolution=2.0).occupied[1].all()
-    with pytest.raises(ConfigError, match="map_resolution must be > 0"):
+    with pytest.raises(ConfigError, match="map_resolution is required for grid.npy"):
         load_map(tmp_path / "grid.npy")
+    with pytest.raises(ConfigError, match="map_resolution must be > 0"):
+        load_map(tmp_path / "grid.npy", resolution=-1.0)
 
 
 @pytest.mark.parametrize("radius", [5.0, 10.0, 30.0])

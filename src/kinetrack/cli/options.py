@@ -191,8 +191,11 @@ def friendly_errors(flags: dict[str, str] | None = None) -> Callable:
                 return func(*args, **kwargs)
             except ConfigError as exc:
                 message = str(exc)
-                if exc.param in names and message.startswith(exc.param):
-                    message = names[exc.param] + message[len(exc.param) :]
+                param = exc.param
+                if param is None:  # a message that starts with a name this command maps
+                    param = message.split(" ", 1)[0]
+                if param in names and message.startswith(param):
+                    message = names[param] + message[len(param) :]
                 click.echo(f"error: {message}", err=True)
                 sys.exit(2)
             except BrokenPipeError:

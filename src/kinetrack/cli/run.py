@@ -145,7 +145,9 @@ def run_command(
 @scenario_options(fields=TRACK_SETTINGS, config=False)
 @seed_option
 @json_option
-@friendly_errors()
+@friendly_errors(
+    {"map_file": "--map", "map_resolution": "--map-resolution", "arena_side": "--arena-side"}
+)
 def tracks_command(
     path: Path,
     target_id: str | None,

@@ -88,7 +88,12 @@ def _load_map(path: Path, resolution: float | None) -> OccupancyMap:
         pixels = np.asarray(Image.open(image).convert("L"))
         grid = from_image(pixels, float(cell), spec)
         return dataclasses.replace(grid, origin=(float(origin[0]), float(origin[1])))
-    if resolution is None or not resolution > 0:
+    if resolution is None:
+        raise ConfigError(
+            f"map_resolution is required for {path.name} (an image or array has no cell "
+            "side of its own)"
+        )
+    if not resolution > 0:
         raise ConfigError(f"map_resolution must be > 0 for {path.name} (got {resolution})")
     if suffix == ".npy":
         grid = np.load(path, allow_pickle=False)
