@@ -155,3 +155,17 @@ def test_a_write_that_fails_late_is_one_line(cli, tmp_path, monkeypatch):
         "run", "--duration", "1", "--replicates", "1", "--series", tmp_path / "s.csv"
     )
     assert code == 2 and err.count("\n") == 1 and "No space left on device" in err
+
+
+def test_many_targets_keep_the_table_readable(cli):
+    """Per-target rows stop after four targets in the human table (a note says so);
+    --json keeps every one."""
+    args = ("run", "--replicates", "1", "--duration", "2", "--n-robots", "6", "--n-targets", "50")
+    code, out, err = cli(*args)
+    assert code == 0, err
+    assert "error_target_3" in out and "error_target_4" not in out
+    assert "per-target metrics shown for targets 0-3 of 50; --json gives all 100" in out
+    code, out, _ = cli(*args, "--json")
+    payload = json.loads(out)
+    metrics = payload.get("metrics", payload)
+    assert {f"aoi_target_{k}" for k in range(50)} <= set(metrics)

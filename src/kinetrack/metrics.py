@@ -70,12 +70,16 @@ def metric_unit(name: str) -> str:
 
 def metric_columns(columns) -> list[str]:
     """The summary metrics among ``columns``, then their breakdown columns, in order."""
-    names = [c for c in METRIC_NAMES if c in columns]
+    given = set(columns)
+    names = [c for c in METRIC_NAMES if c in given]
+    seen = set(names)  # a set: a run with many targets has thousands of columns
+    prefixes = tuple(metric + "_" for metric in GROUP_METRICS)
     for column in columns:
-        if column in METRIC_UNITS or column in names:
+        if column in METRIC_UNITS or column in seen:
             continue
-        if any(column.startswith(metric + "_") for metric in GROUP_METRICS):
+        if column.startswith(prefixes):
             names.append(column)
+            seen.add(column)
     return names
 
 

@@ -43,11 +43,13 @@ def replicate_summary(records: pd.DataFrame) -> dict[str, dict[str, float | str 
     def finite(value: float) -> float | None:
         return value if math.isfinite(value) else None
 
+    names = metric_columns(list(records.columns))
+    values = records[names].astype(float)  # one pass per statistic, for thousands of columns
+    counts, means, spreads = values.count(), values.mean(), values.std(ddof=1)
     out: dict[str, dict[str, float | str | None]] = {}
-    for name in metric_columns(list(records.columns)):
-        column = records[name].astype(float)
-        count = int(column.notna().sum())
-        mean = float(column.mean()) if count else math.nan
-        se = float(column.std(ddof=1) / math.sqrt(count)) if count > 1 else math.nan
+    for name in names:
+        count = int(counts[name])
+        mean = float(means[name]) if count else math.nan
+        se = float(spreads[name] / math.sqrt(count)) if count > 1 else math.nan
         out[name] = {"mean": finite(mean), "se": finite(se), "unit": metric_unit(name)}
     return out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,9 @@ def _payload(scenario: Scenario, summary: dict, **extra: Any) -> dict[str, Any]:
     }
 
 
+SHOWN_TARGETS = 4  # per-target rows in the human table; --json has every target
+
+
 def print_run_table(
     scenario: Scenario, replicates: int, seed: int, summary: dict, regime: str | None
 ) -> None:
@@ -50,11 +54,21 @@ def print_run_table(
     table.add_column("metric")
     table.add_column("mean", justify="right")
     table.add_column("std. error", justify="right")
+    hidden = 0
     for name, values in summary.items():
+        target = re.search(r"_target_(\d+)$", name)
+        if target is not None and int(target.group(1)) >= SHOWN_TARGETS:
+            hidden += 1
+            continue
         unit = values["unit"]
         label = f"{name} [{unit}]" if unit != "1" else name
         table.add_row(label, fmt(values["mean"]), fmt(values["se"]))
     console.print(table)
+    if hidden:
+        console.print(
+            f"per-target metrics shown for targets 0-{SHOWN_TARGETS - 1} of "
+            f"{scenario.n_targets}; --json gives all {hidden + 2 * SHOWN_TARGETS}"
+        )
     coverage = summary["coverage"]["mean"]
     staleness = summary["staleness"]["mean"]
     console.print(
