@@ -13,6 +13,7 @@ nav:
       - Design a team for a target error: howto/design-a-team.md
       - Mixed teams, several targets, lossy links: howto/team-options.md
       - Studies beyond the paper: howto/beyond-the-paper.md
+      - Try a team on its floor plan: howto/floor-plans.md
       - Import your robots' logs: howto/import-logs.md
       - Run a study on a Dask cluster: howto/dask-cluster.md
       - Read results with pandas, polars or DuckDB: howto/read-results.md
