@@ -39,6 +39,7 @@ from kinetrack.models.motion import (
     ROBOT_LAWNMOWER,
     ROBOT_REPLAY,
     crw_move,
+    crw_move_map,
     crw_step,
     crw_step_map,
     lawnmower_point,
@@ -48,7 +49,6 @@ from kinetrack.models.motion import (
     replay_positions,
 )
 from kinetrack.models.routes import route_point, route_positions
-from kinetrack.models.sight import bounce, surely_clear
 
 
 @njit(cache=True, error_model="numpy")
@@ -80,11 +80,13 @@ def move_mixed(
                 team.lane_offset[i], team.lane_forward[i], team.lane_count[i], side,
                 2.0 * team.sense_radius[i],
             )  # fmt: skip
+        elif m == ROBOT_CRW and on_map:
+            x, y, h = crw_move_map(
+                x, y, h, turns[row, i], team.speed[i], kick, settings.dt, side, occupied,
+                clearance, resolution,
+            )  # fmt: skip
         elif m == ROBOT_CRW:
-            x0, y0 = x, y
             x, y, h = crw_move(x, y, h, turns[row, i], team.speed[i], kick, settings.dt, side)
-            if on_map and not surely_clear(clearance, resolution, x0, y0, x, y):
-                x, y, h = bounce(occupied, resolution, side, x0, y0, x, y, h)
         else:  # rendezvous: fresh means some estimate no older than tau_fresh now
             fresh = False
             for t in range(stamp.shape[0]):

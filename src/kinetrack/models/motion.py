@@ -89,20 +89,31 @@ def next_visible(waypoints, first, x, y, occupied, resolution):
     return -1
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def crw_move_map(
+    x, y, heading, turn_draw, speed, kick, dt, side, occupied, clearance, resolution
+):  # fmt: skip
+    """:func:`crw_move` on a map: the step is traced from the robot's cell and reflects
+    off occupied cells (:func:`~kinetrack.models.sight.bounce`); a step shorter than its
+    start cell's ``clearance`` cannot meet one and is not traced. Returns
+    ``(x, y, heading)``."""
+    x1, y1, h = crw_move(x, y, heading, turn_draw, speed, kick, dt, side)
+    if surely_clear(clearance, resolution, x, y, x1, y1):
+        return x1, y1, h
+    return bounce(occupied, resolution, side, x, y, x1, y1, h)
+
+
 @njit(cache=True, error_model="numpy")
 def crw_step_map(
     pos, heading, turn_noise_row, speed, turn_noise, dt, side, occupied, clearance, resolution
 ):
-    """:func:`crw_step` on a map: each step is traced from the robot's cell and reflects
-    off occupied cells (:func:`~kinetrack.models.sight.bounce`); a step shorter than its
-    start cell's ``clearance`` cannot meet one and is not traced."""
+    """:func:`crw_step` on a map, robot by robot with :func:`crw_move_map`."""
     kick = turn_noise * math.sqrt(dt)
     for i in range(pos.shape[0]):
-        x0 = pos[i, 0]
-        y0 = pos[i, 1]
-        x, y, h = crw_move(x0, y0, heading[i], turn_noise_row[i], speed[i], kick, dt, side)
-        if not surely_clear(clearance, resolution, x0, y0, x, y):
-            x, y, h = bounce(occupied, resolution, side, x0, y0, x, y, h)
+        x, y, h = crw_move_map(
+            pos[i, 0], pos[i, 1], heading[i], turn_noise_row[i], speed[i], kick, dt, side,
+            occupied, clearance, resolution,
+        )  # fmt: skip
         pos[i, 0] = x
         pos[i, 1] = y
         heading[i] = h
@@ -147,10 +158,9 @@ def rendezvous_move_map(
         if dx * dx + dy * dy > reach * reach:
             x, y, h = follow_guide(guide, resolution, cols, x, y, speed * dt, meet_x, meet_y)
             return x, y, (heading if math.isnan(h) else h)
-    x1, y1, h = crw_move(x, y, heading, turn_draw, speed, kick, dt, side)
-    if surely_clear(clearance, resolution, x, y, x1, y1):
-        return x1, y1, h
-    return bounce(occupied, resolution, side, x, y, x1, y1, h)
+    return crw_move_map(
+        x, y, heading, turn_draw, speed, kick, dt, side, occupied, clearance, resolution
+    )
 
 
 @njit(cache=True, error_model="numpy", inline="always")
