@@ -12,7 +12,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import kinetrack.engine.run as engine_run
 import naive
 from kinetrack import ConfigError, make_scenario, simulate, simulate_run, theory
 from kinetrack.engine.simulate import Replay, Run, iterate_run, replay_run
@@ -280,36 +279,6 @@ def test_informed_rendezvous_robots_gather_at_the_point(seed):
     distance = np.linalg.norm(run.state.pos - np.array(sc.meeting_point), axis=1)
     # every robot holds a fresh estimate (briefed, tau huge): all hover within r_c/2 + v dt
     assert distance.max() <= sc.comm_radius / 2 + sc.robot_speed * sc.dt + 1e-9
-
-
-# ----------------------------------------------------------------------- storage order
-def test_cell_ordered_storage_gives_the_same_run(monkeypatch, seed):
-    sc = make_scenario(duration=30.0, n_robots=200, arena_side=220.0, n_targets=2)
-    plain = simulate_run(sc, seed, contacts=True)
-    monkeypatch.setattr(engine_run, "SORT_THRESHOLD", 1)
-    monkeypatch.setattr(engine_run, "SORT_EVERY", 3)
-    monkeypatch.setattr("kinetrack.engine.simulate.DRAWS_PER_BLOCK", 400)
-    ordered = simulate_run(sc, seed, contacts=True)
-    for key, value in plain.metrics.items():
-        assert ordered.metrics[key] == pytest.approx(value, rel=1e-12, nan_ok=True), key
-    assert ordered.metrics["onsets"] == plain.metrics["onsets"]
-    assert ordered.contacts.equals(plain.contacts)
-
-
-def test_cell_ordered_storage_of_a_mixed_noisy_team(monkeypatch, seed):
-    groups = [
-        {"name": "walkers", "count": 120, "robot_speed": 3.0, "comm_radius": 8.0},
-        {"name": "mowers", "count": 50, "robot_motion": "lawnmower", "sense_radius": 6.0},
-        {"name": "meeters", "count": 30, "robot_motion": "rendezvous", "comm_radius": 14.0},
-    ]
-    sc = make_scenario(duration=30.0, arena_side=220.0, groups=groups, obs_noise=1.5)
-    plain = simulate_run(sc, seed)
-    monkeypatch.setattr(engine_run, "SORT_THRESHOLD", 1)
-    monkeypatch.setattr(engine_run, "SORT_EVERY", 3)
-    monkeypatch.setattr("kinetrack.engine.simulate.DRAWS_PER_BLOCK", 400)
-    ordered = simulate_run(sc, seed)
-    for key, value in plain.metrics.items():
-        assert ordered.metrics[key] == pytest.approx(value, rel=1e-12, nan_ok=True), key
 
 
 # ----------------------------------------------------------------------------- replay

@@ -1,6 +1,7 @@
 """The compiled step loop: move, sense, exchange, measure (docs/model.md sections 1 to 6).
 
-The pair search (cell list, pairs within range, contacts) is in :mod:`.pairs`.
+The pair search (cell list, pairs within range, contacts) is in :mod:`.pairs`, and that
+of robots kept in cell order in :mod:`.storage`.
 
 The kernels take the containers of :mod:`kinetrack.engine.state` and are free of I/O and
 configuration. Trouble is reported through the returned status code (``STATUS_*``), which
@@ -20,6 +21,14 @@ from kinetrack.engine.pairs import (
     close_contacts,
     visit_pairs,
     visit_pairs_lean,
+)
+from kinetrack.engine.storage import (
+    SEARCH_FRESH,
+    SEARCH_IN_PLACE,
+    track_drift,
+    visit_pairs_fresh,
+    visit_pairs_sorted,
+    walk_in_cell_order,
 )
 from kinetrack.metrics import ACC_ONSETS, ACC_PAIRS, measure_breakdown, measure_step
 from kinetrack.models.exchange import (
@@ -135,7 +144,7 @@ def run_steps(
     or ``STATUS_LOG_FULL`` (the run must then be restarted).
     """
     return _advance(
-        False, False, first_step, last_step, block_start, settings, team, targets, estimates,
+        False, False, False, first_step, last_step, block_start, settings, team, targets, estimates,
         draws, work, acc, contacts,
     )  # fmt: skip
 
@@ -148,7 +157,7 @@ def run_steps_options(
     """:func:`run_steps` for a run with engine options (:func:`uses_options`) and no map,
     with the general pair loop."""
     return _advance(
-        True, False, first_step, last_step, block_start, settings, team, targets, estimates,
+        True, False, False, first_step, last_step, block_start, settings, team, targets, estimates,
         draws, work, acc, contacts,
     )  # fmt: skip
 
@@ -161,18 +170,33 @@ def run_steps_map(
     """:func:`run_steps_options` on a map: movers reflect off obstacles, and with
     ``line_of_sight`` links and fixes need a clear line."""
     return _advance(
-        True, True, first_step, last_step, block_start, settings, team, targets, estimates,
+        True, True, False, first_step, last_step, block_start, settings, team, targets, estimates,
         draws, work, acc, contacts,
+    )  # fmt: skip
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def run_steps_sorted(
+    first_step, last_step, block_start, settings, team, targets, estimates, draws, work, acc,
+    contacts,
+):  # fmt: skip
+    """:func:`run_steps` for robots kept in cell order (:mod:`kinetrack.engine.storage`):
+    pairs are found on the last sort's cells while no robot can have moved more than
+    half the skin since, on a cell list built afresh otherwise."""
+    return _advance(
+        False, False, True, first_step, last_step, block_start, settings, team, targets,
+        estimates, draws, work, acc, contacts,
     )  # fmt: skip
 
 
 @njit(error_model="numpy", inline="always")
 def _advance(
-    general, on_map, first_step, last_step, block_start, settings, team, targets, estimates, draws,
-    work, acc, contacts,
+    general, on_map, cell_ordered, first_step, last_step, block_start, settings, team, targets,
+    estimates, draws, work, acc, contacts,
 ):  # fmt: skip
-    """The body of the three kernels; ``general`` and ``on_map`` are constants at each
-    (inlined) call, so each kernel is compiled with only the code it runs. One kernel
+    """The body of the four kernels; ``general``, ``on_map`` and ``cell_ordered`` are
+    constants at each (inlined) call, so each kernel is compiled with only the code it
+    runs. One kernel
     holding both pair loops, chosen at run time, made every option 20-60% slower, and the
     map's code in the options kernel another 5-10% (the compiler optimises a smaller body
     better).
@@ -218,6 +242,8 @@ def _advance(
     gains = work.gains
     occupied = work.occupied
     clearance = work.clearance
+    drift = work.drift
+    searches = work.searches
     sight = on_map and settings.line_of_sight  # constant False off the map kernel
     map_resolution = settings.map_resolution
     contact_robots = contacts.robots
@@ -237,15 +263,25 @@ def _advance(
     logging = contact_start.shape[0] > 0
     breakdown = by_group.shape[0] + hop_counts.shape[0] > 0
     stamp_0, source_0, best_0 = stamp[0], source[0], best[0]  # target 0's rows, for the lean loop
+    status = STATUS_OK
     limited = settings.bandwidth > 0 and settings.bandwidth < stamp.shape[0]
     for k in range(first_step, last_step + 1):
         row = k - block_start
         in_window = k >= settings.window_first
-        for i in range(n):
-            prev_pos[i, 0] = pos[i, 0]
-            prev_pos[i, 1] = pos[i, 1]
+        walk_sorted = cell_ordered and motion == ROBOT_CRW  # turns by robot id, one pass
+        if not walk_sorted:
+            for i in range(n):
+                prev_pos[i, 0] = pos[i, 0]
+                prev_pos[i, 1] = pos[i, 1]
         # 1. move
-        if motion == ROBOT_CRW and on_map:
+        if walk_sorted:
+            status = walk_in_cell_order(
+                pos, prev_pos, heading, turns[row], robot_id, work.turn_row, speed,
+                settings.turn_noise, settings.dt, settings.side, drift,
+            )  # fmt: skip
+            if status != STATUS_OK:
+                return status
+        elif motion == ROBOT_CRW and on_map:
             crw_step_map(
                 pos, heading, turns[row], speed, settings.turn_noise, settings.dt, settings.side,
                 occupied, clearance, map_resolution,
@@ -271,6 +307,10 @@ def _advance(
                 k, row, settings, team, stamp, turns, occupied, clearance, work.guide,
                 work.route_points, work.route_arc, work.route_first,
             )  # fmt: skip
+        if cell_ordered and not walk_sorted:
+            status = track_drift(pos, prev_pos, settings.side, drift)
+            if status != STATUS_OK:
+                return status
         # 2. sense
         obs_row = observation[row if settings.obs_noise > 0.0 else 0]
         sense(
@@ -284,12 +324,15 @@ def _advance(
                 contact_end, contact_open, contact_sizes,
             )  # fmt: skip
         if in_window or protocol == PAIRWISE or protocol == FLOOD or logging:
-            status = build_cells(
-                pos, settings.side, settings.cell_size, settings.cells_per_side, comm_radius,
-                cell_start, cell_robots, sorted_pos, sorted_cell, sorted_comm,
-            )  # fmt: skip
-            if status != STATUS_OK:
-                return status
+            in_place = cell_ordered and 2.0 * drift[0] <= settings.skin
+            if not in_place:
+                status = build_cells(
+                    pos, settings.side, settings.cell_size, settings.cells_per_side,
+                    comm_radius, cell_start, cell_robots, sorted_pos, sorted_cell,
+                    sorted_comm,
+                )  # fmt: skip
+                if status != STATUS_OK:
+                    return status
             if protocol == PAIRWISE:
                 reset_sources(stamp, source, best)
             elif protocol == FLOOD:
@@ -303,11 +346,25 @@ def _advance(
                     contact_start, contact_end, contact_open, contact_sizes, in_window, False,
                     sight, occupied, clearance, map_resolution,
                 )  # fmt: skip
+            elif in_place:  # the sort's cells still hold every pair (engine/storage.py)
+                searches[SEARCH_IN_PLACE] += 1
+                pairs, onsets = visit_pairs_sorted(
+                    prev_pos, max_radius, cells_per_side, cell_start, sorted_cell, pos,
+                    robot_id, protocol, stamp_0, source_0, best_0, parent, in_window,
+                )  # fmt: skip
+            elif cell_ordered:  # the sort's cells are gone until the next sort
+                searches[SEARCH_FRESH] += 1
+                drift[0] = math.inf
+                pairs, onsets = visit_pairs_fresh(
+                    prev_pos, max_radius, cells_per_side, cell_start, cell_robots,
+                    sorted_pos, sorted_cell, robot_id, protocol, stamp_0, source_0, best_0,
+                    parent, in_window,
+                )  # fmt: skip
             else:
                 pairs, onsets = visit_pairs_lean(
-                    prev_pos, settings.comm_radius, settings.cells_per_side, cell_start,
-                    cell_robots, sorted_pos, sorted_cell, protocol, stamp_0, source_0, best_0,
-                    parent, in_window,
+                    prev_pos, max_radius, cells_per_side, cell_start, cell_robots,
+                    sorted_pos, sorted_cell, protocol, stamp_0, source_0, best_0, parent,
+                    in_window,
                 )  # fmt: skip
             if status != STATUS_OK:
                 return status

@@ -120,7 +120,25 @@ def visit_pairs_lean(
     ``best`` are its (N,) rows), one radius, every link working, no contact log, robots
     stored in id order. The model's hot loop, kept free of the options' branches (and of
     containers, which cost numba reference counting per call). Returns ``(pairs, onsets)``.
+    Robots kept in cell order take :func:`kinetrack.engine.storage.visit_pairs_sorted`.
     """
+    return lean_pairs(
+        False, False, prev_pos, comm_radius, cells_per_side, cell_start, cell_robots,
+        sorted_pos, sorted_cell, cell_robots, protocol, stamp, source, best, parent,
+        count_onsets,
+    )  # fmt: skip
+
+
+@njit(error_model="numpy", inline="always")
+def lean_pairs(
+    in_place, ranked, prev_pos, comm_radius, cells_per_side, cell_start, cell_robots,
+    sorted_pos, sorted_cell, robot_id, protocol, stamp, source, best, parent, count_onsets,
+):  # fmt: skip
+    """The body of the lean pair loops; ``in_place`` and ``ranked`` are constants at each
+    (inlined) call. ``in_place``: the slots are already in the order of ``sorted_cell``
+    (slot ``a`` is robot slot ``a``; ``cell_robots`` is not read). ``ranked``: slots are
+    not robot ids, so a tie in stamp goes to the lower ``robot_id`` rather than the lower
+    slot (the id is read only on a tie)."""
     m = cells_per_side
     rc2 = comm_radius * comm_radius
     pairs = 0
@@ -149,14 +167,17 @@ def visit_pairs_lean(
                 dy = ya - sorted_pos[b, 1]
                 if dx * dx + dy * dy <= rc2:
                     pairs += 1
-                    i = cell_robots[a]
-                    j = cell_robots[b]
+                    i = a if in_place else cell_robots[a]
+                    j = b if in_place else cell_robots[b]
                     if count_onsets:
                         px = prev_pos[i, 0] - prev_pos[j, 0]
                         py = prev_pos[i, 1] - prev_pos[j, 1]
                         if px * px + py * py > rc2:
                             onsets += 1
-                    if protocol == PAIRWISE:
+                    if protocol == PAIRWISE and ranked:
+                        offer_by_id(i, j, stamp, source, best, robot_id)
+                        offer_by_id(j, i, stamp, source, best, robot_id)
+                    elif protocol == PAIRWISE:
                         best[i], source[i] = offer(i, best[i], source[i], j, stamp[j])
                         best[j], source[j] = offer(j, best[j], source[j], i, stamp[i])
                     elif protocol == FLOOD:
@@ -167,6 +188,25 @@ def visit_pairs_lean(
                         elif rj < ri:
                             parent[ri] = rj
     return pairs, onsets
+
+
+@njit(error_model="numpy", inline="always")
+def offer_by_id(receiver, giver, stamp, source, best, robot_id):
+    """The pairwise rule of :func:`offer_ranked` on (N,) rows, written without branches:
+    in a large team the rows of a neighbour are seldom in cache, and a branch on them
+    stalls the loop until memory answers (this form halved the pair loop of a million
+    robots)."""
+    giver_stamp = stamp[giver]
+    held = best[receiver]
+    held_source = source[receiver]
+    newer = giver_stamp > held
+    tie = (
+        (giver_stamp == held)
+        & (held_source != receiver)
+        & (robot_id[giver] < robot_id[held_source])
+    )
+    best[receiver] = max(giver_stamp, held)
+    source[receiver] = giver if newer | tie else held_source
 
 
 @njit(cache=True, error_model="numpy")

@@ -9,25 +9,33 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from kinetrack.config import ROBOT_MOTIONS, TARGET_MOTIONS, Scenario
-from kinetrack.engine.kernels import run_steps, run_steps_map, run_steps_options, uses_options
+from kinetrack.engine.kernels import (
+    run_steps,
+    run_steps_map,
+    run_steps_options,
+    run_steps_sorted,
+    uses_options,
+)
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_LOG_FULL, build_cells, visit_pairs
 from kinetrack.engine.state import (
-    SORT_EVERY,
-    SORT_THRESHOLD,
     ContactLog,
     Draws,
     Settings,
     Targets,
     initial_estimates,
     initial_team,
-    permute,
-    unmoved_fields,
     workspace,
+)
+from kinetrack.engine.storage import (
+    SORT_EVERY,
+    SORT_THRESHOLD,
+    Reorder,
+    skin_width,
 )
 from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, Accumulators, fresh_steps, summarize
 from kinetrack.models.estimator import ESTIMATOR_CODES
 from kinetrack.models.exchange import PROTOCOL_CODES
-from kinetrack.models.motion import MIXED_MOTION, ROBOT_REPLAY, target_path
+from kinetrack.models.motion import MIXED_MOTION, ROBOT_CRW, ROBOT_REPLAY, target_path
 from kinetrack.random import RunStreams
 
 if TYPE_CHECKING:
@@ -67,10 +75,11 @@ class TeamView:
     hops: np.ndarray
 
 
-def grid_shape(scenario: Scenario) -> tuple[int, float]:
+def grid_shape(scenario: Scenario, skin: float = 0.0) -> tuple[int, float]:
     """Cells per side and cell side [m] of the neighbour grid: cells no smaller than the
-    largest r_c, and no more than about ``4 N`` of them (a sparse team needs few cells)."""
-    by_radius = int(math.floor(scenario.arena_side / scenario.max_comm_radius))
+    largest r_c (plus ``skin`` [m], for robots kept in cell order), and no more than about
+    ``4 N`` of them (a sparse team needs few cells)."""
+    by_radius = int(math.floor(scenario.arena_side / (scenario.max_comm_radius + skin)))
     by_count = int(math.ceil(2.0 * math.sqrt(scenario.n_robots)))
     per_side = max(1, min(by_radius, by_count))
     return per_side, scenario.arena_side / per_side
@@ -167,7 +176,7 @@ class Run:
         self._turning = replay is None and any(g.robot_motion in walking for g in sc.team_groups)
         self._sorting = replay is None and n >= SORT_THRESHOLD
         self._sorted_at = 0
-        self._unmoved: frozenset[str] | None = None
+        self._reorder = Reorder()
         per_side, cell_size = grid_shape(sc)
         radii = {g.comm_radius for g in sc.team_groups}
         meet_x, meet_y = sc.meeting_point
@@ -198,7 +207,16 @@ class Run:
             line_of_sight=sc.line_of_sight and sc.occupancy is not None,
             map_resolution=sc.occupancy.resolution if sc.occupancy is not None else 1.0,
         )
-        self.work = workspace(sc, k, per_side, self.team)
+        self._options = uses_options(self.settings, k, contacts > 0)
+        self._in_place = self._sorting and not self._options  # run_steps_sorted
+        self._turns_by_id = self._in_place and team_motion == ROBOT_CRW  # walk_in_cell_order
+        if self._in_place:
+            skin = skin_width(sc)
+            per_side, cell_size = grid_shape(sc, skin)
+            self.settings = self.settings._replace(  # 1% in hand against rounding
+                skin=0.99 * skin, cell_size=cell_size, cells_per_side=per_side
+            )
+        self.work = workspace(sc, k, per_side, self.team, self._sorting)
         first = self.work.route_first
         if first.shape[0] > 1:  # mowers on a map start where their routes do
             mowing = np.flatnonzero(np.diff(first) > 0)
@@ -213,11 +231,12 @@ class Run:
             series=np.zeros((sc.n_steps if series else 0, len(SERIES_NAMES))),
         )
         self.contacts = ContactLog.empty(contacts)
-        self._options = uses_options(self.settings, k, self.contacts.start.shape[0] > 0)
         self._draws = Draws(np.zeros((1, n)), np.zeros((1, n, k, 2)), replay_pos)
         self.step = 0
         if contacts:
             self._open_initial_contacts()
+        if self._sorting:
+            self._sort()
 
     def _build_cells(self) -> int:
         """Sort the robots into the neighbour grid now (see :func:`build_cells`)."""
@@ -292,11 +311,13 @@ class Run:
         if sc.obs_noise > 0.0:
             observation = self.streams.observation.standard_normal((rows, n, k, 2))
         if self._sorting:  # draws belong to robot ids; the kernel reads them by slot
-            if self._turning:
+            if self._turning and not self._turns_by_id:
                 turns = turns[:, self.team.robot_id]
             if sc.obs_noise > 0.0:  # else a placeholder of zeros, never read
                 observation = observation[:, self.team.robot_id]
         kernel = run_steps_options if self._options else run_steps
+        if self._in_place:
+            kernel = run_steps_sorted
         if self.settings.has_map:
             kernel = run_steps_map
         status = kernel(
@@ -305,18 +326,26 @@ class Run:
         )  # fmt: skip
         self._check(status, first, last)
         self.step = last
-        if self._sorting and self.step - self._sorted_at >= SORT_EVERY:
+        if self._sorting and self._sort_due(rows):
             self._sort()
+
+    def _sort_due(self, rows: int) -> bool:
+        """Whether to sort now: every :data:`SORT_EVERY` steps, and before a block of
+        ``rows`` steps could move a robot further than half the skin since the last sort
+        (the pair search would then build its cells afresh)."""
+        if self.step - self._sorted_at >= SORT_EVERY:
+            return True
+        settings = self.settings
+        reach = max(g.robot_speed for g in self.scenario.team_groups) * settings.dt * rows
+        return self._in_place and 2.0 * (self.work.drift[0] + reach) > settings.skin
 
     def _sort(self) -> None:
         """Renumber the slots in cell order, so that neighbours sit nearby in memory."""
         status = self._build_cells()
         self._check(status, self.step, self.step)
-        order = self.work.cell_robots.copy()
-        if self._unmoved is None:
-            self._unmoved = unmoved_fields(self.team)
-        self.team, self.estimates = permute(self.team, self.estimates, order, self._unmoved)
+        self.team, self.estimates = self._reorder(self.team, self.estimates, self.work.cell_robots)
         self._sorted_at = self.step
+        self.work.drift[0] = 0.0  # the cells just built are the slots' cells now
 
     # ---- results -----------------------------------------------------------------------
     def metrics(self) -> dict[str, float]:

@@ -5,9 +5,9 @@ as a struct, so the kernels take ``(settings, team, targets, estimates, draws, w
 acc, contacts)`` rather than dozens of positional arrays. N robots, K targets, G groups.
 
 Robots are stored in *slots*. ``team.robot_id[slot]`` is the robot in a slot; for teams
-below :data:`SORT_THRESHOLD` robots the slots are the ids, above it the engine keeps the
-slots in cell order (re-sorted every :data:`SORT_EVERY` steps) so that the pair search
-reads nearby memory. Results never depend on the storage order except through the
+below :data:`kinetrack.engine.storage.SORT_THRESHOLD` robots the slots are the ids, above
+it the engine keeps the slots in cell order (:mod:`kinetrack.engine.storage`) so that the
+pair search reads nearby memory. Results never depend on the storage order except through the
 rounding of the error sums, which are added in slot order.
 """
 
@@ -29,9 +29,6 @@ from kinetrack.models.motion import (
 from kinetrack.models.routes import meeting_guide, mower_routes
 from kinetrack.random import RunStreams
 
-SORT_THRESHOLD = 1 << 18
-SORT_EVERY = 8
-
 
 class Settings(NamedTuple):
     """Scalars of one run: model options as kernel codes, and the grid.
@@ -49,6 +46,7 @@ class Settings(NamedTuple):
     sorted_storage : robots are kept in cell order (slots are not ids)
     has_map : there are obstacles (``Workspace.occupied``); line_of_sight : links and
     sensing need a clear line; map_resolution : the map's cell side [m]
+    skin : extra cell width [m] for robots kept in cell order (0 otherwise)
     """
 
     protocol: int
@@ -75,6 +73,7 @@ class Settings(NamedTuple):
     has_map: bool = False
     line_of_sight: bool = False
     map_resolution: float = 1.0
+    skin: float = 0.0
 
 
 class Team(NamedTuple):
@@ -131,7 +130,8 @@ class Estimates(NamedTuple):
 class Draws(NamedTuple):
     """Noise of one block of steps, in slot order, and logged motion.
 
-    turns : (B, N) standard normals (or (1, N) when no robot turns)
+    turns : (B, N) standard normals (or (1, N) when no robot turns); by robot id for a
+        team of walkers kept in cell order (``walk_in_cell_order``), else in slot order
     observation : (B, N, K, 2) standard normals (or (1, N, K, 2) without sensing noise)
     replay : (steps + 1, N, 2) logged robot positions by robot id [m] (or (1, 1, 2))
     """
@@ -143,17 +143,25 @@ class Draws(NamedTuple):
 
 class Workspace(NamedTuple):
     """Scratch arrays of the pair search and the exchange (contents undefined between
-    steps). Cell list: ``cell_start`` (cells + 1,), ``cell_robots`` (N,), ``sorted_pos``
-    (N, 2), ``sorted_cell`` (N,), ``sorted_comm`` (N,) r_c in cell order; exchange:
-    ``source``/``best`` (K, N), ``parent``/``group_stamp``/``group_robot`` (N,),
-    ``gathered`` (N K, 4), ``gathered_stamp``/``changed`` (N K, 2), ``gains`` (K,);
-    ``occupied`` (rows, cols) the map's grid and ``clearance`` (rows, cols) its cells'
-    clearance [m] (:attr:`kinetrack.maps.OccupancyMap.clearance`), (0, 0) without a map
-    (they never change); ``route_points`` (M, 2), ``route_arc`` (M,) and ``route_first``
-    (N + 1,) the lawnmower routes on a map by robot id
-    (:func:`kinetrack.models.routes.mower_routes`), and ``guide`` (rows * cols,) the next
-    cell towards the rendezvous point (:func:`kinetrack.models.routes.meeting_guide`),
-    empty when unused."""
+    steps, but for those kept, below). Cell list: ``cell_start`` (cells + 1,),
+    ``cell_robots`` (N,), ``sorted_pos`` (N, 2), ``sorted_cell`` (N,), ``sorted_comm`` (N,)
+    r_c in cell order; exchange: ``source``/``best`` (K, N),
+    ``parent``/``group_stamp``/``group_robot`` (N,), ``gathered`` (N K, 4),
+    ``gathered_stamp``/``changed`` (N K, 2), ``gains`` (K,); ``occupied`` (rows, cols) the
+    map's grid and ``clearance`` (rows, cols) its cells' clearance [m]
+    (:attr:`kinetrack.maps.OccupancyMap.clearance`), (0, 0) without a map (they never
+    change); ``route_points`` (M, 2), ``route_arc`` (M,) and ``route_first`` (N + 1,) the
+    lawnmower routes on a map by robot id (:func:`kinetrack.models.routes.mower_routes`),
+    and ``guide`` (rows * cols,) the next cell towards the rendezvous point
+    (:func:`kinetrack.models.routes.meeting_guide`), empty when unused; ``turn_row`` (N,)
+    a step's turn draws in slot order for robots kept in cell order ((0,) otherwise).
+
+    Kept across steps: ``drift`` (1,), how far any robot may have moved since the last
+    sort into cell order [m], and ``searches`` (2,), the steps whose pairs were found on
+    the sort's cells and on cells built afresh (:mod:`kinetrack.engine.storage`). With
+    robots in cell order, ``cell_start`` and ``sorted_cell`` hold the sort's cells until
+    a step builds them afresh.
+    """
 
     cell_start: np.ndarray
     cell_robots: np.ndarray
@@ -175,6 +183,9 @@ class Workspace(NamedTuple):
     route_arc: np.ndarray
     route_first: np.ndarray
     guide: np.ndarray
+    drift: np.ndarray
+    searches: np.ndarray
+    turn_row: np.ndarray
 
 
 class ContactLog(NamedTuple):
@@ -300,10 +311,15 @@ def initial_estimates(scenario: Scenario, streams: RunStreams, targets: Targets)
 
 
 def workspace(
-    scenario: Scenario, n_targets: int, cells_per_side: int, team: Team | None = None
+    scenario: Scenario,
+    n_targets: int,
+    cells_per_side: int,
+    team: Team | None = None,
+    sorting: bool = False,
 ) -> Workspace:
     """Scratch arrays for a team of ``scenario.n_robots`` and ``n_targets`` targets, and
-    the map's arrays (mower routes for ``team``, in id order)."""
+    the map's arrays (mower routes for ``team``, in id order); ``sorting``: the robots
+    are kept in cell order."""
     n, k = scenario.n_robots, n_targets
     ints = lambda *shape: np.zeros(shape, dtype=np.int64)  # noqa: E731
     return Workspace(
@@ -331,6 +347,9 @@ def workspace(
             if scenario.occupancy is None
             else np.ascontiguousarray(scenario.occupancy.clearance)
         ),
+        drift=np.zeros(1),
+        searches=ints(2),
+        turn_row=np.empty(n if sorting else 0),
         **map_ways(scenario, team),
     )
 
@@ -359,34 +378,3 @@ def map_ways(scenario: Scenario, team: Team | None) -> dict[str, np.ndarray]:
             grid.memo[key] = meeting_guide(np.ascontiguousarray(grid.occupied), goal)
         ways["guide"] = grid.memo[key]
     return ways
-
-
-def unmoved_fields(team: Team) -> frozenset[str]:
-    """Team arrays that a permutation may leave in place: ``prev_pos`` (overwritten at
-    the start of every step), per-robot arrays holding one value for every robot, and
-    the lane arrays of a team with no mowers (never read)."""
-    keep = {"prev_pos"}
-    for name in ("speed", "sense_radius", "comm_radius", "motion", "group"):
-        array = getattr(team, name)
-        if array.size and np.all(array == array[0]):
-            keep.add(name)
-    if not np.any(team.motion == ROBOT_LAWNMOWER):
-        keep |= {name for name in Team._fields if name.startswith("lane_")}
-    return frozenset(keep)
-
-
-def permute(
-    team: Team, estimates: Estimates, order: np.ndarray, unmoved: frozenset[str] = frozenset()
-) -> tuple[Team, Estimates]:
-    """Containers with slot ``s`` holding what slot ``order[s]`` held (``slot_of``
-    updated), so that robots can be kept in cell order; the ``unmoved`` team arrays
-    (:func:`unmoved_fields`) are kept as they are, which saves most of the copying."""
-    fields = {
-        name: getattr(team, name) if name in unmoved else getattr(team, name)[order]
-        for name in Team._fields
-        if name != "slot_of"
-    }
-    slot_of = team.slot_of
-    slot_of[fields["robot_id"]] = np.arange(order.shape[0])
-    moved = Estimates(*(array[:, order] for array in estimates))
-    return Team(slot_of=slot_of, **fields), moved
