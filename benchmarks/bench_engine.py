@@ -7,7 +7,9 @@ scaling the arena side as ``L = 100 sqrt(N / 40)``. The option rows run the base
 with one option on (two groups, four targets, p = 0.5, the contact log, the cave map
 with and without line of sight) and give their cost per robot-step as a multiple of the
 base timed in the same round (median over 10 rounds; target: at most 1.5x, 2x for the
-cave map rows, whose free area holds the same team at 1.5 times the density). ``--baseline DIR``
+cave map rows, whose free area holds the same team at 1.5 times the density). N = 1 000 000
+is held to 1.5x N = 1000 per robot-step by the median ratio of three rounds timing the two
+in turn (the rows of the table are timed apart, minutes away). ``--baseline DIR``
 times another source tree's base condition (``DIR/src``) in alternation with this one, for
 a before/after ratio measured in one run.
 """
@@ -74,19 +76,24 @@ def option_rows(repeats: int, rounds: int = 10) -> tuple[float, list[tuple[str, 
     return min(base), rows
 
 
-def large_ratio(budget: float, rounds: int = 2) -> tuple[float, float]:
-    """Best ns per robot-step of N = 1000 and N = 1 000 000 at constant density, timed in
-    turn ``rounds`` times."""
+def large_ratio(budget: float, rounds: int = 3) -> tuple[float, float, list[float]]:
+    """N = 1000 and N = 1 000 000 at constant density, timed in turn ``rounds`` times.
+
+    Returns each one's best ns per robot-step and the ratio of each round (N = 1e6 over
+    the N = 1000 run just before it): the machine's speed drifts, a ratio within a round
+    is what it does not move."""
     cases = []
     for n in (1000, 1000000):
         steps = int(min(2000, max(100, budget // n)))
         side = 100.0 * math.sqrt(n / 40)
         cases.append(make_scenario(n_robots=n, arena_side=side, duration=round(steps * 0.1, 10)))
     best = [math.inf, math.inf]
+    ratios = []
     for _ in range(rounds):
-        for index, sc in enumerate(cases):
-            best[index] = min(best[index], ns_per_robot_step(sc, 1))
-    return best[0], best[1]
+        times = [ns_per_robot_step(sc, 1) for sc in cases]
+        best = [min(b, t) for b, t in zip(best, times, strict=True)]
+        ratios.append(times[1] / times[0])
+    return best[0], best[1], ratios
 
 
 def baseline_ratio(tree: str, rounds: int = 3) -> list[tuple[float, float]]:
@@ -150,15 +157,13 @@ def main() -> None:
         f"{'met' if base_ns <= TARGET_NS_BASE else 'NOT met'}"
     )
     for big in (100000, 1000000):
-        ratio = by_n[big] / by_n[1000]
-        print(
-            f"N={big} / N=1000 per robot-step: {ratio:.2f}x (target <= 1.5x): "
-            f"{'met' if ratio <= 1.5 else 'NOT met'}"
-        )
-    small, big = large_ratio(budget)
+        print(f"N={big} / N=1000 per robot-step, rows above: {by_n[big] / by_n[1000]:.2f}x")
+    small, big, ratios = large_ratio(budget)
+    median = sorted(ratios)[len(ratios) // 2]
     print(
-        f"N=1000000 / N=1000 timed in turn (best of 2 each): {big:.1f} / {small:.1f} ns = "
-        f"{big / small:.2f}x"
+        f"N=1000000 / N=1000 timed in turn: best {big:.1f} / {small:.1f} ns; rounds "
+        f"{', '.join(f'{r:.2f}x' for r in ratios)}; median {median:.2f}x (target <= 1.5x): "
+        f"{'met' if median <= 1.5 else 'NOT met'}"
     )
 
     option_base, options = option_rows(args.repeats)

@@ -117,19 +117,6 @@ def move_mixed(
         team.heading[i] = h
 
 
-def uses_options(settings, n_targets: int, logging: bool) -> bool:
-    """Whether a run needs :func:`run_steps_options` (any engine option on) rather than
-    :func:`run_steps` (the paper's model): radii that differ, lossy links, a contact log
-    several targets, or a map."""
-    return (
-        not settings.uniform_comm
-        or settings.link_success < 1.0
-        or logging
-        or n_targets > 1
-        or settings.has_map
-    )
-
-
 @njit(cache=True, nogil=True, error_model="numpy")
 def run_steps(
     first_step, last_step, block_start, settings, team, targets, estimates, draws, work, acc,
@@ -154,7 +141,8 @@ def run_steps_options(
     first_step, last_step, block_start, settings, team, targets, estimates, draws, work, acc,
     contacts,
 ):  # fmt: skip
-    """:func:`run_steps` for a run with engine options (:func:`uses_options`) and no map,
+    """:func:`run_steps` for a run with engine options (:func:`~kinetrack.engine.run.uses_options`)
+    and no map,
     with the general pair loop."""
     return _advance(
         True, False, False, first_step, last_step, block_start, settings, team, targets, estimates,

@@ -14,7 +14,6 @@ from kinetrack.engine.kernels import (
     run_steps_map,
     run_steps_options,
     run_steps_sorted,
-    uses_options,
 )
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_LOG_FULL, build_cells, visit_pairs
 from kinetrack.engine.state import (
@@ -73,6 +72,19 @@ class TeamView:
     stamp: np.ndarray
     stamps: np.ndarray
     hops: np.ndarray
+
+
+def uses_options(settings, n_targets: int, logging: bool) -> bool:
+    """Whether a run needs the options' kernel (any engine option on) rather than the
+    paper's model's: radii that differ, lossy links, a contact log, several targets, or
+    a map (:mod:`kinetrack.engine.kernels`)."""
+    return (
+        not settings.uniform_comm
+        or settings.link_success < 1.0
+        or logging
+        or n_targets > 1
+        or settings.has_map
+    )
 
 
 def grid_shape(scenario: Scenario, skin: float = 0.0) -> tuple[int, float]:
