@@ -1,4 +1,4 @@
-"""Robots kept in cell order, for large teams (docs/model.md section 3, "Large teams").
+"""Robots kept in cell order, for large teams (docs/model.md section 14, "Large teams").
 
 From :data:`SORT_THRESHOLD` robots on, the engine stores the robots in the order of the
 neighbour grid's cells, re-sorted every few steps, so that a robot's neighbours sit
