@@ -131,8 +131,8 @@ def run_steps(
     or ``STATUS_LOG_FULL`` (the run must then be restarted).
     """
     return _advance(
-        False, False, False, first_step, last_step, block_start, settings, team, targets, estimates,
-        draws, work, acc, contacts,
+        False, False, False, first_step, last_step, block_start, settings, team, targets,
+        estimates, draws, work, acc, contacts,
     )  # fmt: skip
 
 
@@ -141,12 +141,11 @@ def run_steps_options(
     first_step, last_step, block_start, settings, team, targets, estimates, draws, work, acc,
     contacts,
 ):  # fmt: skip
-    """:func:`run_steps` for a run with engine options (:func:`~kinetrack.engine.run.uses_options`)
-    and no map,
-    with the general pair loop."""
+    """:func:`run_steps` for a run with engine options
+    (:func:`~kinetrack.engine.run.uses_options`) and no map, with the general pair loop."""
     return _advance(
-        True, False, False, first_step, last_step, block_start, settings, team, targets, estimates,
-        draws, work, acc, contacts,
+        True, False, False, first_step, last_step, block_start, settings, team, targets,
+        estimates, draws, work, acc, contacts,
     )  # fmt: skip
 
 
@@ -158,8 +157,8 @@ def run_steps_map(
     """:func:`run_steps_options` on a map: movers reflect off obstacles, and with
     ``line_of_sight`` links and fixes need a clear line."""
     return _advance(
-        True, True, False, first_step, last_step, block_start, settings, team, targets, estimates,
-        draws, work, acc, contacts,
+        True, True, False, first_step, last_step, block_start, settings, team, targets,
+        estimates, draws, work, acc, contacts,
     )  # fmt: skip
 
 
@@ -184,10 +183,9 @@ def _advance(
 ):  # fmt: skip
     """The body of the four kernels; ``general``, ``on_map`` and ``cell_ordered`` are
     constants at each (inlined) call, so each kernel is compiled with only the code it
-    runs. One kernel
-    holding both pair loops, chosen at run time, made every option 20-60% slower, and the
-    map's code in the options kernel another 5-10% (the compiler optimises a smaller body
-    better).
+    runs. One kernel holding both pair loops, chosen at run time, made every option 20-60%
+    slower, and the map's code in the options kernel another 5-10% (the compiler
+    optimises a smaller body better).
 
     The steps are handed the arrays they touch, unpacked here once per block: a
     function that takes a container and calls another costs numba about 200 ns a call
@@ -253,10 +251,10 @@ def _advance(
     stamp_0, source_0, best_0 = stamp[0], source[0], best[0]  # target 0's rows, for the lean loop
     status = STATUS_OK
     limited = settings.bandwidth > 0 and settings.bandwidth < stamp.shape[0]
+    walk_sorted = cell_ordered and motion == ROBOT_CRW  # turns by robot id, one pass
     for k in range(first_step, last_step + 1):
         row = k - block_start
         in_window = k >= settings.window_first
-        walk_sorted = cell_ordered and motion == ROBOT_CRW  # turns by robot id, one pass
         if not walk_sorted:
             for i in range(n):
                 prev_pos[i, 0] = pos[i, 0]

@@ -135,10 +135,10 @@ def lean_pairs(
     sorted_pos, sorted_cell, robot_id, protocol, stamp, source, best, parent, count_onsets,
 ):  # fmt: skip
     """The body of the lean pair loops; ``in_place`` and ``ranked`` are constants at each
-    (inlined) call. ``in_place``: the slots are already in the order of ``sorted_cell``
-    (slot ``a`` is robot slot ``a``; ``cell_robots`` is not read). ``ranked``: slots are
-    not robot ids, so a tie in stamp goes to the lower ``robot_id`` rather than the lower
-    slot (the id is read only on a tie)."""
+    (inlined) call. ``in_place``: the robots' slots are themselves in the order of
+    ``sorted_cell``, and ``sorted_pos`` is the team's positions (``cell_robots`` is not
+    read). ``ranked``: slots are not robot ids, so a tie in stamp goes to the lower
+    ``robot_id`` rather than the lower slot (:func:`offer_by_id`)."""
     m = cells_per_side
     rc2 = comm_radius * comm_radius
     pairs = 0
