@@ -17,7 +17,7 @@ from kinetrack.engine.state import Estimates
 from kinetrack.engine.storage import (
     SEARCH_FRESH,
     SEARCH_IN_PLACE,
-    permute,
+    Reorder,
     skin_width,
     track_drift,
 )
@@ -124,18 +124,21 @@ def test_drift_adds_the_largest_step_and_flags_an_escape():
 
 @settings(max_examples=25, deadline=None)
 @given(st.integers(1, 60), st.integers(1, 3), st.integers(0, 2**32 - 1))
-def test_permute_moves_every_array_like_fancy_indexing(n, k, draw):
+def test_reorder_moves_every_array_like_fancy_indexing(n, k, draw):
     rng = np.random.default_rng(draw)
     sc = make_scenario(n_robots=n, duration=1.0, n_targets=k)
     team = Run(sc, draw % 1000, 0, 0, False).team
     team = team._replace(heading=rng.random(n), pos=rng.random((n, 2)))
     stamps, hops = rng.integers(-1, 9, (k, n)), rng.integers(0, 9, (k, n))
     estimates = Estimates(rng.random((k, n, 4)), stamps, hops)
-    order = rng.permutation(n)
-    ids = team.robot_id.copy()
-    moved_team, moved = permute(team, estimates, order)
-    for name in ("pos", "heading", "speed", "robot_id", "lane_phase"):
-        np.testing.assert_array_equal(getattr(moved_team, name), getattr(team, name)[order])
-    for before, after in zip(estimates, moved, strict=True):
-        np.testing.assert_array_equal(after, before[:, order])
-    np.testing.assert_array_equal(moved_team.slot_of[ids[order]], np.arange(n))
+    reorder = Reorder()
+    for _ in range(2):  # the second call writes into the arrays the first one replaced
+        order = rng.permutation(n)
+        ids = team.robot_id.copy()
+        moved_team, moved = reorder(team, estimates, order)
+        for name in ("pos", "heading", "speed", "robot_id", "lane_phase"):
+            np.testing.assert_array_equal(getattr(moved_team, name), getattr(team, name)[order])
+        for before, after in zip(estimates, moved, strict=True):
+            np.testing.assert_array_equal(after, before[:, order])
+        np.testing.assert_array_equal(moved_team.slot_of[ids[order]], np.arange(n))
+        team, estimates = moved_team, moved  # as a run passes them back

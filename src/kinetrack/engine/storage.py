@@ -160,19 +160,14 @@ def _moved(
     return out
 
 
-def permute(
-    team: Team, estimates: Estimates, order: np.ndarray, unmoved: frozenset[str] = frozenset()
-) -> tuple[Team, Estimates]:
-    """Containers with slot ``s`` holding what slot ``order[s]`` held (``slot_of``
-    updated), so that robots can be kept in cell order; the ``unmoved`` team arrays
-    (:func:`unmoved_fields`) are kept as they are, which saves most of the copying."""
-    return Reorder(unmoved)(team, estimates, order)
-
-
 class Reorder:
-    """:func:`permute` that writes into the arrays it replaced the time before, so that a
-    run sorting every few steps allocates (and the system zeroes) no new memory: the
-    arrays of an earlier ``Run.team`` are reused."""
+    """Puts a team's containers in a new slot order: called with ``order``, it returns
+    containers whose slot ``s`` holds what slot ``order[s]`` held (``slot_of`` updated),
+    so that robots can be kept in cell order. The ``unmoved`` team arrays
+    (:func:`unmoved_fields`, found at the first call when None) are kept as they are,
+    which saves most of the copying. Each call writes into the arrays the call before
+    replaced, so a run sorting every few steps allocates (and the system zeroes) no new
+    memory: the arrays of an earlier ``Run.team`` are reused."""
 
     def __init__(self, unmoved: frozenset[str] | None = None) -> None:
         self.unmoved = unmoved
