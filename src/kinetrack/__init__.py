@@ -1,32 +1,39 @@
-"""kinetrack: encounter-based information propagation in multi-robot target tracking."""
+"""kinetrack: encounter-based information propagation in multi-robot target tracking.
 
-from importlib.metadata import PackageNotFoundError, version
+Every name loads its module on first use (the engine needs numba, the store pandas), so
+``import kinetrack`` and the command line start quickly.
+"""
 
-from kinetrack.config import ConfigError, Scenario, load_scenario, make_scenario
-from kinetrack.engine.simulate import RunResult, simulate, simulate_run
+from __future__ import annotations
 
-try:
-    __version__ = version("kinetrack")
-except PackageNotFoundError:  # running from a source tree
-    __version__ = "0.0.0"
+from typing import TYPE_CHECKING
 
-__all__ = [
-    "ConfigError",
-    "RunResult",
-    "Scenario",
-    "__version__",
-    "load_results",
-    "load_scenario",
-    "make_scenario",
-    "simulate",
-    "simulate_run",
-]
+from kinetrack._lazy import lazy_names
+from kinetrack._version import __version__
 
+if TYPE_CHECKING:
+    from kinetrack.config import ConfigError, RobotGroup, Scenario, load_scenario, make_scenario
+    from kinetrack.engine.simulate import (
+        Replay,
+        RunResult,
+        iterate_run,
+        replay_run,
+        simulate,
+        simulate_run,
+    )
+    from kinetrack.studies.store import load_results
 
-def __getattr__(name: str):
-    # load_results needs pandas and pyarrow: imported on first use, not with the engine.
-    if name == "load_results":
-        from kinetrack.studies.store import load_results
+_HOMES = {
+    **dict.fromkeys(
+        ("ConfigError", "RobotGroup", "Scenario", "load_scenario", "make_scenario"),
+        "kinetrack.config",
+    ),
+    **dict.fromkeys(
+        ("Replay", "RunResult", "iterate_run", "replay_run", "simulate", "simulate_run"),
+        "kinetrack.engine.simulate",
+    ),
+    "load_results": "kinetrack.studies.store",
+}
 
-        return load_results
-    raise AttributeError(f"module 'kinetrack' has no attribute {name!r}")
+__all__ = ["__version__", *_HOMES]
+__getattr__, __dir__ = lazy_names(__name__, _HOMES)

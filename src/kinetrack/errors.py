@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 import json
+import signal
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,15 @@ class ConfigError(ValueError):
 
     ``param`` names the argument the message starts with (for example ``"directory"``),
     so that a command line can say which flag it was (``--out``).
+
+    Examples
+    --------
+    >>> from kinetrack import ConfigError, make_scenario
+    >>> try:
+    ...     make_scenario(comm_radius=-1.0)
+    ... except ConfigError as error:
+    ...     print(error)
+    comm_radius must be > 0 (got -1.0)
     """
 
     def __init__(self, message: str, param: str | None = None) -> None:
@@ -178,3 +188,30 @@ def read_mapping(path: str | Path, what: str = "config file") -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ConfigError(f"{path.name}: must hold a table of fields (got {type(data).__name__})")
     return data
+
+
+class EngineError(RuntimeError):
+    """The kernel reported a state it cannot continue from (a status flag)."""
+
+
+class StudyStopped(KeyboardInterrupt):
+    """A study was stopped by SIGINT or SIGTERM; every finished run was saved.
+
+    ``saved`` of ``total`` runs are in ``directory``; the same call resumes.
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+        self.saved = 0
+        self.total = 0
+        self.directory: Path | None = None
+
+    def describe(self) -> str:
+        if self.directory is None:  # stopped before or after the runs themselves
+            name = signal.Signals(self.signum).name
+            return f"stopped by {name}; every finished run is saved: the same command resumes"
+        return (
+            f"stopped by {signal.Signals(self.signum).name}: {self.saved} of {self.total} runs "
+            f"are saved in {self.directory}; run the same command again to resume"
+        )

@@ -11,14 +11,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
-from sklearn.linear_model import Ridge
-from sklearn.metrics import mean_absolute_error, mean_squared_error, r2_score
-from sklearn.model_selection import KFold
-from sklearn.pipeline import Pipeline, make_pipeline
-from sklearn.preprocessing import PolynomialFeatures, StandardScaler
+
+if TYPE_CHECKING:  # scikit-learn loads when a model is fitted, not with the surrogate
+    from sklearn.pipeline import Pipeline
 
 FEATURE_SETS: dict[str, tuple[str, ...]] = {
     "X": ("staleness",),
@@ -30,6 +29,10 @@ HELD_OUT_PARAMETERS = ("n_robots", "arena_side", "comm_radius", "target_speed")
 
 def quadratic_ridge(alpha: float = 1.0) -> Pipeline:
     """Degree-2 polynomial features, standardized, then ridge regression."""
+    from sklearn.linear_model import Ridge
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import PolynomialFeatures, StandardScaler
+
     return make_pipeline(
         PolynomialFeatures(2, include_bias=False), StandardScaler(), Ridge(alpha=alpha)
     )
@@ -45,6 +48,8 @@ def design_matrix(means: pd.DataFrame, features: Sequence[str], log_coverage: bo
 
 
 def _scores(y_true: np.ndarray, y_pred: np.ndarray) -> dict[str, float]:
+    from sklearn.metrics import mean_absolute_error, mean_squared_error, r2_score
+
     return {
         "rmse": float(np.sqrt(mean_squared_error(y_true, y_pred))),
         "mae": float(mean_absolute_error(y_true, y_pred)),
@@ -79,7 +84,19 @@ def cross_validation(
     alpha: float = 1.0,
     target: str = "error",
 ) -> PredictiveValidation:
-    """K-fold CV of each feature set on condition means (paper Table 1)."""
+    """K-fold CV of each feature set on condition means (paper Table 1).
+
+    Examples
+    --------
+    >>> from kinetrack.analysis.predictive import cross_validation
+    >>> from kinetrack.studies import condition_means, load_results
+    >>> means = condition_means(load_results("report/store/factorial-quick"))
+    >>> scores = cross_validation(means).to_frame()
+    >>> scores["feature_set"].tolist(), scores.columns.tolist()[2:]
+    (['X', 'Lambda', 'Lambda, X'], ['rmse', 'mae', 'r2'])
+    """
+    from sklearn.model_selection import KFold
+
     y = means[target].to_numpy(float)
     rows = []
     splitter = KFold(n_splits, shuffle=True, random_state=seed)
@@ -100,7 +117,16 @@ def held_out_levels(
     alpha: float = 1.0,
     target: str = "error",
 ) -> PredictiveValidation:
-    """Hold out each level of each parameter in turn (paper Table 2: 16 folds)."""
+    """Hold out each level of each parameter in turn (paper Table 2: 16 folds).
+
+    Examples
+    --------
+    >>> from kinetrack.analysis.predictive import held_out_levels
+    >>> from kinetrack.studies import condition_means, load_results
+    >>> means = condition_means(load_results("report/store/factorial-quick"))
+    >>> held_out_levels(means).to_frame()["feature_set"].tolist()
+    ['X', 'Lambda', 'Lambda, X']
+    """
     y = means[target].to_numpy(float)
     rows = []
     for name, features in FEATURE_SETS.items():

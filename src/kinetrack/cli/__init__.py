@@ -6,62 +6,76 @@ Bad input anywhere gives one line ``error: ...`` on stderr and exit status 2, no
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
+from typing import Any
 
 import click
 
-from kinetrack.cli.design import (
-    animate_command,
-    design_command,
-    diagnose_command,
-    surrogate_command,
+from kinetrack._version import __version__
+
+COMMANDS: dict[str, str] = {
+    "run": "kinetrack.cli.run:run_command",
+    "study": "kinetrack.cli.study:study_group",
+    "analyze": "kinetrack.cli.report:analyze_command",
+    "reproduce": "kinetrack.cli.report:reproduce_command",
+    "diagnose": "kinetrack.cli.design:diagnose_command",
+    "design": "kinetrack.cli.design:design_command",
+    "tracks": "kinetrack.cli.run:tracks_command",
+    "animate": "kinetrack.cli.design:animate_command",
+    "surrogate": "kinetrack.cli.design:surrogate_command",
+}
+"""Each command's name and where it lives: a command's module loads only when it is
+used (or listed by ``--help``), so ``kinetrack --version`` imports no engine."""
+
+
+class LazyGroup(click.Group):
+    """A group whose commands are imported on first use (the click docs' lazy group)."""
+
+    def __init__(self, *args: Any, lazy_commands: dict[str, str], **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.lazy_commands = lazy_commands
+        self._loaded: dict[str, click.Command] = {}
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted({*super().list_commands(ctx), *self.lazy_commands})
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name not in self.lazy_commands:
+            return super().get_command(ctx, cmd_name)
+        if cmd_name not in self._loaded:
+            module_name, attribute = self.lazy_commands[cmd_name].split(":")
+            command = getattr(importlib.import_module(module_name), attribute)
+            _full_short_help(command)
+            self._loaded[cmd_name] = command
+        return self._loaded[cmd_name]
+
+
+@click.group(
+    cls=LazyGroup,
+    lazy_commands=COMMANDS,
+    context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100},
 )
-from kinetrack.cli.report import analyze_command, reproduce_command
-from kinetrack.cli.run import run_command, tracks_command
-from kinetrack.cli.study import study_group
-
-
-@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
-@click.version_option(package_name="kinetrack")
+@click.version_option(version=__version__, prog_name="kinetrack")
 def cli() -> None:
     """kinetrack: encounter-based information propagation in multi-robot tracking."""
 
 
-for command in (
-    run_command,
-    study_group,
-    analyze_command,
-    reproduce_command,
-    diagnose_command,
-    design_command,
-    tracks_command,
-    animate_command,
-    surrogate_command,
-):
-    cli.add_command(command)
-
-
-def _full_short_help(group: click.Group) -> None:
+def _full_short_help(command: click.Command) -> None:
     """Command lists show each command's whole first line (click cuts at 45 characters)."""
-    for command in group.commands.values():
-        if command.help and not command.short_help:
-            text = command.help.strip().splitlines()[0].rstrip(".")
-            command.short_help = text
-            # click cuts even a given short help to the terminal; wrapping it is enough
-            command.get_short_help_str = lambda limit=45, text=text: text
-        if isinstance(command, click.Group):
-            _full_short_help(command)
-
-
-_full_short_help(cli)
+    if command.help and not command.short_help:
+        text = command.help.strip().splitlines()[0].rstrip(".")
+        command.short_help = text
+        # click cuts even a given short help to the terminal; wrapping it is enough
+        command.get_short_help_str = lambda limit=45, text=text: text
+    if isinstance(command, click.Group):
+        for sub in command.commands.values():
+            _full_short_help(sub)
 
 
 def main(argv: list[str] | None = None) -> None:
     """Console-script entry point: click's usage errors also become one line, exit 2."""
-    from kinetrack.engine.simulate import EngineError
-    from kinetrack.studies.runner import StudyStopped
-
     args = sys.argv[1:] if argv is None else argv
     if not args:
         click.echo(cli.get_help(click.Context(cli, info_name="kinetrack")))
@@ -83,6 +97,8 @@ def main(argv: list[str] | None = None) -> None:
         click.echo(f"error: {exc.format_message()}", err=True)
         sys.exit(exc.exit_code)
     except (click.Abort, KeyboardInterrupt) as exc:
+        from kinetrack.errors import StudyStopped
+
         stop = exc if isinstance(exc, StudyStopped) else exc.__cause__  # click wraps it
         if isinstance(stop, StudyStopped):
             click.echo(stop.describe(), err=True)
@@ -94,7 +110,11 @@ def main(argv: list[str] | None = None) -> None:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         sys.exit(141)
-    except EngineError as exc:
+    except RuntimeError as exc:
+        from kinetrack.errors import EngineError
+
+        if not isinstance(exc, EngineError):
+            raise
         click.echo(f"error: {exc} (a kinetrack bug: please report it)", err=True)
         sys.exit(1)
     sys.exit(code if isinstance(code, int) else 0)

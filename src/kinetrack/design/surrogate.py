@@ -24,7 +24,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from sklearn.model_selection import KFold, cross_val_predict
 
 from kinetrack import theory
 from kinetrack.analysis.predictive import FEATURE_SETS, design_matrix, quadratic_ridge
@@ -55,6 +54,8 @@ def fit_gamma(means: pd.DataFrame) -> dict[str, Any]:
 
 def fit_error_model(means: pd.DataFrame, seed: int = 2026) -> dict[str, Any]:
     """The (log10 Lambda, X) quadratic ridge as plain numbers, with residual quantiles."""
+    from sklearn.model_selection import KFold, cross_val_predict
+
     features = FEATURE_SETS["Lambda, X"]
     x = design_matrix(means, features, log_coverage=True)
     y = means["error"].to_numpy(float)

@@ -31,6 +31,7 @@ from kinetrack.engine.storage import (
     Reorder,
     skin_width,
 )
+from kinetrack.errors import EngineError
 from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, Accumulators, fresh_steps, summarize
 from kinetrack.models.estimator import ESTIMATOR_CODES
 from kinetrack.models.exchange import PROTOCOL_CODES
@@ -39,10 +40,6 @@ from kinetrack.random import RunStreams
 
 if TYPE_CHECKING:
     import pandas as pd
-
-
-class EngineError(RuntimeError):
-    """The kernel reported a state it cannot continue from (a status flag)."""
 
 
 class ContactLogFull(RuntimeError):
@@ -55,6 +52,18 @@ class Replay:
 
     ``robot_pos`` (steps + 1, N, 2) and ``target_pos``/``target_vel`` (steps + 1, 2), in
     metres and m/s, sampled every ``dt`` from t = 0, inside ``[0, L]^2``.
+
+    Examples
+    --------
+    Three robots parked in a row, and a target that stands still beside the first:
+
+    >>> import numpy as np
+    >>> from kinetrack import Replay
+    >>> times = 11  # steps + 1
+    >>> robots = np.broadcast_to([[10.0, 10.0], [18.0, 10.0], [26.0, 10.0]], (times, 3, 2))
+    >>> replay = Replay(robots, np.tile([12.0, 10.0], (times, 1)), np.zeros((times, 2)))
+    >>> replay.robot_pos.shape, replay.target_pos.shape
+    ((11, 3, 2), (11, 2))
     """
 
     robot_pos: np.ndarray

@@ -4,18 +4,25 @@ each on a square arena of a given side, each one connected free region."""
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 from kinetrack.errors import ConfigError, _nearest
 from kinetrack.maps.grid import OccupancyMap
+from kinetrack.maps.scenario import MAP_NAMES  # noqa: E402  (the names' one home)
 
-MAP_NAMES = ("open", "cave", "office")
 CAVE_CELLS = 128  # cells per side of a generated cave
 OFFICE_CELLS = 200
 
 
 def bundled_map(name: str, side: float, seed: int = 0) -> OccupancyMap:
-    """The bundled map ``name`` on a ``side``-metre arena (``seed`` shapes cave and office)."""
+    """The bundled map ``name`` on a ``side``-metre arena (``seed`` shapes cave and office).
+
+    Examples
+    --------
+    >>> from kinetrack.maps import bundled_map
+    >>> cave = bundled_map("cave", 100.0)
+    >>> cave.extent, round(cave.free_area / 100.0**2, 2)  # 68% of the square is free
+    ((100.0, 100.0), 0.68)
+    """
     if name == "open":
         return OccupancyMap(np.zeros((1, 1), dtype=bool), float(side))
     if name == "cave":
@@ -28,6 +35,8 @@ def bundled_map(name: str, side: float, seed: int = 0) -> OccupancyMap:
 
 def _keep_largest(free: np.ndarray) -> np.ndarray:
     """Occupied everywhere but the largest 4-connected free region."""
+    from scipy import ndimage  # scipy loads with the first map, not with the CLI
+
     labels, count = ndimage.label(free)
     if count == 0:
         return ~free
@@ -39,6 +48,8 @@ def cave(rng: np.random.Generator, cells: int = CAVE_CELLS, fill: float = 0.45) 
     """A cave by cellular automaton: a random fill of walls, five rounds of "a cell is
     wall when at least 5 of its 9-cell neighbourhood are", a solid border, and only the
     largest free region kept. Returns ``occupied`` (cells, cells)."""
+    from scipy import ndimage
+
     wall = rng.random((cells, cells)) < fill
     kernel = np.ones((3, 3), dtype=int)
     for _ in range(5):

@@ -5,14 +5,15 @@ from __future__ import annotations
 
 import functools
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from kinetrack.maps.bundled import bundled_map
-from kinetrack.maps.files import load_map
-from kinetrack.maps.grid import OccupancyMap, from_rectangles
+if TYPE_CHECKING:  # the grid modules load with the first map, not with the scenario model
+    from kinetrack.maps.grid import OccupancyMap
 
+MAP_NAMES = ("open", "cave", "office")
+"""The bundled maps (:func:`kinetrack.maps.bundled_map`)."""
 MAP_FIELDS = ("obstacles", "map_name", "map_file")
 MAP_KEYS = (*MAP_FIELDS, "map_seed", "map_resolution", "line_of_sight")
 """Every scenario field of the map (config files only; recorded only with a map)."""
@@ -25,6 +26,8 @@ MAP_MOTIONS = {
 
 @functools.lru_cache(maxsize=16)
 def _file_map(path: str, stamp: float, resolution: float | None) -> OccupancyMap:
+    from kinetrack.maps.files import load_map
+
     return load_map(path, resolution)
 
 
@@ -102,6 +105,9 @@ def default_meeting_point(scenario) -> tuple[float, float]:
 def scenario_map(scenario) -> OccupancyMap | None:
     """The scenario's grid, or None without a map or with one that has no obstacle (an
     empty map is the empty arena, value for value)."""
+    from kinetrack.maps.bundled import bundled_map
+    from kinetrack.maps.grid import from_rectangles
+
     if scenario.obstacles is not None:
         grid = from_rectangles(scenario.arena_side, scenario.obstacles, scenario.map_resolution)
     elif scenario.map_name is not None:

@@ -6,29 +6,24 @@ for pandas and pyarrow.
 
 from __future__ import annotations
 
-from importlib import import_module
+from typing import TYPE_CHECKING
 
-_EXPORTS = {
-    "Study": "kinetrack.studies.spec",
-    "load_study": "kinetrack.studies.spec",
-    "make_study": "kinetrack.studies.spec",
-    "get_study": "kinetrack.studies.catalog",
-    "list_studies": "kinetrack.studies.catalog",
+from kinetrack._lazy import lazy_names
+
+if TYPE_CHECKING:
+    from kinetrack.analysis.tables import condition_means
+    from kinetrack.studies.catalog import get_study, list_studies, reading_variant
+    from kinetrack.studies.runner import run_study
+    from kinetrack.studies.spec import Study, load_study, make_study
+    from kinetrack.studies.store import load_contacts, load_results
+
+_HOMES = {
+    **dict.fromkeys(("Study", "load_study", "make_study"), "kinetrack.studies.spec"),
+    **dict.fromkeys(("get_study", "list_studies", "reading_variant"), "kinetrack.studies.catalog"),
     "run_study": "kinetrack.studies.runner",
-    "load_results": "kinetrack.studies.store",
+    **dict.fromkeys(("load_results", "load_contacts"), "kinetrack.studies.store"),
+    "condition_means": "kinetrack.analysis.tables",
 }
 
-__all__ = [*_EXPORTS, "condition_means"]
-
-
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        return getattr(import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'kinetrack.studies' has no attribute {name!r}")
-
-
-def condition_means(table, by=("condition", "protocol")):
-    """Condition means of a run table (see :func:`kinetrack.analysis.tables.condition_means`)."""
-    from kinetrack.analysis.tables import condition_means as means
-
-    return means(table, by=by)
+__all__ = list(_HOMES)
+__getattr__, __dir__ = lazy_names(__name__, _HOMES)

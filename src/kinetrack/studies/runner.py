@@ -21,6 +21,7 @@ from typing import Any
 import pandas as pd
 
 from kinetrack.config import require_count
+from kinetrack.errors import StudyStopped
 from kinetrack.memory import check_study, run_bytes
 from kinetrack.studies.catalog import get_study
 from kinetrack.studies.executors import DaskExecutor, LocalExecutor, make_executor
@@ -201,6 +202,19 @@ def run_study(
     Returns
     -------
     DataFrame of every run (see :func:`~kinetrack.studies.store.load_results`)
+
+    Examples
+    --------
+    >>> from kinetrack.studies import make_study, run_study
+    >>> study = make_study({
+    ...     "name": "tiny", "seed": 1, "replicates": 2, "protocols": ["none", "pairwise"],
+    ...     "base": {"duration": 20.0}, "grid": {"n_robots": [10, 40]},
+    ... })
+    >>> table = run_study(study, out="runs/tiny", workers=1, progress=False)
+    >>> len(table), sorted(set(table["protocol"]))  # 2 sizes x 2 protocols x 2 replicates
+    (8, ['none', 'pairwise'])
+    >>> len(run_study(study, out="runs/tiny", workers=1, progress=False))  # resumes: no rerun
+    8
     """
     study = resolve_study(study, replicates)
     if isinstance(executor, str):
@@ -255,29 +269,6 @@ def run_study(
             return store.finalize()
         finally:
             store.close()
-
-
-class StudyStopped(KeyboardInterrupt):
-    """A study was stopped by SIGINT or SIGTERM; every finished run was saved.
-
-    ``saved`` of ``total`` runs are in ``directory``; the same call resumes.
-    """
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-        self.saved = 0
-        self.total = 0
-        self.directory: Path | None = None
-
-    def describe(self) -> str:
-        if self.directory is None:  # stopped before or after the runs themselves
-            name = signal.Signals(self.signum).name
-            return f"stopped by {name}; every finished run is saved: the same command resumes"
-        return (
-            f"stopped by {signal.Signals(self.signum).name}: {self.saved} of {self.total} runs "
-            f"are saved in {self.directory}; run the same command again to resume"
-        )
 
 
 @contextmanager
