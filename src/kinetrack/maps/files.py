@@ -28,7 +28,19 @@ def from_image(pixels: np.ndarray, resolution: float, settings: dict | None = No
 
 def load_map(path: str | Path, resolution: float | None = None) -> OccupancyMap:
     """A map file: a ROS ``map_server`` YAML, or a PNG/PGM/NPY with ``resolution``.
-    A file that cannot be read gives one :class:`ConfigError` naming it."""
+    A file that cannot be read gives one :class:`ConfigError` naming it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from kinetrack.maps import load_map
+    >>> cells = np.zeros((20, 20), dtype=np.uint8)
+    >>> cells[:, 10] = 1  # non-zero cells are occupied
+    >>> np.save("wall.npy", cells)
+    >>> wall = load_map("wall.npy", resolution=0.5)
+    >>> wall.extent, wall.free_area
+    ((10.0, 10.0), 95.0)
+    """
     import yaml
 
     try:

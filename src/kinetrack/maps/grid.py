@@ -23,8 +23,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
-from scipy.spatial import ConvexHull
 
 from kinetrack.errors import ConfigError
 
@@ -35,7 +33,18 @@ DEFAULT_CELLS = 512  # cells per side when rectangles give no resolution
 class OccupancyMap:
     """A rasterised map: ``occupied`` (rows, cols) bool and ``resolution`` [m/cell];
     ``origin`` [m] is where the map's lower-left corner lies in the world frame of the
-    file it came from (a ROS ``origin``; logged tracks are shifted by it)."""
+    file it came from (a ROS ``origin``; logged tracks are shifted by it).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from kinetrack.maps import OccupancyMap
+    >>> occupied = np.zeros((4, 4), dtype=bool)
+    >>> occupied[:, 2] = True  # a wall, one cell thick, at 4 m <= x < 6 m
+    >>> grid = OccupancyMap(occupied, resolution=2.0)
+    >>> grid.extent, grid.free_area, grid.components()[1]  # two free regions
+    ((8.0, 8.0), 48.0, 2)
+    """
 
     occupied: np.ndarray
     resolution: float
@@ -61,6 +70,8 @@ class OccupancyMap:
         it to skip exact traversals that cannot meet a wall."""
         if not self.occupied.any():
             return np.full(self.occupied.shape, np.inf)
+        from scipy import ndimage  # scipy loads with the first map, not with the CLI
+
         centre = ndimage.distance_transform_edt(~self.occupied)
         return np.clip(centre - 1.5, 0.0, None) * self.resolution
 
@@ -107,6 +118,8 @@ class OccupancyMap:
     def components(self) -> tuple[np.ndarray, int]:
         """Free regions (4-connected: a mover cannot slip between two cells that touch
         only at a corner): labels (rows, cols), 0 on occupied cells, and their count."""
+        from scipy import ndimage
+
         labels, count = ndimage.label(~self.occupied)
         return labels, int(count)
 
@@ -127,6 +140,8 @@ class OccupancyMap:
         ).astype(float)
         corners = np.unique(corners, axis=0)
         if corners.shape[0] > 3:
+            from scipy.spatial import ConvexHull
+
             try:
                 corners = corners[ConvexHull(corners).vertices]
             except Exception:  # noqa: BLE001 (collinear points: keep them all)
@@ -148,7 +163,15 @@ class OccupancyMap:
 
 
 def from_rectangles(side: float, rectangles, resolution: float | None = None) -> OccupancyMap:
-    """An arena of ``side`` metres with axis-aligned obstacles ``[x0, y0, x1, y1]`` [m]."""
+    """An arena of ``side`` metres with axis-aligned obstacles ``[x0, y0, x1, y1]`` [m].
+
+    Examples
+    --------
+    >>> from kinetrack.maps import from_rectangles
+    >>> room = from_rectangles(100.0, [[40.0, 0.0, 60.0, 60.0]], resolution=1.0)
+    >>> room.free_area, bool(room.is_free(50.0, 30.0)), bool(room.is_free(50.0, 80.0))
+    (8800.0, False, True)
+    """
     resolution = float(resolution or side / DEFAULT_CELLS)
     cells = int(math.ceil(side / resolution - 1e-9))
     occupied = np.zeros((cells, cells), dtype=bool)
