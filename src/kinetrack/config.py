@@ -30,6 +30,7 @@ from kinetrack.errors import (  # noqa: F401  (re-exported: the public home of t
     require_count,
 )
 from kinetrack.maps import scenario as map_rules
+from kinetrack.maps.scenario import MAP_NAMES
 
 # The option families: each name's position is its integer code in the kernels.
 PROTOCOLS: tuple[str, ...] = ("pairwise", "flood", "none", "oracle")
@@ -54,6 +55,18 @@ class RobotGroup(BaseModel):
     """One group of identical robots in a mixed team (docs/model.md, "Robot groups").
 
     Lengths in metres, speeds in m/s. Its metrics appear as ``<metric>_<name>`` columns.
+    A group given to a scenario as a table takes the scenario's values for the fields it
+    leaves out.
+
+    Examples
+    --------
+    >>> from kinetrack import make_scenario
+    >>> team = make_scenario(groups=[
+    ...     {"name": "scouts", "count": 16, "robot_speed": 3.0},
+    ...     {"name": "relays", "count": 4, "comm_radius": 20.0},
+    ... ])
+    >>> team.n_robots, [g.comm_radius for g in team.groups]
+    (20, [10.0, 20.0])
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
@@ -90,7 +103,17 @@ class Scenario(BaseModel):
     """One simulated world: team, arena, motion, sensing, exchange and measurement.
 
     Defaults are the paper's base condition (docs/model.md section 10). Lengths in metres,
-    speeds in m/s, times in seconds, angles in radians.
+    speeds in m/s, times in seconds, angles in radians. Build one with
+    :func:`make_scenario`, which turns every validation problem into one clear message.
+
+    Examples
+    --------
+    >>> from kinetrack import Scenario
+    >>> base = Scenario()
+    >>> base.n_robots, base.n_steps, round(base.coverage, 4)
+    (40, 2000, 1.2566)
+    >>> base.replace(n_robots=80).coverage > base.coverage
+    True
     """
 
     model_config = ConfigDict(
@@ -143,7 +166,7 @@ class Scenario(BaseModel):
     obstacles: tuple[tuple[float, float, float, float], ...] | None = Field(
         None, description="axis-aligned obstacles [x0, y0, x1, y1] [m] (from a config file)"
     )
-    map_name: Literal["open", "cave", "office"] | None = Field(None, description="bundled map")
+    map_name: Literal[MAP_NAMES] | None = Field(None, description="bundled map")
     map_seed: int = Field(0, ge=0, lt=SEED_LIMIT, description="seed of a generated map")
     map_file: str | None = Field(None, description="map file: ROS YAML, or PNG/PGM/NPY")
     map_resolution: float | None = Field(
@@ -320,11 +343,10 @@ PARAMETER_UNITS: dict[str, str] = {
     "map_resolution": "m",
 }
 """Unit of every numeric scenario field ("1": dimensionless)."""
-FLAG_FIELDS: tuple[str, ...] = tuple(
-    name for name in FIELD_NAMES if name not in ("groups", "rendezvous_point", *map_rules.MAP_KEYS)
-)
-"""Fields that have a command-line flag; groups, the rendezvous point and the map come
-from files."""
+FILE_ONLY_FIELDS: tuple[str, ...] = ("groups", "rendezvous_point", "obstacles")
+"""Fields that are lists or tables, given only in a config file."""
+FLAG_FIELDS: tuple[str, ...] = tuple(name for name in FIELD_NAMES if name not in FILE_ONLY_FIELDS)
+"""Fields that have a command-line flag (``--map-name``, ``--line-of-sight`` ...)."""
 DESIGN_PARAMETERS = ("n_robots", "comm_radius", "arena_side", "sense_radius", "link_success")
 """Fields that ``design`` can size."""
 
@@ -378,6 +400,17 @@ def make_scenario(
         Field values; unknown names are refused with the nearest valid name suggested.
     where
         Prefix for messages (for example ``"study.toml: base."``).
+
+    Examples
+    --------
+    >>> from kinetrack import ConfigError, make_scenario
+    >>> make_scenario(n_robots=20, comm_radius=15.0).comm_radius
+    15.0
+    >>> try:
+    ...     make_scenario(comm_radus=5)
+    ... except ConfigError as error:
+    ...     print(error)
+    unknown field 'comm_radus'; did you mean 'comm_radius'?
     """
     data = {**(values or {}), **kwargs}
     try:
@@ -390,6 +423,15 @@ def load_scenario(path: str | Path, **overrides: Any) -> Scenario:
     """Load a scenario from TOML, YAML or JSON; ``overrides`` win over the file.
 
     A file may hold the fields at top level or under a ``[scenario]`` table.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> from kinetrack import load_scenario
+    >>> _ = Path("team.toml").write_text("[scenario]\\nn_robots = 20\\narena_side = 150.0\\n")
+    >>> load_scenario("team.toml", comm_radius=12.0).model_dump(
+    ...     include={"n_robots", "arena_side", "comm_radius"})
+    {'n_robots': 20, 'arena_side': 150.0, 'comm_radius': 12.0}
     """
     data = read_mapping(path)
     if set(data) == {"scenario"} and isinstance(data["scenario"], dict):

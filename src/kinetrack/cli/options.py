@@ -212,11 +212,16 @@ def friendly_errors(flags: dict[str, str] | None = None) -> Callable:
 
 def _metavar(name: str) -> str:
     annotation = Scenario.model_fields[name].annotation
+    options = [a for a in typing.get_args(annotation) if a is not type(None)]
+    if len(options) == 1 and typing.get_origin(options[0]) is typing.Literal:
+        annotation = options[0]  # an optional choice (map_name)
     choices = typing.get_args(annotation)
     if choices and all(isinstance(c, str) for c in choices):
         return "[" + "|".join(choices) + "]"
     if annotation in (int, int | None):
         return "INTEGER"
+    if annotation in (str, str | None):
+        return "FILE"
     return "FLOAT"
 
 
@@ -224,7 +229,8 @@ def scenario_options(
     func: Callable | None = None, *, fields: tuple[str, ...] = FLAG_FIELDS, config: bool = True
 ) -> Callable:
     """Add ``--config FILE`` and one flag per scenario field (``--n-robots`` ...); robot
-    groups and the rendezvous point, which are lists, come from the config file.
+    groups, obstacles and the rendezvous point, which are lists, come from the config
+    file (:data:`kinetrack.config.FILE_ONLY_FIELDS`).
 
     Flags take text and are validated by the Scenario model, so every bad value gets the
     same message form as a bad file entry.
@@ -234,6 +240,12 @@ def scenario_options(
     for name in reversed(fields):
         info = Scenario.model_fields[name]
         default = "" if info.default is None else f" (default {info.default})"
+        if info.annotation is bool:  # a switch: --line-of-sight / --no-line-of-sight
+            flag = name.replace("_", "-")
+            func = click.option(
+                f"--{flag}/--no-{flag}", name, default=None, help=f"{info.description}{default}"
+            )(func)
+            continue
         func = click.option(
             f"--{name.replace('_', '-')}",
             name,
