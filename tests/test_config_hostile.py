@@ -57,6 +57,22 @@ HOSTILE = st.one_of(
 )
 
 
+WORK_CAP = 200_000
+"""Robot-steps x targets a drawn run may cost (a few milliseconds). Larger valid draws
+are checked for validity only: their runs are not what these tests are about, and a
+draw such as dt = 1e-9 or K = 10**6 would make one example run for minutes."""
+
+
+def run_work(scenario: Scenario) -> int:
+    """Robot-steps times targets of one run (map cells count as robots: a fine map is
+    built and searched cell by cell)."""
+    if scenario.map_resolution is None:
+        cells = 0
+    else:
+        cells = int(min(scenario.arena_side / scenario.map_resolution, 1e9) ** 2)
+    return scenario.n_robots * scenario.n_steps * scenario.n_targets + cells
+
+
 def assert_one_line(exc: BaseException) -> None:
     text = str(exc)
     assert text and "\n" not in text and "Traceback" not in text
@@ -90,7 +106,7 @@ def test_an_accepted_hostile_value_runs_or_is_refused_cleanly(field, value):
         scenario = make_scenario({**base, field: value})
     except ConfigError:
         return
-    if scenario.n_robots * scenario.n_steps > 200_000:
+    if run_work(scenario) > WORK_CAP:
         return  # valid but long: not what this test is about
     try:
         metrics = simulate_run(scenario, seed=3).metrics
@@ -384,6 +400,12 @@ def test_every_flag_gives_a_run_or_one_line_exit_2(field, text):
     flag = "--" + field.replace("_", "-")
     base = {"--duration": "2", "--n-robots": "6"}
     base.pop(flag, None)
+    try:  # the same text the flag hands to the model: a valid but huge run is not run
+        given = {k[2:].replace("-", "_"): v for k, v in base.items()}
+        if run_work(make_scenario({**given, field: text})) > WORK_CAP:
+            return
+    except ConfigError:
+        pass  # refused: the command line must refuse it too, in one line
     args = ["run", "--replicates", "1", *[a for pair in base.items() for a in pair], flag, text]
     import contextlib
     import io

@@ -60,8 +60,39 @@ def check_setup(body: str) -> None:
                 assert " ".join(command.split()) in lines, command
 
 
+def part_files(store: Path) -> set[Path]:
+    return set(store.glob("*/parts/*.parquet"))
+
+
+def seed_report_store(request, folder: Path):
+    """Give ``folder/report`` the session's quick store (tests/conftest.py), so the page's
+    ``reproduce`` command resumes it: it runs every analysis and figure, and the
+    simulations, already run once this session, are not run again. Returns the check
+    made after the page ran: the resume reused every run (no part file was added)."""
+    import shutil
+
+    from kinetrack.report import MARKER
+
+    source = request.getfixturevalue("quick_extended_report")
+    store = folder / "report" / "store"
+    shutil.copytree(source / "store", store)
+    shutil.copy(source / MARKER, folder / "report" / MARKER)
+    before = part_files(store)
+
+    def check() -> None:
+        assert before and part_files(store) == before, "reproduce ran finished runs again"
+
+    return check
+
+
+SEEDED = {"howto/reproduce.md": seed_report_store}
+"""Pages whose folder starts with work this session has already done."""
+
+
 @pytest.mark.parametrize("page", PAGES, ids=[str(p.relative_to(DOCS)) for p in PAGES])
-def test_every_code_block_runs(page, tmp_path):
+def test_every_code_block_runs(page, tmp_path, request):
+    seed = SEEDED.get(str(page.relative_to(DOCS)))
+    check = seed(request, tmp_path) if seed is not None else None
     for number, (lang, body) in enumerate(blocks(page)):
         where = f"{page.name} block {number} ({lang})"
         if lang == "bash" and any(marker in body for marker in SETUP_MARKERS):
@@ -82,6 +113,8 @@ def test_every_code_block_runs(page, tmp_path):
                 assert line in output, f"{where}: {line!r} not in {output!r}"
         else:
             raise AssertionError(f"{where}: a {lang} block the docs test cannot run")
+    if check is not None:
+        check()
 
 
 def test_every_example_is_in_the_docs():

@@ -82,12 +82,18 @@ def _pid(_):
 
 
 def test_kept_pool_serves_several_maps_and_closes():
+    """The second map runs in the first map's pool. Which of its workers takes which task
+    is up to the OS, so the check is that every task ran in one of the pool's own
+    processes, not that each worker took some."""
     with LocalExecutor(2, keep_alive=True) as pool:
         first = set(pool.map_unordered(_pid, range(8)))
-        second = set(pool.map_unordered(_pid, range(8)))
-        assert first == second and os.getpid() not in first
         live = pool._live
-    assert pool._live is None and live is not None
+        second = set(pool.map_unordered(_pid, range(8)))
+        assert pool._live is live and live is not None
+        workers = set(live._processes)  # the pool's process ids
+        assert 1 <= len(workers) <= 2 and os.getpid() not in workers
+        assert first | second <= workers
+    assert pool._live is None
     plain = LocalExecutor(2)
     list(plain.map_unordered(_pid, range(4)))
     assert plain._live is None
@@ -179,13 +185,10 @@ EXTENDED_TABLES = (
 )
 
 
-@pytest.fixture(scope="module")
-def extended_report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("extended")
-    with pytest.raises(SystemExit) as info:
-        main(["reproduce", "--out", str(out), "--quick", "--extended", "--quiet", "--workers", "2"])
-    assert info.value.code == 0
-    return out
+@pytest.fixture
+def extended_report(quick_extended_report):
+    """The session's ``reproduce --quick --extended`` (tests/conftest.py); read only."""
+    return quick_extended_report
 
 
 def test_extended_report_has_every_section_file_and_number(extended_report):

@@ -36,13 +36,12 @@ TABLES = (
 )
 
 
-@pytest.fixture(scope="module")
-def quick_report(tmp_path_factory):
-    out = tmp_path_factory.mktemp("report")
-    with pytest.raises(SystemExit) as info:
-        main(["reproduce", "--out", str(out), "--quick", "--quiet", "--workers", "2"])
-    assert info.value.code == 0
-    return out
+@pytest.fixture
+def quick_report(quick_extended_report):
+    """The session's ``reproduce --quick --extended`` (tests/conftest.py), read only: it
+    holds every section of the paper's quick report. The plain ``--quick`` command, on a
+    store it resumes, runs in the docs test of docs/howto/reproduce.md."""
+    return quick_extended_report
 
 
 def test_every_figure_is_valid_png_and_svg(quick_report):
@@ -68,17 +67,12 @@ def test_every_table_in_csv_and_markdown(quick_report):
 
 def test_report_is_self_contained_and_honest(quick_report):
     html = (quick_report / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == len(FIGURES)
+    figures = list((quick_report / "figures").glob("*.png"))
+    assert len(figures) > len(FIGURES)  # the paper's and the extended sections'
+    assert html.count("data:image/png;base64,") == len(figures)
     assert "QUICK MODE" in html and "wall time" in html and "Scenario parameters" in html
     md = (quick_report / "report.md").read_text()
     assert "Agreement with the paper" in md and "paper" in md
-
-
-def test_rerun_reuses_the_store(quick_report, capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["reproduce", "--out", str(quick_report), "--quick", "--quiet", "--workers", "1"])
-    assert info.value.code == 0
-    assert "report:" in capsys.readouterr().out
 
 
 def test_analyze_existing_stores(quick_report, tmp_path, capsys):
