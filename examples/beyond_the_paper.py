@@ -4,9 +4,7 @@ encounters, and where heading to a meeting point helps."""
 import kinetrack
 from kinetrack.analysis.links import link_loss_check
 from kinetrack.analysis.paired import helpful_range, paired_effect
-from kinetrack.studies.catalog import get_study
-from kinetrack.studies.runner import run_study
-from kinetrack.studies.store import load_contacts
+from kinetrack.studies import get_study, load_contacts, run_study
 
 if __name__ == "__main__":
     # The bundled study with 3 replicates (its fingerprint says so; a re-run resumes).

@@ -5,10 +5,9 @@ from pathlib import Path
 
 import numpy as np
 
-from kinetrack import make_scenario
+from kinetrack import iterate_run, make_scenario
 from kinetrack.design.bags import write_bag
 from kinetrack.design.tracks import analyze_tracks
-from kinetrack.engine.simulate import iterate_run
 
 scenario = make_scenario(n_robots=8, duration=30.0)
 robots, target = [], []

@@ -1,6 +1,21 @@
 """Closed forms of the kinetic theory (docs/model.md section 9).
 
-All rates are per second; lengths in metres; speeds in m/s.
+All rates are per second; lengths in metres; speeds in m/s. The functions take numbers
+or numpy arrays (broadcast together) and return the same.
+
+Examples
+--------
+The paper's base condition on the regime map, and its AoI if every encounter brought a
+fresh estimate:
+
+>>> from kinetrack import theory
+>>> coverage = theory.coverage(n_robots=40, comm_radius=10.0, arena_side=100.0)
+>>> round(float(coverage), 4)  # Lambda
+1.2566
+>>> round(float(theory.ideal_aoi(2.0, 10.0, coverage)), 2)  # seconds
+4.91
+>>> round(float(theory.staleness(2.0, aoi=20.0, arena_side=100.0)), 3)  # X
+0.283
 """
 
 from __future__ import annotations

@@ -120,6 +120,17 @@ def access_band(
     n_boot : bootstrap resamples of conditions
     exact : fit with the analytic Jacobian, and refit each resample from the full fit
         (:func:`refit`; faster; the paper's band keeps the fits it was published with)
+
+    Examples
+    --------
+    >>> from kinetrack.analysis.access import access_band
+    >>> from kinetrack.studies import condition_means, load_results
+    >>> means = condition_means(load_results("report/store/factorial-quick"))
+    >>> band = access_band(means, n_boot=200)
+    >>> bool(band.band[0] < band.inflection < band.band[1])  # 25-75% of the drop
+    True
+    >>> band.to_frame().columns.tolist()
+    ['quantity', 'value', 'lower', 'upper']
     """
     q0, q1 = quantiles
     if not 0 < q0 < q1 < 1:

@@ -38,6 +38,14 @@ def inter_contact_times(log: pd.DataFrame, kind: str = "gap") -> pd.DataFrame:
     tolerant networking definition); ``kind="onset"``: from one start to the next, whose
     mean is the inverse of the pair's encounter rate. Returns ``i``, ``j``, the run key and
     ``time``.
+
+    Examples
+    --------
+    >>> from kinetrack.analysis.contacts import inter_contact_times
+    >>> from kinetrack.studies import load_contacts
+    >>> log = load_contacts("report/store/contacts-quick")
+    >>> inter_contact_times(log, kind="onset").columns.tolist()
+    ['run_id', 'i', 'j', 'time']
     """
     if kind not in ("gap", "onset"):
         raise ConfigError(f"kind must be one of 'gap', 'onset' (got {kind!r})")
@@ -51,7 +59,16 @@ def inter_contact_times(log: pd.DataFrame, kind: str = "gap") -> pd.DataFrame:
 
 def contact_summary(log: pd.DataFrame) -> pd.DataFrame:
     """Per run: contacts, mean duration [s], mean inter-contact gap [s], mean
-    onset-to-onset time [s]."""
+    onset-to-onset time [s].
+
+    Examples
+    --------
+    >>> from kinetrack.analysis.contacts import contact_summary
+    >>> from kinetrack.studies import load_contacts
+    >>> summary = contact_summary(load_contacts("report/store/contacts-quick"))
+    >>> summary.columns.tolist()
+    ['run_id', 'contacts', 'mean_duration', 'mean_gap', 'mean_onset_interval']
+    """
     keys = _runs(log) or None
     frames = {
         "contacts": log.assign(one=1),
@@ -88,6 +105,17 @@ def exponential_tail(times, quantile: float = 0.5) -> dict[str, float]:
     ``threshold``, ``rate`` [1/s], ``n`` (tail size), and the Kolmogorov-Smirnov
     ``statistic`` and ``p_value`` of the excesses against that exponential (a small
     p-value: the tail is not exponential).
+
+    Examples
+    --------
+    Exponential waiting times have an exponential tail at their own rate:
+
+    >>> import numpy as np
+    >>> from kinetrack.analysis.contacts import exponential_tail
+    >>> times = np.random.default_rng(1).exponential(scale=20.0, size=4000)
+    >>> tail = exponential_tail(times)
+    >>> round(tail["rate"], 2), tail["p_value"] > 0.01
+    (0.05, True)
     """
     if not 0.0 <= quantile < 1.0:
         raise ConfigError(f"quantile must be >= 0 and < 1 (got {quantile})")

@@ -27,6 +27,14 @@ def geometry_limit(means: pd.DataFrame) -> GeometryLimit:
 
     ``means``: condition means of a target-speed sweep. Adds ``e_inf`` and
     ``gap = e_inf - error`` (positive: below the geometry reference).
+
+    Examples
+    --------
+    >>> from kinetrack.analysis.limits import geometry_limit
+    >>> from kinetrack.studies import condition_means, load_results
+    >>> means = condition_means(load_results("report/store/geometry-quick"))
+    >>> geometry_limit(means).to_frame().columns.tolist()
+    ['protocol', 'target_speed', 'staleness', 'error', 'error_se', 'e_inf', 'gap']
     """
     cols = ["protocol", "target_speed", "staleness", "error", "error_se"]
     out = means[[c for c in cols if c in means]].sort_values(["protocol", "target_speed"])
@@ -69,7 +77,17 @@ class MotionRobustness:
 def motion_robustness(
     means: pd.DataFrame, policy: str, n_boot: int = 2000, level: float = 0.95, seed: int = 2026
 ) -> MotionRobustness:
-    """Rank correlation of coverage and error over conditions (bootstrap over conditions)."""
+    """Rank correlation of coverage and error over conditions (bootstrap over conditions).
+
+    Examples
+    --------
+    >>> from kinetrack.analysis.limits import motion_robustness
+    >>> from kinetrack.studies import condition_means, load_results
+    >>> means = condition_means(load_results("report/store/factorial-lawnmower-quick"))
+    >>> result = motion_robustness(means, "lawnmower", n_boot=200)
+    >>> result.lower <= result.rho <= result.upper < 0  # more coverage, less error
+    True
+    """
     x = np.log10(means["coverage"].to_numpy(float))
     y = means["error"].to_numpy(float)
     rho = float(spearmanr(x, y).statistic)
@@ -120,6 +138,15 @@ def encounter_check(means: pd.DataFrame) -> EncounterCheck:
     Adds ``pair_rate_lemma`` (8 v_r r_c / (pi A)), ``pair_rate_predicted`` (with the
     finite-box factor), ``rate_ratio`` (measured / predicted), ``aoi_ideal``
     (pi^2 r_c / (8 v_r Lambda)) and ``gamma`` (measured AoI / ideal AoI).
+
+    Examples
+    --------
+    >>> from kinetrack.analysis.limits import encounter_check
+    >>> from kinetrack.studies import condition_means, load_results
+    >>> means = condition_means(load_results("report/store/factorial-quick"))
+    >>> check = encounter_check(means).to_frame()
+    >>> len(check), bool((check["gamma"] > 0).all())
+    (256, True)
     """
     out = means.copy()
     out["pair_rate_lemma"] = theory.pair_encounter_rate(

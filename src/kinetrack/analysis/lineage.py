@@ -48,7 +48,17 @@ def _r2(observed: np.ndarray, predicted: np.ndarray) -> float:
 def gamma_agreement(means: pd.DataFrame) -> GammaAgreement:
     """Compare :func:`~kinetrack.theory.gamma_paths` with the measured Gamma on condition
     means (``aoi``, ``hops_mean``, ``encounter_rate``, ``robot_speed``, ``comm_radius``,
-    ``coverage``); conditions with no encounters (no finite estimate) are left out."""
+    ``coverage``); conditions with no encounters (no finite estimate) are left out.
+
+    Examples
+    --------
+    >>> from kinetrack.analysis.lineage import gamma_agreement
+    >>> from kinetrack.studies import condition_means, load_results
+    >>> means = condition_means(load_results("report/store/factorial-quick"))
+    >>> agreement = gamma_agreement(means)
+    >>> -1.0 <= agreement.pearson_r <= 1.0
+    True
+    """
     table = theory.compare_gamma(means)
     table = table[np.isfinite(table["gamma_paths"]) & (table["gamma_paths"] > 0)]
     measured = table["gamma_measured"].to_numpy(float)

@@ -87,6 +87,15 @@ def link_loss_check(
     The AoI prediction scales the condition's AoI at ``p = 1`` by ``lambda / lambda_eff``
     (age grows as the inverse of the rate of useful encounters), which holds while the
     AoI is short against the window; sparse teams saturate below it.
+
+    Examples
+    --------
+    >>> from kinetrack.analysis.links import link_loss_check
+    >>> from kinetrack.studies import load_contacts, load_results
+    >>> store = "report/store/link-loss-quick"
+    >>> check = link_loss_check(load_results(store), load_contacts(store))
+    >>> len(check), {"rate_predicted", "rate_measured", "aoi_predicted"} <= set(check.columns)
+    (25, True)
     """
     rates = effective_encounters(runs, contacts)
     table = runs[["run_id", by, "link_success", "aoi", "encounter_rate"]].merge(rates, on="run_id")

@@ -43,7 +43,17 @@ def onset_rate_check(runs: pd.DataFrame, by: str = "layout", min_robots: int = 2
     ``8 v r_c / (pi A_free)``, times the measured box factor (``ratio_measured``) and
     times the empty square's (``ratio_square``): the median over runs with at least
     ``min_robots`` robots, and the pooled rate ratio. Needs :func:`map_geometry`'s
-    columns, ``pair_encounter_rate``, ``robot_speed`` and ``n_robots``."""
+    columns, ``pair_encounter_rate``, ``robot_speed`` and ``n_robots``.
+
+    Examples
+    --------
+    >>> from kinetrack.analysis.maps import map_geometry, onset_rate_check
+    >>> from kinetrack.studies import load_results
+    >>> runs = map_geometry(load_results("report/store/obstacles-quick"))
+    >>> rates = onset_rate_check(runs, by="map_name")
+    >>> rates["map_name"].tolist(), "ratio_measured" in rates
+    (['cave', 'office', 'open'], True)
+    """
     rows = []
     for value, part in runs[runs["n_robots"] >= min_robots].groupby(by, sort=True):
         lemma = 8.0 * part["robot_speed"] * part["comm_radius"] / (math.pi * part["free_area"])

@@ -33,6 +33,18 @@ def paired_effect(
     One row per group: ``by``, ``control``/``treatment`` means, ``difference`` (mean of
     the paired differences), its bootstrap ``lower``/``upper``, ``relative`` (difference
     over the control mean), ``pairs`` and ``significant`` (the interval excludes 0).
+
+    Examples
+    --------
+    Rendezvous robots against random walkers on common seeds:
+
+    >>> from kinetrack.analysis.paired import paired_effect
+    >>> from kinetrack.studies import load_results
+    >>> runs = load_results("report/store/rendezvous-quick")
+    >>> effects = paired_effect(runs, "robot_motion", "crw", "rendezvous",
+    ...                         by=("target_speed", "n_robots"), n_boot=200)
+    >>> effects.columns.tolist()[2:6], len(effects)
+    (['control', 'treatment', 'difference', 'lower'], 10)
     """
     keys = [*by, "replicate"]
     a = runs.loc[runs[field] == control, [*keys, metric]]
@@ -66,7 +78,18 @@ def paired_effect(
 def helpful_range(effects: pd.DataFrame, over: str, by: Sequence[str] = ()) -> pd.DataFrame:
     """Where the treatment significantly lowers the metric: per group of ``by``, the
     smallest and largest ``over`` with an interval entirely below 0, the number of such
-    levels, and the largest reduction (most negative ``difference``) with its interval."""
+    levels, and the largest reduction (most negative ``difference``) with its interval.
+
+    Examples
+    --------
+    >>> from kinetrack.analysis.paired import helpful_range, paired_effect
+    >>> from kinetrack.studies import load_results
+    >>> runs = load_results("report/store/rendezvous-quick")
+    >>> effects = paired_effect(runs, "robot_motion", "crw", "rendezvous",
+    ...                         by=("target_speed", "coverage"), n_boot=200)
+    >>> helpful_range(effects, "coverage", by=("target_speed",))["target_speed"].tolist()
+    [1.0, 4.0]
+    """
     groups = effects.groupby(list(by), sort=True) if by else [((), effects)]
     rows = []
     for values, part in groups:

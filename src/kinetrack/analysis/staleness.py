@@ -171,6 +171,14 @@ def staleness_families(
     ----------
     runs : run table with ``staleness``, ``error``, ``coverage`` and ``condition``
     coverage_threshold : Lambda above which runs form the connected subset (paper: 0.60)
+
+    Examples
+    --------
+    >>> from kinetrack.analysis.staleness import staleness_families
+    >>> from kinetrack.studies import load_results
+    >>> fits = staleness_families(load_results("report/store/factorial-quick"), n_boot=100)
+    >>> fits.to_frame().columns.tolist()  # cross-validated RMSE per family and subset
+    ['family', 'Lambda > 0.6', 'all']
     """
     check_connected_threshold(runs[["condition", "coverage"]], coverage_threshold)
     connected = runs[runs["coverage"] > coverage_threshold]

@@ -21,6 +21,15 @@ def condition_means(
 
     Parameters are taken from the group's first row (constant within a condition);
     ``<metric>_se`` is the standard error of the mean over the group's runs.
+
+    Examples
+    --------
+    >>> from kinetrack.studies import condition_means, load_results
+    >>> means = condition_means(load_results("report/store/coverage-sweep-quick"))
+    >>> len(means), means["runs"].unique().tolist()  # 10 conditions x 3 protocols
+    (30, [2])
+    >>> {"error", "error_se", "aoi", "aoi_se"} <= set(means.columns)
+    True
     """
     by = [c for c in by if c in table]
     keep = [c for c in ("study", "group", *FIELD_NAMES) if c in table and c not in by]

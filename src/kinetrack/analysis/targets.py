@@ -25,6 +25,14 @@ def bandwidth_coupling(
     Runs are paired by replicate (the study shares seeds across ``bandwidth``); see
     :func:`~kinetrack.analysis.paired.paired_effect` for the columns. With one target a
     limit of one estimate per step changes nothing, so the K = 1 row is a check (0).
+
+    Examples
+    --------
+    >>> from kinetrack.analysis.targets import bandwidth_coupling
+    >>> from kinetrack.studies import load_results
+    >>> coupling = bandwidth_coupling(load_results("report/store/multi-target-quick"), n_boot=200)
+    >>> coupling.loc[coupling["n_targets"] == 1, "difference"].tolist()
+    [0.0, 0.0, 0.0]
     """
     return paired_effect(
         with_bandwidth_label(runs),

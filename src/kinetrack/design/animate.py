@@ -71,7 +71,16 @@ def animate(
     """Write an animation of one run to ``out`` (``.gif`` or ``.mp4``).
 
     One frame every ``every`` steps (default: about ``MAX_DEFAULT_FRAMES`` frames in all;
-    matplotlib renders roughly 4 frames per second here).
+    matplotlib renders roughly 4 frames per second here). Robots are coloured by the age
+    of their estimate; the target, sensing disks and links are drawn, with the team's
+    AoI and error as the run goes.
+
+    Examples
+    --------
+    >>> from kinetrack import make_scenario
+    >>> from kinetrack.design.animate import animate
+    >>> animate(make_scenario(duration=4.0), "run.gif", every=4).name
+    'run.gif'
     """
     check_seed(seed)
     if every is None:

@@ -68,6 +68,20 @@ def read_bag(
     -------
     (frame, target_id) : columns ``t`` [s since the first sample], ``id``, ``x``, ``y``
     [m]; ``id`` is the topic (or TF frame) name, and ``target_id`` the target's.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from kinetrack.design.bags import write_bag
+    >>> t = np.arange(0.0, 60.0, 0.5)
+    >>> positions = {"/robot1/odom": np.column_stack([10 + t, np.full_like(t, 50.0)]),
+    ...              "/robot2/odom": np.column_stack([70 - 0.5 * t, np.full_like(t, 52.0)]),
+    ...              "/target/odom": np.column_stack([40 + 0.2 * t, np.full_like(t, 49.0)])}
+    >>> bag = write_bag("team.bag", (t * 1e9).astype(np.int64), positions, storage="ros1")
+    >>> from kinetrack.design.bags import read_bag
+    >>> frame, target_id = read_bag("team.bag", ["/robot*/odom"], "/target/odom")
+    >>> target_id, sorted(frame["id"].unique())
+    ('/target/odom', ['/robot1/odom', '/robot2/odom', '/target/odom'])
     """
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.typesys import Stores, get_typestore
@@ -165,7 +179,20 @@ def write_bag(
     """Write positions as a bag, one topic per id (or one ``/tf`` topic of frames): for
     tests and examples. ``times_ns`` (steps,) integer nanoseconds; ``positions`` maps a
     topic (or frame) to its (steps, 2) positions [m]; ``storage`` is ``ros1``, ``sqlite3``
-    or ``mcap``."""
+    or ``mcap``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from kinetrack.design.bags import write_bag
+    >>> t = np.arange(0.0, 60.0, 0.5)
+    >>> positions = {"/robot1/odom": np.column_stack([10 + t, np.full_like(t, 50.0)]),
+    ...              "/robot2/odom": np.column_stack([70 - 0.5 * t, np.full_like(t, 52.0)]),
+    ...              "/target/odom": np.column_stack([40 + 0.2 * t, np.full_like(t, 49.0)])}
+    >>> bag = write_bag("team.bag", (t * 1e9).astype(np.int64), positions, storage="ros1")
+    >>> bag.name
+    'team.bag'
+    """
     from rosbags.rosbag1 import Writer as Writer1
     from rosbags.rosbag2 import StoragePlugin
     from rosbags.rosbag2 import Writer as Writer2

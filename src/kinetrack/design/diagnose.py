@@ -179,7 +179,7 @@ def diagnose(
     seed: int = 2026,
     surrogate: Surrogate | None = None,
 ) -> Diagnosis:
-    """Diagnose a design.
+    """Place a design on the regime map, name the limit that binds, rank interventions.
 
     Parameters
     ----------
@@ -187,6 +187,16 @@ def diagnose(
     aoi : a measured AoI [s] (else predicted by the Gamma model, or simulated)
     simulate : measure AoI and error by simulation, and confirm every intervention
     replicates, seed : for the simulations
+
+    Examples
+    --------
+    >>> from kinetrack import make_scenario
+    >>> from kinetrack.design.diagnose import diagnose
+    >>> result = diagnose(make_scenario(n_robots=20, arena_side=150.0))  # the surrogate
+    >>> result.limit, round(result.coverage, 3)
+    ('access', 0.279)
+    >>> len(result.interventions) > 0
+    True
     """
     if aoi is not None and not aoi > 0:
         raise ConfigError(f"aoi must be > 0 (got {aoi})")

@@ -104,6 +104,15 @@ def design(
     For a team of groups, see :func:`with_value`. A value "meets" when
     the upper one-sided 90% bound of its mean error, ``mean + 1.2816 SE``, is at most the
     target. Error is taken to fall monotonically in the helpful direction.
+
+    Examples
+    --------
+    >>> from kinetrack import make_scenario
+    >>> from kinetrack.design.inverse import design
+    >>> result = design(make_scenario(duration=50.0), target_error=0.5, vary="n_robots",
+    ...                 replicates=3)
+    >>> result.parameter, result.upper_bound <= 0.5 < result.below["upper"]
+    ('n_robots', True)
     """
     if vary not in DESIGN_PARAMETERS:
         raise ConfigError(f"vary must be one of {', '.join(DESIGN_PARAMETERS)} (got {vary!r})")

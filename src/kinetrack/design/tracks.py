@@ -90,7 +90,24 @@ def _numeric_text(value) -> bool:
 
 
 def read_tracks(path: str | Path) -> pd.DataFrame:
-    """Read and check a track file (CSV or Parquet); one clear error per problem."""
+    """Read and check a track file (CSV or Parquet); one clear error per problem.
+
+    Columns ``t`` [s], ``id``, ``x`` and ``y`` [m]; a ``t`` of datetimes is read as
+    seconds since the first sample.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from kinetrack.design.tracks import write_tracks
+    >>> t = np.arange(0.0, 60.0, 0.5)  # two robots crossing, a slow target between them
+    >>> robots = np.stack([np.column_stack([10 + t, np.full_like(t, 50.0)]),
+    ...                    np.column_stack([70 - 0.5 * t, np.full_like(t, 52.0)])], axis=1)
+    >>> target = np.column_stack([40 + 0.2 * t, np.full_like(t, 49.0)])
+    >>> write_tracks("log.csv", t, robots, target)
+    >>> from kinetrack.design.tracks import read_tracks
+    >>> read_tracks("log.csv")["id"].unique().tolist()
+    ['robot-0', 'robot-1', 'target']
+    """
     path = Path(path)
     name = path.name
     if not path.exists():
@@ -269,6 +286,22 @@ def analyze_tracks(
     With ``map_file`` (a ROS ``map_server`` YAML, or a PNG/PGM/NPY with
     ``map_resolution``) the arena is the map, positions are taken in its frame (less its
     ROS origin), and links and fixes need a clear line of sight through it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from kinetrack.design.tracks import write_tracks
+    >>> t = np.arange(0.0, 60.0, 0.5)  # two robots crossing, a slow target between them
+    >>> robots = np.stack([np.column_stack([10 + t, np.full_like(t, 50.0)]),
+    ...                    np.column_stack([70 - 0.5 * t, np.full_like(t, 52.0)])], axis=1)
+    >>> target = np.column_stack([40 + 0.2 * t, np.full_like(t, 49.0)])
+    >>> write_tracks("log.csv", t, robots, target)
+    >>> from kinetrack.design.tracks import analyze_tracks
+    >>> scenario, result, tracks = analyze_tracks("log.csv", target_id="target")
+    >>> scenario.n_robots, scenario.arena_side, round(scenario.target_speed, 2)
+    (2, 60.0, 0.2)
+    >>> bool(0.0 <= result.metrics["error"] <= 1.0)
+    True
     """
     from kinetrack.design.bags import is_bag, read_bag
 
@@ -313,7 +346,23 @@ def write_tracks(
     target_pos: np.ndarray,
     target_id: str = "target",
 ) -> None:
-    """Write trajectories in the track format (CSV or Parquet by suffix)."""
+    """Write trajectories in the track format (CSV or Parquet by suffix).
+
+    ``times`` (steps,) [s]; ``robot_pos`` (steps, N, 2) and ``target_pos`` (steps, 2) [m].
+    Robots are named ``robot-0`` ... ``robot-{N-1}``, the target ``target_id``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from kinetrack.design.tracks import write_tracks
+    >>> t = np.arange(0.0, 60.0, 0.5)  # two robots crossing, a slow target between them
+    >>> robots = np.stack([np.column_stack([10 + t, np.full_like(t, 50.0)]),
+    ...                    np.column_stack([70 - 0.5 * t, np.full_like(t, 52.0)])], axis=1)
+    >>> target = np.column_stack([40 + 0.2 * t, np.full_like(t, 49.0)])
+    >>> write_tracks("log.csv", t, robots, target)
+    >>> open("log.csv").readline().strip()
+    't,id,x,y'
+    """
     rows = []
     n = robot_pos.shape[1]
     for i in range(n):

@@ -46,6 +46,15 @@ class RunResult:
     AoI [s], team error [d_max] and informed fraction after each step, or ``None``;
     ``contacts`` the contact log (:meth:`Run.contact_table`) or ``None``; ``hop_counts``
     (steps + 1,) the informed robot-target-steps of the window by hop count, or ``None``.
+
+    Examples
+    --------
+    >>> from kinetrack import make_scenario, simulate_run
+    >>> result = simulate_run(make_scenario(duration=20.0), seed=1, series=True)
+    >>> result.series.shape  # 200 steps: team AoI, error, informed fraction
+    (200, 3)
+    >>> result.contacts is None
+    True
     """
 
     metrics: dict[str, float]
@@ -57,7 +66,27 @@ class RunResult:
 def replay_run(
     scenario: Scenario, replay: Replay, seed: int = DEFAULT_SEED, series: bool = False
 ) -> RunResult:
-    """Sensing, exchange and metrics (docs/model.md sections 3 to 6) over logged motion."""
+    """Sensing, exchange and metrics (docs/model.md sections 3 to 6) over logged motion.
+
+    ``replay`` gives every robot's and the target's position at each of the scenario's
+    ``n_steps + 1`` times; the scenario gives the radii, protocol and estimator. Its
+    motion fields are not used. ``kinetrack tracks`` builds both from a log.
+
+    Examples
+    --------
+    Two robots parked 8 m apart while the target passes the first one:
+
+    >>> import numpy as np
+    >>> from kinetrack import Replay, make_scenario, replay_run
+    >>> scenario = make_scenario(n_robots=2, duration=10.0, target_speed=1.0)
+    >>> t = np.arange(scenario.n_steps + 1) * scenario.dt
+    >>> robots = np.broadcast_to([[50.0, 50.0], [58.0, 50.0]], (t.size, 2, 2))
+    >>> target = np.column_stack([45.0 + t, np.full(t.size, 50.0)])
+    >>> velocity = np.tile([1.0, 0.0], (t.size, 1))
+    >>> result = replay_run(scenario, Replay(robots, target, velocity))
+    >>> bool(result.metrics["informed_fraction"] > 0.9)  # the first robot tells the second
+    True
+    """
     run = Run(scenario, seed, 0, 0, series, replay=replay)
     run.advance(scenario.n_steps)
     return RunResult(run.metrics(), run.series if series else None)
@@ -81,6 +110,15 @@ def simulate_run(
     series : also return the per-step team AoI, error and informed fraction
     contacts : also return the contact log (robots ``i < j``, ``start``, ``end`` [s])
     hop_counts : also return the window's hop-count distribution
+
+    Examples
+    --------
+    >>> from kinetrack import make_scenario, simulate_run
+    >>> result = simulate_run(make_scenario(n_robots=20, duration=50.0), seed=1)
+    >>> round(result.metrics["coverage"], 4)  # Lambda = N pi r_c^2 / L^2
+    0.6283
+    >>> bool(0.0 <= result.metrics["error"] <= 1.0)
+    True
     """
 
     check_seed(seed)
@@ -118,9 +156,20 @@ def iterate_run(
     replicate: int = 0,
     series: bool = False,
 ) -> Iterator[Run]:
-    """Yield the :class:`Run` after each step (state at ``run.step``; with ``series``,
-    ``run.series[step - 1]`` is the engine's team AoI, error and informed fraction); for
-    inspection, animation and tests. Same draws and results as :func:`simulate_run`."""
+    """Yield the run after each step, to watch a run as it goes.
+
+    The state is at ``run.step``: ``run.state.pos`` (N, 2) [m] by robot id, and the
+    estimates' stamps and hops; with ``series``, ``run.series[step - 1]`` is the team
+    AoI, error and informed fraction. Same draws and results as :func:`simulate_run`.
+
+    Examples
+    --------
+    >>> from kinetrack import iterate_run, make_scenario
+    >>> for run in iterate_run(make_scenario(duration=1.0), seed=1):
+    ...     pass
+    >>> run.step, run.state.pos.shape
+    (10, (40, 2))
+    """
     run = Run(scenario, seed, condition, replicate, series=series)
     while run.step < scenario.n_steps:
         run.advance(1)
@@ -200,6 +249,15 @@ def simulate(
     records : DataFrame, one row per replicate: parameters, ``seed_key``, metrics,
         ``coverage`` (Lambda) and ``staleness`` (X)
     series : DataFrame, only when ``series`` is true
+
+    Examples
+    --------
+    >>> import kinetrack
+    >>> records = kinetrack.simulate({"n_robots": 20, "duration": 50.0}, replicates=3, seed=1)
+    >>> len(records), round(float(records["coverage"].iloc[0]), 3)
+    (3, 0.628)
+    >>> bool(records["error"].between(0.0, 1.0).all())
+    True
     """
 
     if not isinstance(scenario, Scenario):

@@ -21,12 +21,27 @@ def bundled_path(name: str) -> Path:
 
 
 def list_studies() -> list[Study]:
-    """Every bundled study, in catalog order."""
+    """Every bundled study, in catalog order.
+
+    Examples
+    --------
+    >>> from kinetrack.studies import list_studies
+    >>> [study.name for study in list_studies()][:3]
+    ['base-sweeps', 'coverage-sweep', 'factorial']
+    """
     return [load_study(bundled_path(name)) for name in BUNDLED]
 
 
 def get_study(name_or_path: str | Path) -> Study:
-    """A bundled study by name, or a study file by path."""
+    """A bundled study by name, or a study file by path.
+
+    Examples
+    --------
+    >>> from kinetrack.studies import get_study
+    >>> factorial = get_study("factorial")
+    >>> factorial.n_runs, factorial.replicates
+    (2560, 10)
+    """
     text = str(name_or_path)
     if text in BUNDLED:
         return load_study(bundled_path(text))
@@ -81,7 +96,15 @@ READING_STUDIES = ("factorial", "factorial-lawnmower")
 
 def reading_variant(study: Study, reading: str) -> Study:
     """``study`` under another model reading, named ``<study>-<reading>`` (the study itself
-    for ``uninformed``)."""
+    for ``uninformed``).
+
+    Examples
+    --------
+    >>> from kinetrack.studies import get_study, reading_variant
+    >>> briefed = reading_variant(get_study("factorial"), "briefed")
+    >>> briefed.name, briefed.base["prior"]
+    ('factorial-briefed', 'briefed')
+    """
     if reading not in READINGS:
         names = ", ".join(READINGS)
         raise ConfigError(

@@ -275,8 +275,10 @@ class Study(BaseModel):
         return data
 
     def fingerprint(self) -> str:
-        """Short hash of the definition: two studies with equal fingerprints are equal."""
-        text = json.dumps(self.canonical(), sort_keys=True)
+        """Short hash of the definition: two studies with equal fingerprints run the same
+        runs. The description is words, not design: editing it keeps a store resumable."""
+        design = {k: v for k, v in self.canonical().items() if k != "description"}
+        text = json.dumps(design, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def with_replicates(self, replicates: int | None) -> Study:
@@ -325,7 +327,25 @@ def _check_scenario_keys(data: dict[str, Any], where: str) -> None:
 
 
 def make_study(data: dict[str, Any], where: str = "") -> Study:
-    """Validate a study mapping, raising one :class:`ConfigError` naming key and range."""
+    """Validate a study mapping, raising one :class:`ConfigError` naming key and range.
+
+    The keys are those of a study file: ``name``, ``seed``, ``replicates``,
+    ``protocols``, ``base``, ``grid``, ``conditions``, ``sweeps`` and the options of
+    docs/model.md section 10.
+
+    Examples
+    --------
+    >>> from kinetrack.studies import make_study
+    >>> study = make_study({"name": "radios", "replicates": 5,
+    ...                     "grid": {"comm_radius": [5.0, 10.0, 20.0]}})
+    >>> study.n_runs  # 3 conditions x 1 protocol x 5 replicates
+    15
+    >>> try:
+    ...     make_study({"name": "x", "replicate": 5})
+    ... except ValueError as error:
+    ...     print(error)
+    unknown study key 'replicate'; did you mean 'replicates'?
+    """
     for key in data:
         if key not in STUDY_FIELDS:
             raise ConfigError(f"{where}unknown study key '{key}'{_nearest(key, STUDY_FIELDS)}")
@@ -339,6 +359,16 @@ def make_study(data: dict[str, Any], where: str = "") -> Study:
 
 
 def load_study(path: str | Path) -> Study:
-    """Load and validate a study file (TOML, YAML or JSON)."""
+    """Load and validate a study file (TOML, YAML or JSON).
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> from kinetrack.studies import load_study
+    >>> _ = Path("speeds.toml").write_text(
+    ...     'name = "speeds"\\nreplicates = 4\\n[sweeps]\\ntarget_speed = [1.0, 2.0, 4.0]\\n')
+    >>> load_study("speeds.toml").n_runs
+    12
+    """
     path = Path(path)
     return make_study(read_mapping(path, "study file"), where=f"{path.name}: ")

@@ -323,7 +323,18 @@ def read_contact_parts(directory: str | Path) -> pd.DataFrame:
 
 def load_contacts(directory: str | Path) -> pd.DataFrame:
     """The contact logs of a study run with ``contacts = true``, keyed by ``run_id``:
-    ``contacts.parquet`` when the study completed, else the contact parts so far."""
+    ``contacts.parquet`` when the study completed, else the contact parts so far.
+
+    Examples
+    --------
+    The ``link-loss`` study keeps contact logs (here the store that ``kinetrack reproduce
+    --out report --quick --extended`` wrote):
+
+    >>> from kinetrack.studies import load_contacts
+    >>> log = load_contacts("report/store/link-loss-quick")
+    >>> log.columns.tolist()
+    ['i', 'j', 'start', 'end', 'start_step', 'end_step', 'run_id']
+    """
     directory = Path(directory)
     load_results(directory)  # the same checks: a directory holding a study
     final = directory / CONTACTS_FILE
@@ -346,6 +357,16 @@ def load_results(directory: str | Path, unreadable: list[Path] | None = None) ->
 
     Reads ``results.parquet`` when the study completed (and it is readable), else the
     parts written so far; unreadable files are skipped and listed in ``unreadable``.
+
+    Examples
+    --------
+    The store that ``kinetrack reproduce --out report --quick`` wrote for the coverage
+    sweep (10 conditions x 3 protocols x 2 replicates):
+
+    >>> from kinetrack.studies import load_results
+    >>> runs = load_results("report/store/coverage-sweep-quick")
+    >>> len(runs), {"run_id", "protocol", "coverage", "error", "aoi"} <= set(runs.columns)
+    (60, True)
     """
     directory = Path(directory)
     if not directory.is_dir():
