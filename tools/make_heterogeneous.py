@@ -44,7 +44,7 @@ def main() -> None:
     description = (
         f"Mixed teams at fixed footprint: {TEAM} robots, fast scouts (3 m/s) and slow relays "
         "(1 m/s) with twice the radio range, 0 to 20 relays, on arenas of 50 to 400 m "
-        "(coverage 0.04 to 2.5; made by tools/make_heterogeneous.py)."
+        "(coverage 0.04 to 2.5; docs/model.md section 15)."
     )
     head = f'''name = "heterogeneous"
 description = "{description}"
