@@ -314,20 +314,20 @@ def test_read_only_store_is_refused(tmp_path, small_study, cli, monkeypatch):
     """A read-only store (here: every write probe fails as on a read-only mount, since
     root may write anywhere) is refused before any run, with nothing changed."""
     import errno
-    from pathlib import Path
+    import tempfile
 
     store = tmp_path / "store"
     code, _, _ = cli("study", "run", small_study, "--out", store, "--workers", "1", "--quiet")
     assert code == 0
     before = sorted(p.name for p in (store / "parts").iterdir())
-    real = Path.write_bytes
+    real = tempfile.mkstemp
 
-    def read_only(self, data):
-        if self.name.startswith(".kinetrack-write-test"):
+    def read_only(*args, **kwargs):
+        if str(kwargs.get("prefix", "")).startswith(".kinetrack-write-test"):
             raise OSError(errno.EROFS, "Read-only file system")
-        return real(self, data)
+        return real(*args, **kwargs)
 
-    monkeypatch.setattr(Path, "write_bytes", read_only)
+    monkeypatch.setattr(tempfile, "mkstemp", read_only)
     code, _, err = cli("study", "run", small_study, "--out", store)
     assert code == 2 and "--out" in err and "cannot be written (Read-only file system)" in err
     code, _, err = cli("reproduce", "--out", tmp_path / "report")

@@ -168,11 +168,18 @@ def test_resume_after_kill_gives_identical_table(reference_table, small_study, t
         if len(partial) == len(reference_table):
             continue
         assert 0 < len(partial) < len(reference_table)
-        (out / "parts" / "part-999999.parquet.tmp").write_bytes(b"half-written")
-        (out / "results.parquet.tmp").write_bytes(b"half-written")
+        # a write the kill cut short: recorded in the journal before it began
+        leftover = out / "parts" / ".kinetrack-part-999999.parquet.x7Gq2b.tmp"
+        leftover.write_bytes(b"half-written")
+        with open(out / ".journal", "a") as journal:
+            journal.write("parts/.kinetrack-part-999999.parquet.x7Gq2b.tmp\n")
+        mine = out / "results.parquet.tmp"  # a user's file: kinetrack did not write it
+        mine.write_bytes(b"my notes")
         resumed = run_study(small_study, out, workers=1, progress=False)
         pd.testing.assert_frame_equal(reference_table, resumed)
-        assert not list(out.rglob("*.tmp"))  # half-written files are cleared on resume
+        assert not leftover.exists()  # what a killed write left is cleared on resume
+        assert mine.read_bytes() == b"my notes"  # and nothing else
+        assert not [p for p in out.rglob(".kinetrack-*") if p.is_file()]
         return
     pytest.fail("the study always finished before it could be killed")
 

@@ -128,7 +128,7 @@ def build_surrogate(
     from kinetrack.analysis.access import access_band
     from kinetrack.analysis.tables import condition_means
     from kinetrack.design.surrogate import fit_error_model, fit_gamma
-    from kinetrack.outputs import check_output_file
+    from kinetrack.outputs import check_output_file, write_text
 
     out = check_output_file(Path(out), (".json",), "out")
     studies = {}
@@ -166,5 +166,5 @@ def build_surrogate(
         },
         "factorial_points": points.round(6).to_dict(orient="list"),
     }
-    out.write_text(json.dumps(payload, indent=1))
+    write_text(out, json.dumps(payload, indent=1))
     return payload

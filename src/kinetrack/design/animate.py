@@ -15,7 +15,7 @@ import numpy as np
 from kinetrack.config import ConfigError, Scenario, check_seed
 from kinetrack.engine.simulate import iterate_run
 from kinetrack.memory import require_memory, run_bytes
-from kinetrack.outputs import check_output_file
+from kinetrack.outputs import atomic_path, check_output_file
 
 
 def record_frames(scenario: Scenario, seed: int, every: int) -> dict[str, np.ndarray]:
@@ -104,15 +104,14 @@ def animate(
         raise ConfigError(f"fps must be >= 1 (got {fps})")
     frames = record_frames(scenario, seed, every)
     fig, artists, draw = _figure(scenario, frames, dpi)
-    tmp = out.with_name(out.stem + ".part" + suffix)
     try:
-        writer = _Mp4Writer(tmp, fig, fps) if suffix == ".mp4" else _GifWriter(tmp, fps)
-        for image in _render(fig, artists, draw, len(frames["t"])):
-            writer.add(image)
-        writer.close()
+        with atomic_path(out) as tmp:
+            writer = _Mp4Writer(tmp, fig, fps) if suffix == ".mp4" else _GifWriter(tmp, fps)
+            for image in _render(fig, artists, draw, len(frames["t"])):
+                writer.add(image)
+            writer.close()
     finally:
         plt.close(fig)
-    tmp.replace(out)
     return out
 
 

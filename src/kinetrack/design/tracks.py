@@ -32,6 +32,7 @@ import pandas as pd
 from kinetrack.config import ConfigError, Scenario, make_scenario
 from kinetrack.engine.simulate import Replay, RunResult, replay_run
 from kinetrack.memory import require_memory
+from kinetrack.outputs import atomic_file, write_csv
 
 REQUIRED = ("t", "id", "x", "y")
 DERIVED_FIELDS = ("n_robots", "duration", "robot_motion", "target_motion", "turn_noise", "dt")
@@ -376,6 +377,7 @@ def write_tracks(
     )
     frame = pd.concat(rows, ignore_index=True)
     if str(path).endswith((".parquet", ".pq")):
-        frame.to_parquet(path, index=False)
+        with atomic_file(Path(path)) as handle:
+            frame.to_parquet(handle, index=False)
     else:
-        frame.to_csv(path, index=False)
+        write_csv(frame, Path(path))

@@ -17,6 +17,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from kinetrack.config import PROTOCOLS  # noqa: E402
+from kinetrack.outputs import atomic_file  # noqa: E402
 
 OKABE_ITO = ("#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442", "#000000")
 PROTOCOL_COLOURS = dict(zip(PROTOCOLS, ("#0072B2", "#CC79A7", "#D55E00", "#009E73"), strict=True))
@@ -36,10 +37,18 @@ def save(fig, stem: Path) -> list[Path]:
     """Write ``stem.png`` and ``stem.svg``; return both paths."""
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
-    fig.savefig(paths[0], dpi=130)
-    fig.savefig(paths[1])
+    save_figure_file(fig, paths[0], dpi=130)
+    save_figure_file(fig, paths[1])
     plt.close(fig)
     return paths
+
+
+def save_figure_file(fig, path: Path, **options) -> Path:
+    """``fig.savefig`` through :func:`kinetrack.outputs.atomic_file` (format from the
+    suffix): never half a file, never through a link."""
+    with atomic_file(Path(path)) as handle:
+        fig.savefig(handle, format=Path(path).suffix.lstrip(".").lower(), **options)
+    return Path(path)
 
 
 def shade_band(

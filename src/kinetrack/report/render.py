@@ -16,6 +16,7 @@ from kinetrack import plots
 from kinetrack.analysis import paper
 from kinetrack.config import FIELD_NAMES, PARAMETER_UNITS
 from kinetrack.metrics import METRIC_UNITS
+from kinetrack.outputs import write_csv, write_text
 
 FIGURES = "figures"
 TABLES = "tables"
@@ -42,6 +43,7 @@ class Report:
     files: list[Path] = field(default_factory=list)
     differences: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    compared: int = 0  # numbers set beside a value of the paper
 
 
 def save_table(report: Report, section: Section, name: str, table: pd.DataFrame) -> None:
@@ -50,9 +52,9 @@ def save_table(report: Report, section: Section, name: str, table: pd.DataFrame)
     folder.mkdir(parents=True, exist_ok=True)
     if section.partial:
         table = table.assign(partial_data=section.partial)
-    table.to_csv(folder / f"{name}.csv", index=False)
+    write_csv(table, folder / f"{name}.csv")
     header = f"> PARTIAL DATA: {section.partial}\n\n" if section.partial else ""
-    (folder / f"{name}.md").write_text(header + paper.to_markdown(table) + "\n")
+    write_text(folder / f"{name}.md", header + paper.to_markdown(table) + "\n")
     report.files += [folder / f"{name}.csv", folder / f"{name}.md"]
 
 
@@ -67,6 +69,7 @@ def save_figure(report: Report, section: Section, fig, name: str) -> None:
 
 def note_differences(report: Report, label: str, table: pd.DataFrame) -> None:
     """Add every row of a paper comparison that disagrees to the report's list."""
+    report.compared += len(table)
     for _, row in table[~table["agrees"]].iterrows():
         report.differences.append(
             f"{label}: {row['row']} {row['quantity']}: ours {row['ours']:.3f}, "
@@ -116,8 +119,16 @@ def write_documents(
             f"({paper.AGREEMENT_TOLERANCE} in error units unless stated), both are "
             "shown; nothing was tuned to match:"
         ] + [f"- {d}" for d in report.differences]
+    elif report.compared == 0:
+        verdict = [
+            "Nothing in this report has a value in the paper to compare with: the paper's "
+            "numbers come from its own studies (factorial, factorial-lawnmower, geometry, "
+            "base-sweeps, coverage-sweep)."
+        ]
     else:
-        verdict = ["Every compared number agrees with the paper within the tolerance."]
+        verdict = [
+            f"Every compared number ({report.compared}) agrees with the paper within the tolerance."
+        ]
     md = ["# kinetrack report", "", f"kinetrack {version}, {when}, wall time {wall_text}.", ""]
     md += [f"- **{w}**" for w in report.warnings] + ([""] if report.warnings else [])
     md += [f"- {n}" for n in notes] + ([""] if notes else [])
@@ -132,7 +143,7 @@ def write_documents(
             md += [f"![{figure.stem}]({figure.relative_to(report.out).as_posix()})", ""]
     md += ["## Scenario parameters", "", paper.to_markdown(params), ""]
     md += ["## Units", "", paper.to_markdown(units), ""]
-    (report.out / "report.md").write_text("\n".join(md))
+    write_text(report.out / "report.md", "\n".join(md))
 
     body = [
         f"<h1>kinetrack report</h1><p>kinetrack {html.escape(version)}, {when}, wall time "
@@ -172,7 +183,7 @@ def write_documents(
         f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>kinetrack report"
         f"</title><style>{style}</style></head><body>{''.join(body)}</body></html>"
     )
-    (report.out / "report.html").write_text(document)
+    write_text(report.out / "report.html", document)
     report.files += [report.out / "report.md", report.out / "report.html"]
 
 
@@ -181,3 +192,23 @@ def _html_table(table: pd.DataFrame) -> str:
     if "agrees" in formatted:
         formatted["agrees"] = formatted["agrees"].map({True: "yes", False: "NO"})
     return formatted.to_html(index=False, float_format=lambda v: f"{v:.4g}", border=0)
+
+
+def guarded(report: Report, title: str, partial: str | None, section, *args) -> None:
+    """Run one section's analyses. On an incomplete store an analysis may lack the runs it
+    needs (a split with two coverage levels, a comparison with no pairs yet): the report
+    then says so in that section's place instead of failing. On a complete store every
+    error is a bug and is raised."""
+    try:
+        section(report, *args)
+    except Exception as exc:  # noqa: BLE001 (re-raised unless the data are partial)
+        if partial is None:
+            raise
+        reason = f"{type(exc).__name__}: {exc}"
+        skipped = Section(title, partial=partial)
+        skipped.text.append(
+            "Not enough finished runs for this analysis yet "
+            f"({reason}); finish the study and analyse it again."
+        )
+        report.sections.append(skipped)
+        report.warnings.append(f"{title}: skipped on partial data ({reason})")

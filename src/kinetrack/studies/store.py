@@ -9,14 +9,17 @@ Layout of ``DIR``::
                           with ``contacts = true``: the runs' contact logs (one row per
                           contact, keyed by ``run_id``), written before the matching part
 
-Every file is written to a temporary name in the same directory and then renamed, so a
-killed process never leaves a file that reads as complete but is not; leftovers named
-``*.tmp`` are ignored and removed. A run is identified by ``run_id =
-"condition/protocol/replicate"``; resuming skips the ids already present in any part, and
-reading drops any duplicate id, so no run is ever counted twice. A part that cannot be
-read (cut short by a full disk or a killed copy) is moved to ``parts/corrupt/`` when the
-study resumes, and its runs are computed again. ``.lock`` is held with ``flock`` by the
-one process that owns the store.
+Every file is written to a new temporary file with an unpredictable name in the same
+directory and then renamed (:func:`kinetrack.outputs.atomic_file`), so a killed process
+never leaves a file that reads as complete but is not. Each temporary name is recorded
+in ``.journal`` first; a resume removes the recorded leftovers and nothing else. A store
+that is, or holds, a symbolic link is refused: nothing is written outside it.
+
+A run is identified by ``run_id = "condition/protocol/replicate"``; resuming skips the
+ids already present in any part, and reading drops any duplicate id, so no run is ever
+counted twice. A part that cannot be read (cut short by a full disk or a killed copy) is
+moved to ``parts/corrupt/`` when the study resumes, and its runs are computed again.
+``.lock`` is held with ``flock`` by the one process that owns the store.
 """
 
 from __future__ import annotations
@@ -32,13 +35,20 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from kinetrack.config import ConfigError
-from kinetrack.outputs import check_claimable, require_writable
+from kinetrack.outputs import (
+    atomic_file,
+    check_claimable,
+    refuse_links_inside,
+    remove_journalled,
+    require_writable,
+)
 from kinetrack.studies.spec import Study, make_study
 
 STUDY_FILE = "study.json"
 PARTS_DIR = "parts"
 RESULTS_FILE = "results.parquet"
 LOCK_FILE = ".lock"
+JOURNAL_FILE = ".journal"  # the temporary files being written (what a resume may remove)
 CORRUPT_DIR = "corrupt"
 CONTACTS_DIR = "contacts"
 CONTACTS_FILE = "contacts.parquet"
@@ -46,25 +56,15 @@ CONTACT_KEY = "_contacts"  # a record's contact log on its way from a worker to 
 SORT_KEYS = ["condition", "protocol", "replicate"]
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as handle:
+def _atomic_write_bytes(path: Path, data: bytes, journal: Path | None = None) -> None:
+    with atomic_file(path, "wb", journal) as handle:
         handle.write(data)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
 
 
-def _atomic_write_table(path: Path, frame: pd.DataFrame) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        pq.write_table(pa.Table.from_pandas(frame, preserve_index=False), tmp)
-        with open(tmp, "rb") as handle:
-            os.fsync(handle.fileno())
-    except OSError:
-        tmp.unlink(missing_ok=True)  # a half-written file is never left to look complete
-        raise
-    os.replace(tmp, path)
+def _atomic_write_table(path: Path, frame: pd.DataFrame, journal: Path | None = None) -> None:
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    with atomic_file(path, "wb", journal) as handle:
+        pq.write_table(table, handle)
 
 
 class ResultStore:
@@ -95,7 +95,9 @@ class ResultStore:
         d = self.directory
         self._check_claimable()
         try:
-            self.parts.mkdir(parents=True, exist_ok=True)
+            d.mkdir(parents=True, exist_ok=True)
+            refuse_links_inside(d, "directory")  # nothing is written through a link
+            self.parts.mkdir(exist_ok=True)
         except OSError as exc:
             raise ConfigError(
                 f"directory {str(d)!r} cannot be created ({exc.strerror})", param="directory"
@@ -116,11 +118,8 @@ class ResultStore:
                     )
             else:
                 payload = {"fingerprint": study.fingerprint(), "study": study.canonical()}
-                _atomic_write_bytes(saved, json.dumps(payload, indent=2).encode())
-            for leftover in [*self.parts.glob("*.tmp"), *d.glob("*.tmp")]:  # a killed write
-                leftover.unlink()
-            for leftover in self.contact_parts.glob("*.tmp"):
-                leftover.unlink()
+                _atomic_write_bytes(saved, json.dumps(payload, indent=2).encode(), self.journal)
+            remove_journalled(self.journal)  # what a killed write left, and only that
             existing = sorted(self.parts.glob("part-*.parquet"))
             logs = sorted(self.contact_parts.glob("part-*.parquet"))
             numbers = [int(path.stem.split("-")[1]) for path in [*existing, *logs]]
@@ -141,8 +140,17 @@ class ResultStore:
             self.close()
             raise
 
+    @property
+    def journal(self) -> Path:
+        return self.directory / JOURNAL_FILE
+
     def _check_claimable(self) -> None:
-        leftovers = {LOCK_FILE: "file", PARTS_DIR: "folder", CONTACTS_DIR: "folder"}
+        leftovers = {
+            LOCK_FILE: "file",
+            JOURNAL_FILE: "file",
+            PARTS_DIR: "folder",
+            CONTACTS_DIR: "folder",
+        }
         check_claimable(self.directory, STUDY_FILE, "study store", leftovers=leftovers)
 
     def saved_study(self) -> Study:
@@ -151,8 +159,9 @@ class ResultStore:
 
     def _lock(self) -> None:
         path = self.directory / LOCK_FILE
-        try:
-            handle = open(path, "a+")
+        try:  # never through a link planted as .lock
+            flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC
+            handle = os.fdopen(os.open(path, flags, 0o644), "r+")
         except OSError as exc:
             raise ConfigError(
                 f"directory {str(self.directory)!r} cannot be locked ({exc.strerror})",
@@ -191,8 +200,8 @@ class ResultStore:
         try:
             if logs:  # first, so that no part of runs is ever without its contacts
                 self.contact_parts.mkdir(exist_ok=True)
-                _atomic_write_table(self.contact_parts / path.name, pd.concat(logs))
-            _atomic_write_table(path, frame)
+                _atomic_write_table(self.contact_parts / path.name, pd.concat(logs), self.journal)
+            _atomic_write_table(path, frame, self.journal)
         except OSError as exc:
             raise ConfigError(
                 f"directory {str(self.directory)!r}: cannot write a part of {len(records)} "
@@ -209,8 +218,8 @@ class ResultStore:
         try:
             if self.contact_parts.is_dir():
                 logs = read_contact_parts(self.directory)
-                _atomic_write_table(self.directory / CONTACTS_FILE, logs)
-            _atomic_write_table(self.directory / RESULTS_FILE, frame)
+                _atomic_write_table(self.directory / CONTACTS_FILE, logs, self.journal)
+            _atomic_write_table(self.directory / RESULTS_FILE, frame, self.journal)
         except OSError as exc:
             raise ConfigError(
                 f"directory {str(self.directory)!r}: cannot write {RESULTS_FILE} "
