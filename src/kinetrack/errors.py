@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 import json
+import reprlib
 import signal
 from pathlib import Path
 from typing import Any
@@ -117,9 +118,21 @@ def describe_validation_error(
 SHOWN_CHARACTERS = 60
 
 
+def _shower() -> reprlib.Repr:
+    shower = reprlib.Repr()
+    shower.maxlevel, shower.maxdict, shower.maxlist, shower.maxtuple = 3, 4, 6, 6
+    shower.maxset = shower.maxfrozenset = shower.maxdeque = shower.maxarray = 6
+    shower.maxstring, shower.maxother, shower.maxlong = SHOWN_CHARACTERS, SHOWN_CHARACTERS, 40
+    return shower
+
+
+SHOWER = _shower()
+
+
 def _show(value: Any) -> str:
     """A given value as the user typed it (numbers bare, other text quoted), cut to
-    ``SHOWN_CHARACTERS`` so that a message stays one readable line."""
+    ``SHOWN_CHARACTERS`` so that a message stays one readable line. Only a bounded prefix
+    of a value is ever formatted (a nested or aliased value is not expanded)."""
     if isinstance(value, str):
         try:
             float(value)
@@ -127,8 +140,10 @@ def _show(value: Any) -> str:
             text = repr(value)
         else:
             text = value
-    else:
+    elif value is None or isinstance(value, (bool, int, float, np.number)):
         text = repr(value)
+    else:  # a list or table: a bounded prefix, however large or aliased it is
+        text = SHOWER.repr(value)
     if len(text) > SHOWN_CHARACTERS:
         text = f"{text[: SHOWN_CHARACTERS - 10]}... ({len(text)} characters)"
     return text
@@ -157,6 +172,56 @@ def read_text_file(path: Path, what: str) -> str:
         ) from None
 
 
+MAX_DEPTH = 32
+"""Deepest nesting of lists and tables a file may hold."""
+MAX_VALUES = 1_000_000
+"""Most values a file may hold once YAML aliases are expanded (a billion-laughs file
+holds a few lines and billions of values)."""
+
+
+def check_shape(data: Any, name: str) -> None:
+    """Refuse ``data`` nested deeper than :data:`MAX_DEPTH`, or holding more than
+    :data:`MAX_VALUES` values with shared (aliased) parts counted each time they appear;
+    the count is made without expanding anything."""
+    sizes: dict[int, int] = {}
+    stack: list[tuple[Any, int, bool]] = [(data, 0, False)]
+    while stack:
+        node, depth, finished = stack.pop()
+        children = list(node.values()) if isinstance(node, dict) else node
+        if finished:
+            size = 1 + len(children) * isinstance(node, dict)
+            size += sum(sizes.get(id(c), 1) for c in children)
+            sizes[id(node)] = size
+            if size > MAX_VALUES:
+                raise ConfigError(
+                    f"{name}: holds more than {MAX_VALUES:,} values once its YAML aliases "
+                    "are expanded; give the values themselves"
+                )
+            continue
+        if id(node) in sizes:
+            continue
+        if depth >= MAX_DEPTH:
+            raise ConfigError(f"{name}: lists and tables nest deeper than {MAX_DEPTH} levels")
+        stack.append((node, depth, True))
+        for child in children:
+            if isinstance(child, (dict, list, tuple)) and id(child) not in sizes:
+                stack.append((child, depth + 1, False))
+
+
+def read_yaml(text: str, name: str) -> Any:
+    """YAML through ``safe_load`` (aliases shared, not copied), then :func:`check_shape`."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(text)
+    except RecursionError:
+        raise ConfigError(f"{name}: lists and tables nest too deeply") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{name}: cannot parse YAML: {exc}".replace("\n", " ")) from None
+    check_shape(data, name)
+    return data
+
+
 def read_mapping(path: str | Path, what: str = "config file") -> dict[str, Any]:
     """Read a TOML, YAML or JSON file into a dict, with one clear error on failure."""
     path = Path(path)
@@ -168,9 +233,7 @@ def read_mapping(path: str | Path, what: str = "config file") -> dict[str, Any]:
 
             data = tomllib.loads(text)
         elif suffix in (".yaml", ".yml"):
-            import yaml
-
-            data = yaml.safe_load(text)
+            data = read_yaml(text, path.name)
         elif suffix == ".json":
             data = json.loads(text)
         else:
@@ -179,10 +242,13 @@ def read_mapping(path: str | Path, what: str = "config file") -> dict[str, Any]:
             )
     except ConfigError:
         raise
+    except RecursionError:
+        raise ConfigError(f"{path.name}: lists and tables nest too deeply") from None
     except Exception as exc:  # parser errors differ by format; report them alike
         raise ConfigError(
             f"{path.name}: cannot parse {suffix[1:].upper()}: {exc}".replace("\n", " ")
         ) from None
+    check_shape(data, path.name)
     if data is None:
         data = {}
     if not isinstance(data, dict):

@@ -10,10 +10,15 @@ a refusal names the estimate and the limit. ``KINETRACK_MEMORY_LIMIT`` (bytes, o
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from kinetrack.config import ConfigError, Scenario
+from kinetrack.errors import ConfigError
+
+if TYPE_CHECKING:
+    from kinetrack.config import Scenario
 
 BYTES_PER_ROBOT = 480  # state, previous positions, cell-list workspace, estimates
 BYTES_PER_ESTIMATE = 120  # each further target: estimate, stamp, hops and exchange workspace
@@ -30,38 +35,70 @@ SMALL = 64 << 20  # below this, a request is not checked
 
 
 def _parse_bytes(text: str) -> int:
+    """``KINETRACK_MEMORY_LIMIT`` in bytes: a finite, positive count with an optional
+    ``K``, ``M``, ``G`` or ``T`` suffix."""
     units = {"K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
+    shown = text.strip()[:40]
     text = text.strip().upper().removesuffix("B")
     scale = units.get(text[-1:], 1)
     number = text[:-1] if text[-1:] in units else text
     try:
-        return int(float(number) * scale)
+        value = float(number) * scale
     except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 1):
         raise ConfigError(
-            f"KINETRACK_MEMORY_LIMIT must be a byte count such as 4G (got {text!r})"
-        ) from None
+            "KINETRACK_MEMORY_LIMIT must be a finite, positive byte count such as 4G or "
+            f"512M (got {shown!r})"
+        )
+    return int(value)
+
+
+def _address_space_left() -> int | None:
+    """What ``ulimit -v`` (RLIMIT_AS) still lets this process map, if it is limited."""
+    import resource
+
+    import psutil
+
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft == resource.RLIM_INFINITY:
+        return None
+    return max(0, soft - psutil.Process().memory_info().vms)
 
 
 def _cgroup_limit() -> int | None:
-    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+    """What this process's cgroup still allows: its limit less its current use."""
+    versions = (
+        ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory.current"),
+        (
+            "/sys/fs/cgroup/memory/memory.limit_in_bytes",
+            "/sys/fs/cgroup/memory/memory.usage_in_bytes",
+        ),
+    )
+    for limit_path, usage_path in versions:
         try:
-            text = Path(path).read_text().strip()
+            text = Path(limit_path).read_text().strip()
         except OSError:
             continue
         if text.isdigit() and int(text) < 1 << 60:
-            return int(text)
+            try:
+                used = int(Path(usage_path).read_text().strip())
+            except (OSError, ValueError):
+                used = 0
+            return max(0, int(text) - used)
     return None
 
 
 def available_memory() -> int:
     """Bytes this process may still allocate: the machine's available memory, lowered by a
-    cgroup limit and by ``KINETRACK_MEMORY_LIMIT`` when set."""
+    cgroup limit, by the address space ``ulimit -v`` leaves, and by
+    ``KINETRACK_MEMORY_LIMIT`` when set."""
     import psutil
 
     limits = [psutil.virtual_memory().available]
-    cgroup = _cgroup_limit()
-    if cgroup is not None:
-        limits.append(cgroup)
+    for limit in (_cgroup_limit(), _address_space_left()):
+        if limit is not None:
+            limits.append(limit)
     if os.environ.get("KINETRACK_MEMORY_LIMIT"):
         limits.append(_parse_bytes(os.environ["KINETRACK_MEMORY_LIMIT"]))
     return min(limits)

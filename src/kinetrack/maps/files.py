@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from kinetrack.errors import ConfigError
+from kinetrack.errors import ConfigError, _show
 from kinetrack.maps.grid import OccupancyMap
 
 ROS_DEFAULTS = {"occupied_thresh": 0.65, "free_thresh": 0.196, "negate": 0}
@@ -52,20 +52,62 @@ def load_map(path: str | Path, resolution: float | None = None) -> OccupancyMap:
         raise ConfigError(f"map_file {Path(path).name!r} cannot be read ({reason})") from None
 
 
-def _load_map(path: Path, resolution: float | None) -> OccupancyMap:
-    import yaml
+NUMBER_KEYS = ("resolution", "occupied_thresh", "free_thresh")
+
+
+def _number(value):
+    """A YAML number; YAML 1.1 reads ``5e-1`` (no dot) as text, so numeric text is read as
+    the number it spells."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            pass
+    return value
+
+
+def read_pixels(image: Path, name: str) -> np.ndarray:
+    """Greyscale pixels of a PNG or PGM, its size checked from the header before a byte
+    of it is decoded (a decompression bomb is refused, not decoded)."""
+    import warnings
+
     from PIL import Image
+
+    from kinetrack.maps.grid import require_cells
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", Image.DecompressionBombWarning)
+        try:
+            with Image.open(image) as picture:
+                width, height = picture.size
+                require_cells(float(width) * float(height), f"map_file {name}")
+                return np.asarray(picture.convert("L"))
+        except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
+            raise ConfigError(f"map_file {name} is too large to decode ({exc})") from None
+
+
+def _load_map(path: Path, resolution: float | None) -> OccupancyMap:
+    from kinetrack.errors import read_yaml
 
     if not path.is_file():
         raise ConfigError(f"map_file {str(path)!r} does not exist or is not a file")
     suffix = path.suffix.lower()
     if suffix in (".yaml", ".yml"):
-        spec = yaml.safe_load(path.read_text()) or {}
+        spec = read_yaml(path.read_text(), f"map_file {path.name}") or {}
         if not isinstance(spec, dict):
-            raise ConfigError(f"map_file {path.name} must be a YAML mapping (got {spec!r})")
+            raise ConfigError(f"map_file {path.name} must be a YAML mapping (got {_show(spec)})")
         for key in ("image", "resolution"):
             if key not in spec:
                 raise ConfigError(f"map_file {path.name}: {key} is required")
+        if not isinstance(spec["image"], str) or not spec["image"].strip():
+            raise ConfigError(
+                f"map_file {path.name}: image must be the image file's name "
+                f"(got {_show(spec['image'])})"
+            )
+        negate = spec.get("negate", 0)
+        if isinstance(negate, bool) or negate not in (0, 1):
+            raise ConfigError(f"map_file {path.name}: negate must be 0 or 1 (got {_show(negate)})")
+        spec = {k: _number(v) if k in NUMBER_KEYS else v for k, v in spec.items()}
         origin = spec.get("origin", [0, 0, 0])
         if (
             not isinstance(origin, list)
@@ -84,6 +126,10 @@ def _load_map(path: Path, resolution: float | None) -> OccupancyMap:
         image = path.parent / spec["image"]
         if not image.is_file():
             raise ConfigError(f"map_file {path.name}: image {str(image)!r} does not exist")
+        if image.suffix.lower() not in (".png", ".pgm"):
+            raise ConfigError(
+                f"map_file {path.name}: image must be a .png or .pgm file (got {image.name!r})"
+            )
         cell = spec["resolution"]
         if isinstance(cell, bool) or not isinstance(cell, (int, float)) or not 0 < cell < 1e9:
             raise ConfigError(f"map_file {path.name}: resolution must be > 0 (got {cell!r})")
@@ -97,8 +143,7 @@ def _load_map(path: Path, resolution: float | None) -> OccupancyMap:
                 raise ConfigError(
                     f"map_file {path.name}: {key} must be between 0 and 1 (got {value!r})"
                 )
-        pixels = np.asarray(Image.open(image).convert("L"))
-        grid = from_image(pixels, float(cell), spec)
+        grid = from_image(read_pixels(image, path.name), float(cell), spec)
         return dataclasses.replace(grid, origin=(float(origin[0]), float(origin[1])))
     if resolution is None:
         raise ConfigError(
@@ -108,10 +153,13 @@ def _load_map(path: Path, resolution: float | None) -> OccupancyMap:
     if not resolution > 0:
         raise ConfigError(f"map_resolution must be > 0 for {path.name} (got {resolution})")
     if suffix == ".npy":
-        grid = np.load(path, allow_pickle=False)
+        from kinetrack.maps.grid import require_cells
+
+        grid = np.load(path, allow_pickle=False, mmap_mode="r")  # the header first
+        require_cells(float(grid.size), f"map_file {path.name}")
         if grid.ndim != 2:
             raise ConfigError(f"map_file {path.name} must hold a 2-D array (got {grid.ndim}-D)")
         return OccupancyMap(np.flipud(grid != 0).copy(), float(resolution))
     if suffix in (".png", ".pgm"):
-        return from_image(np.asarray(Image.open(path).convert("L")), float(resolution))
+        return from_image(read_pixels(path, path.name), float(resolution))
     raise ConfigError(f"map_file must be a .yaml, .png, .pgm or .npy file (got {path.name!r})")

@@ -27,6 +27,37 @@ import numpy as np
 from kinetrack.errors import ConfigError
 
 DEFAULT_CELLS = 512  # cells per side when rectangles give no resolution
+BYTES_PER_CELL = 48  # occupancy, clearance, region labels, the route guide and copies
+MAX_CELLS = 1 << 26  # 8192 x 8192: a larger grid is refused before it is built
+
+
+def whole_cells(side: float, resolution: float) -> int:
+    """Cells per side when ``resolution`` divides ``side`` into whole cells; otherwise a
+    :class:`ConfigError` naming the nearest cell sizes that do (a grid rounded up would be
+    larger than the arena: more free area and a longer ``d_max`` than the user's)."""
+    count = side / resolution
+    nearest = max(1, round(count))
+    if abs(count - nearest) <= 1e-6 * nearest:
+        return int(nearest)
+    counts = [c for c in (math.floor(count), math.floor(count) + 1) if c >= 1]
+    sizes = " and ".join(f"{side / c:.10g} m ({c} cell{'s' if c > 1 else ''})" for c in counts)
+    raise ConfigError(
+        f"map_resolution must divide arena_side {side:g} m into whole cells (got "
+        f"{resolution:g} m, {count:.4g} cells); the nearest that do: {sizes}"
+    )
+
+
+def require_cells(cells: float, what: str) -> None:
+    """Refuse a grid of more than :data:`MAX_CELLS` cells, or one whose arrays would not
+    fit the memory kinetrack may use, before a byte of it is allocated."""
+    from kinetrack.memory import describe_bytes, require_memory
+
+    if cells > MAX_CELLS:
+        raise ConfigError(
+            f"{what} would have {cells:.3g} cells, more than the {MAX_CELLS:,} allowed "
+            f"(about {describe_bytes(cells * BYTES_PER_CELL)}); use a coarser map_resolution"
+        )
+    require_memory(what, int(cells * BYTES_PER_CELL), "use a coarser map_resolution")
 
 
 @dataclass(frozen=True)
@@ -173,7 +204,8 @@ def from_rectangles(side: float, rectangles, resolution: float | None = None) ->
     (8800.0, False, True)
     """
     resolution = float(resolution or side / DEFAULT_CELLS)
-    cells = int(math.ceil(side / resolution - 1e-9))
+    cells = whole_cells(side, resolution)
+    require_cells(cells * cells, "the obstacles' grid")
     occupied = np.zeros((cells, cells), dtype=bool)
     for index, rect in enumerate(rectangles):
         x0, y0, x1, y1 = (float(v) for v in rect)
