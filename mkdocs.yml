@@ -18,6 +18,7 @@ nav:
       - Run a study on a Dask cluster: howto/dask-cluster.md
       - Read results with pandas, polars or DuckDB: howto/read-results.md
       - Reproduce the paper: howto/reproduce.md
+  - Bad input and interrupted work: promises.md
   - Command line: cli.md
   - Python API: api.md
 markdown_extensions:

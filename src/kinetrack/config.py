@@ -182,6 +182,13 @@ class Scenario(BaseModel):
             for key, value in data.items():
                 if isinstance(value, (bool, np.bool_)) and key in NUMERIC_FIELDS:
                     raise ValueError(f"{key} must be a number, not a boolean (got {value})")
+            if isinstance(data.get("obstacles"), (list, tuple)):
+                for index, rect in enumerate(data["obstacles"]):
+                    if not isinstance(rect, (list, tuple)) or len(rect) != 4:
+                        raise ValueError(
+                            f"obstacles[{index}] must be 4 numbers [x0, y0, x1, y1] "
+                            f"(got {_show(rect)})"
+                        )
             if data.get("groups") is not None:
                 data = _fill_groups(data)
             data = map_rules.fill_map_side(data)
@@ -215,6 +222,11 @@ class Scenario(BaseModel):
                 raise ValueError(
                     f"rendezvous_point must lie in the arena [0, {self.arena_side:g}]^2 "
                     f"(got [{x:g}, {y:g}])"
+                )
+            if "rendezvous" not in {g.robot_motion for g in self.team_groups}:
+                raise ValueError(
+                    "rendezvous_point needs robots that meet there: robot_motion = "
+                    "'rendezvous' for the team or a group (got no rendezvous robots)"
                 )
         if self.groups is not None:
             names = [g.name for g in self.groups]

@@ -30,6 +30,11 @@ COMMANDS: dict[str, str] = {
 used (or listed by ``--help``), so ``kinetrack --version`` imports no engine."""
 
 
+CLOSED_PIPE = 141
+"""Exit status when the reader of our output goes away (``| head``): 128 + SIGPIPE, as
+``yes | head`` gives, with nothing printed."""
+
+
 class LazyGroup(click.Group):
     """A group whose commands are imported on first use (the click docs' lazy group)."""
 
@@ -82,6 +87,14 @@ def main(argv: list[str] | None = None) -> None:
         sys.exit(0)
     try:
         code = cli.main(args=args, prog_name="kinetrack", standalone_mode=False)
+    except SystemExit as exc:
+        if type(sys.stdout).__name__.endswith("PacifyFlushWrapper"):  # click 8.1 and 8.2+
+            sys.exit(CLOSED_PIPE)  # click caught the closed pipe and chose status 1
+        raise exc from None
+    except click.MissingParameter as exc:
+        name = exc.param.human_readable_name if exc.param is not None else "an argument"
+        click.echo(f"error: missing {name} (see 'kinetrack {_command_of(exc)}--help')", err=True)
+        sys.exit(2)
     except click.BadParameter as exc:
         name = exc.param.opts[-1] if exc.param is not None and exc.param.opts else "value"
         if exc.param is not None and exc.param.param_type_name == "argument":
@@ -109,7 +122,7 @@ def main(argv: list[str] | None = None) -> None:
         # The reader (`| head`) is gone: stop quietly, as command-line tools do.
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
-        sys.exit(141)
+        sys.exit(CLOSED_PIPE)
     except RuntimeError as exc:
         from kinetrack.errors import EngineError
 

@@ -21,7 +21,9 @@ from kinetrack.cli.options import (
 
 
 @click.command("analyze")
-@click.argument("dirs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.argument(
+    "dirs", nargs=-1, required=True, metavar="STORE...", type=click.Path(path_type=Path)
+)
 @out_dir_option("report directory")
 @apply(*analysis_options)
 @friendly_errors({"directory": "store", "report directory": "--out"})

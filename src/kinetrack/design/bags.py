@@ -151,6 +151,13 @@ def read_bag(
             raise ConfigError(
                 f"{name}: --robots {pattern!r} matches no topic or TF frame (topics: {shown})"
             )
+    for pattern in patterns:
+        if not any(fnmatchcase(r[1], pattern) for r in rows):
+            flag = "--target" if pattern == target else "--robots"
+            raise ConfigError(
+                f"{name}: {flag} {pattern!r} matches topics or frames that hold no messages; "
+                "a replay needs positions of the target and of every robot pattern"
+            )
     times = np.array([r[0] for r in rows], dtype=np.int64)
     frame = pd.DataFrame(
         {
@@ -160,7 +167,9 @@ def read_bag(
             "y": [r[3] for r in rows],
         }
     )
-    frame = frame.sort_values(["id", "t"], kind="stable").drop_duplicates(["id", "t"])
+    # Message order is kept within each id: stamps that run backwards are refused by the
+    # track checks, as in a CSV file; a message repeated at one stamp is read once.
+    frame = frame.sort_values("id", kind="stable").drop_duplicates(["id", "t"])
     target_ids = sorted({i for i in frame["id"] if fnmatchcase(i, target)})
     if len(target_ids) != 1:
         raise ConfigError(
@@ -175,11 +184,13 @@ def write_bag(
     positions: dict[str, np.ndarray],
     msgtype: str = "nav_msgs/msg/Odometry",
     storage: str = "sqlite3",
+    stamps_ns: dict[str, np.ndarray] | None = None,
 ) -> Path:
     """Write positions as a bag, one topic per id (or one ``/tf`` topic of frames): for
     tests and examples. ``times_ns`` (steps,) integer nanoseconds; ``positions`` maps a
     topic (or frame) to its (steps, 2) positions [m]; ``storage`` is ``ros1``, ``sqlite3``
-    or ``mcap``.
+    or ``mcap``. ``stamps_ns`` gives a topic header stamps other than its receive times
+    (a clock that runs backwards, in tests).
 
     Examples
     --------
@@ -275,8 +286,10 @@ def write_bag(
         connections = {
             ident: writer.add_connection(ident, msgtype, typestore=store) for ident in positions
         }
+        stamps = stamps_ns or {}
         for k, t in enumerate(int(v) for v in times_ns):
             for ident, xy in positions.items():
-                value = message(t, ident, float(xy[k, 0]), float(xy[k, 1]))
+                stamp = int(stamps[ident][k]) if ident in stamps else t
+                value = message(stamp, ident, float(xy[k, 0]), float(xy[k, 1]))
                 writer.write(connections[ident], t, serialize(value, msgtype))
     return path

@@ -67,6 +67,11 @@ def check_map_fields(scenario) -> None:
     given = [name for name in MAP_FIELDS if getattr(scenario, name) is not None]
     if len(given) > 1:
         raise ValueError(f"give one of obstacles, map_name, map_file (got {', '.join(given)})")
+    if scenario.line_of_sight and not given:
+        raise ValueError(
+            "line_of_sight needs a map to block the line: give obstacles, map_name or "
+            "map_file (got none; without a map every line is clear)"
+        )
     if scenario.occupancy is None:  # built once: the scenario caches it
         return
     motions = {"robot_motion": {g.robot_motion for g in scenario.team_groups}}

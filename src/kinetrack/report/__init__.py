@@ -30,7 +30,7 @@ from kinetrack.report.extended import (
     rendezvous_section,
 )
 from kinetrack.report.maps import obstacles_section
-from kinetrack.report.render import Report, Section, write_documents
+from kinetrack.report.render import Report, Section, guarded, write_documents
 from kinetrack.report.sections import (
     SUMMARY_COLUMNS,
     AnalysisOptions,
@@ -93,21 +93,19 @@ def build_report(
     if "factorial" in tables:
         factorial_sections(report, tables["factorial"], opts, mark("factorial"))
     if "factorial" in tables and "factorial-lawnmower" in tables:
-        motion_section(
-            report,
-            tables["factorial"],
-            tables["factorial-lawnmower"],
-            opts,
-            mark("factorial", "factorial-lawnmower"),
-        )
+        both = mark("factorial", "factorial-lawnmower")
+        runs = (tables["factorial"], tables["factorial-lawnmower"], opts, both)
+        guarded(report, "Robustness to the motion model", both, motion_section, *runs)
     if "geometry" in tables:
-        geometry_section(report, tables["geometry"], mark("geometry"))
+        partial_geometry = mark("geometry")
+        geometry = (tables["geometry"], partial_geometry)
+        guarded(report, "Geometry limit", partial_geometry, geometry_section, *geometry)
     for name, stem, title in (
         ("base-sweeps", "mechanism_sweeps", "Mechanism sweeps around the base condition"),
         ("coverage-sweep", "coverage_sweep", "Coverage sweep through the access transition"),
     ):
         if name in tables:
-            sweep_section(report, tables[name], stem, title, mark(name))
+            guarded(report, title, mark(name), sweep_section, tables[name], stem, title, mark(name))
     _extended_sections(report, tables, contacts or {}, opts, mark)
     readings = set()
     if "factorial" in tables:  # else a reading's store gets the generic section
@@ -121,26 +119,6 @@ def build_report(
     return report
 
 
-def _guarded(report: Report, title: str, partial: str | None, section, *args) -> None:
-    """Run one extended section. On an incomplete store an analysis may lack the runs it
-    needs (a split with two coverage levels, a comparison with no pairs yet): the report
-    then says so in that section's place instead of failing. On a complete store every
-    error is a bug and is raised."""
-    try:
-        section(report, *args)
-    except Exception as exc:  # noqa: BLE001 (re-raised unless the data are partial)
-        if partial is None:
-            raise
-        reason = f"{type(exc).__name__}: {exc}"
-        skipped = Section(title, partial=partial)
-        skipped.text.append(
-            "Not enough finished runs for this analysis yet "
-            f"({reason}); finish the study and analyse it again."
-        )
-        report.sections.append(skipped)
-        report.warnings.append(f"{title}: skipped on partial data ({reason})")
-
-
 def _extended_sections(report, tables, contacts, opts, mark) -> None:
     """The sections of the studies beyond the paper that ``tables`` holds."""
     reference = None  # the empty-arena, homogeneous access band, fitted once
@@ -148,32 +126,32 @@ def _extended_sections(report, tables, contacts, opts, mark) -> None:
         means = condition_means(tables["factorial"])
         reference = access_band(means, n_boot=opts.n_boot, seed=opts.seed, exact=True).interval
     if "heterogeneous" in tables:
-        _guarded(
+        guarded(
             report, "Mixed teams", mark("heterogeneous"), heterogeneous_section,
             tables["heterogeneous"], opts, reference, mark("heterogeneous"),
         )  # fmt: skip
     if "multi-target" in tables:
-        _guarded(
+        guarded(
             report, "Several targets", mark("multi-target"), multi_target_section,
             tables["multi-target"], opts, mark("multi-target"),
         )  # fmt: skip
     if "link-loss" in tables and "link-loss" in contacts:
-        _guarded(
+        guarded(
             report, "Lossy links", mark("link-loss"), link_loss_section,
             tables["link-loss"], contacts["link-loss"], mark("link-loss"),
         )  # fmt: skip
     if "rendezvous" in tables:
-        _guarded(
+        guarded(
             report, "Rendezvous", mark("rendezvous"), rendezvous_section,
             tables["rendezvous"], opts, mark("rendezvous"),
         )  # fmt: skip
     if "contacts" in tables and "contacts" in contacts:
-        _guarded(
+        guarded(
             report, "Contacts", mark("contacts"), contacts_section,
             tables["contacts"], contacts["contacts"], mark("contacts"),
         )  # fmt: skip
     if "obstacles" in tables:
-        _guarded(
+        guarded(
             report, "Caves and buildings", mark("obstacles"), obstacles_section,
             tables["obstacles"], opts, reference, mark("obstacles"),
         )  # fmt: skip
@@ -187,7 +165,7 @@ def _extended_sections(report, tables, contacts, opts, mark) -> None:
         lawnmowers = {k: v for k, v in lawnmowers.items() if v is not None}
         marks = [f"factorial-{r}" for r in names] + ["factorial-lawnmower"]
         marks += [f"factorial-lawnmower-{r}" for r in names] + ["factorial"]
-        _guarded(
+        guarded(
             report, "The paper's conclusions under other model readings", mark(*marks),
             readings_section, factorials, lawnmowers, opts, mark(*marks),
         )  # fmt: skip
@@ -207,6 +185,7 @@ def analyze_stores(
     analysed and marked; unreadable part files are skipped and listed as warnings.
     """
     from kinetrack.studies.store import load_contacts, load_results, saved_study
+    from kinetrack.studies.tasks import design_coverage
 
     tables: dict[str, pd.DataFrame] = {}
     contacts: dict[str, pd.DataFrame] = {}
@@ -233,8 +212,10 @@ def analyze_stores(
         tables[study.name] = table
         if study.contacts:
             contacts[study.name] = load_contacts(directory)
-        if len(table) < study.n_runs:
-            partial[study.name] = f"{len(table)} of {study.n_runs} runs"
+        inside, outside = design_coverage(study, table["run_id"])
+        if inside < study.n_runs or outside:  # the run ids, not a row count, say complete
+            text = f"{inside} of {study.n_runs} runs"
+            partial[study.name] = text + (f", {outside} not of its design" if outside else "")
     report = build_report(
         tables, out, started=started, options=options, partial=partial, contacts=contacts
     )

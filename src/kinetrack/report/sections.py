@@ -18,7 +18,14 @@ from kinetrack.analysis.predictive import cross_validation, held_out_levels
 from kinetrack.analysis.staleness import FAMILIES, staleness_families, subset_kind
 from kinetrack.analysis.tables import condition_means
 from kinetrack.config import ConfigError
-from kinetrack.report.render import Report, Section, note_differences, save_figure, save_table
+from kinetrack.report.render import (
+    Report,
+    Section,
+    guarded,
+    note_differences,
+    save_figure,
+    save_table,
+)
 
 SUMMARY_COLUMNS = (
     "group",
@@ -59,7 +66,7 @@ class AnalysisOptions:
             )
         if not 0 < self.coverage_threshold < 1e6:
             raise ConfigError(
-                f"coverage_threshold must be > 0 (got {self.coverage_threshold:g})",
+                f"coverage_threshold must be > 0 and < 1e6 (got {self.coverage_threshold:g})",
                 param="coverage_threshold",
             )
 
@@ -73,10 +80,10 @@ def factorial_sections(
 ) -> None:
     """The factorial's sections: access band, Tables 1 and 2, Table 3, encounter lemma."""
     means = _means(runs)
-    access_section(report, means, opts, partial)
-    predictive_section(report, means, opts, partial)
-    staleness_section(report, runs, opts, partial)
-    encounter_section(report, means, partial)
+    guarded(report, "Access limit", partial, access_section, means, opts, partial)
+    guarded(report, "Predictive validation", partial, predictive_section, means, opts, partial)
+    guarded(report, "Staleness", partial, staleness_section, runs, opts, partial)
+    guarded(report, "Encounter lemma", partial, encounter_section, means, partial)
 
 
 def access_section(

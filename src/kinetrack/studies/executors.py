@@ -171,7 +171,7 @@ class DaskExecutor:
         self, scheduler: str | None = None, workers: int | None = None, retries: int = 3
     ) -> None:
         require_count("workers", workers)
-        self.scheduler = probe_scheduler(scheduler) if scheduler else None
+        self.scheduler = probe_scheduler(scheduler) if scheduler is not None else None
         self.workers = workers
         self.retries = retries
 
@@ -307,7 +307,7 @@ def make_executor(
     """Build the executor named ``kind`` (``local`` or ``dask``); ``keep_alive`` keeps
     local workers between studies until the executor is closed."""
     if kind == "local":
-        if scheduler:
+        if scheduler is not None:  # even an empty one: it was asked for and would do nothing
             raise ConfigError(
                 "scheduler needs executor 'dask' (got executor 'local')", param="scheduler"
             )

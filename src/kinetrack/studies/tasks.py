@@ -15,6 +15,20 @@ def run_id(condition: int, protocol: str, replicate: int) -> str:
     return f"{condition}/{protocol}/{replicate}"
 
 
+def design_coverage(study, ids) -> tuple[int, int]:
+    """How many distinct ``ids`` are runs of ``study``'s design, and how many are not
+    (runs of another definition: a store whose ``study.json`` was edited)."""
+    protocols = set(study.protocols)
+    inside, outside = 0, 0
+    for text in set(ids):
+        condition, _, rest = str(text).partition("/")
+        protocol, _, replicate = rest.rpartition("/")
+        ok = condition.isdigit() and replicate.isdigit() and protocol in protocols
+        ok = ok and int(condition) < study.n_conditions and int(replicate) < study.replicates
+        inside, outside = (inside + 1, outside) if ok else (inside, outside + 1)
+    return inside, outside
+
+
 @dataclass(frozen=True)
 class Task:
     """Pending runs of one condition: ``(protocol, replicate)`` pairs."""
