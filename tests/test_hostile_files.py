@@ -234,10 +234,10 @@ def test_a_png_bomb_is_refused_from_its_header(tmp_path, cli):
     started = time.monotonic()
     code, _, err = cli("run", "--map-file", tmp_path / "huge.yaml", "--duration", "1")
     one_line_refusal(code, err, "huge.yaml", "cells")
-    code, _, err = cli(
-        "tracks", tmp_path / "log.csv", "--target-id", "t", "--map", tmp_path / "huge.yaml"
-    )
-    assert code == 2 and "Traceback" not in err
+    log = tmp_path / "log.csv"
+    log.write_text("t,id,x,y\n0,r,1,1\n1,r,2,1\n0,t,3,1\n1,t,4,1\n")
+    code, _, err = cli("tracks", log, "--target-id", "t", "--map", tmp_path / "huge.yaml")
+    one_line_refusal(code, err, "huge.yaml", "cells")
     assert time.monotonic() - started < 5
 
 
