@@ -1,9 +1,9 @@
 """Every benchmark, one after another: ``python benchmarks/run_all.py [--quick]``.
 
 Prints the engine table (ns per robot-step), the factorial study's wall time and peak
-memory, the full reproduce wall time with and without ``--extended``, and the
-animation's speed and size. ``--quick`` shortens the engine pass and runs
-``reproduce --quick`` (and ``--quick --extended``).
+memory, the full reproduce wall time with and without ``--extended``, the animation's
+speed and size, and how fast each hostile input is refused. ``--quick`` shortens the
+engine pass and runs ``reproduce --quick`` (and ``--quick --extended``).
 """
 
 from __future__ import annotations
@@ -17,7 +17,13 @@ HERE = Path(__file__).parent
 
 def main() -> None:
     quick = ["--quick"] if "--quick" in sys.argv[1:] else []
-    scripts = ("bench_engine.py", "bench_study.py", "bench_reproduce.py", "bench_animate.py")
+    scripts = (
+        "bench_engine.py",
+        "bench_study.py",
+        "bench_reproduce.py",
+        "bench_animate.py",
+        "bench_hostile.py",
+    )
     for script in scripts:
         flags = quick if script in ("bench_engine.py", "bench_reproduce.py") else []
         if script == "bench_reproduce.py":

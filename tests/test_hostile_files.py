@@ -14,7 +14,7 @@ import os
 import subprocess
 import sys
 import textwrap
-import time
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -181,11 +181,24 @@ def test_a_grid_that_divides_the_arena_is_the_arena(resolution):
     assert grid.free_area <= sc.area and sc.d_max <= math.sqrt(2) * 100.0 + 1e-9
 
 
+def peak_bytes(action) -> int:
+    """Peak Python-tracked allocation (numpy arrays included) while ``action`` runs: a
+    refusal made before the work allocates next to nothing, however large the request.
+    (How long each case takes is in benchmarks/bench_hostile.py, not in a timed test.)"""
+    tracemalloc.start()
+    try:
+        action()
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
 def test_a_map_too_fine_for_memory_is_refused_before_it_is_built():
-    started = time.monotonic()
-    with pytest.raises(ConfigError, match="cells, more than"):
-        make_scenario(obstacles=[[10, 10, 20, 20]], map_resolution=1e-4)
-    assert time.monotonic() - started < 5
+    def build():
+        with pytest.raises(ConfigError, match="cells, more than"):
+            make_scenario(obstacles=[[10, 10, 20, 20]], map_resolution=1e-4)
+
+    assert peak_bytes(build) < 32 << 20
 
 
 # ---- bounded work before validation -------------------------------------------------------
@@ -204,11 +217,11 @@ BOMB = textwrap.dedent("""
 @pytest.mark.parametrize("key", ["n_robots", "groups", "bogus"])
 def test_a_yaml_alias_bomb_is_refused_at_once(key, tmp_path, cli):
     path = tmp_path / "bomb.yaml"
-    path.write_text(BOMB + f"{key}: *h\n")
-    started = time.monotonic()
-    code, _, err = cli("run", "--config", path)
+    path.write_text(BOMB + f"{key}: *h\n")  # 43 million values once expanded
+    answers = []
+    assert peak_bytes(lambda: answers.append(cli("run", "--config", path))) < 32 << 20
+    code, _, err = answers[0]
     one_line_refusal(code, err, "bomb.yaml", "aliases")
-    assert time.monotonic() - started < 5
 
 
 @pytest.mark.parametrize("suffix", [".toml", ".json", ".yaml"])
@@ -226,19 +239,23 @@ def test_deep_nesting_is_refused(suffix, tmp_path, cli):
     one_line_refusal(code, err, f"deep{suffix}", "nest")
 
 
-def test_a_png_bomb_is_refused_from_its_header(tmp_path, cli):
+def test_a_png_bomb_is_refused_from_its_header(tmp_path, cli, monkeypatch):
     from PIL import Image
 
     Image.new("1", (9000, 9000), 1).save(tmp_path / "huge.png")  # 81 M cells, a small file
     (tmp_path / "huge.yaml").write_text("image: huge.png\nresolution: 0.01\n")
-    started = time.monotonic()
+
+    def never(*args, **kwargs):
+        raise AssertionError("the image was decoded")
+
+    monkeypatch.setattr(Image.Image, "convert", never)
+    monkeypatch.setattr(Image.Image, "load", never)
     code, _, err = cli("run", "--map-file", tmp_path / "huge.yaml", "--duration", "1")
     one_line_refusal(code, err, "huge.yaml", "cells")
     log = tmp_path / "log.csv"
     log.write_text("t,id,x,y\n0,r,1,1\n1,r,2,1\n0,t,3,1\n1,t,4,1\n")
     code, _, err = cli("tracks", log, "--target-id", "t", "--map", tmp_path / "huge.yaml")
     one_line_refusal(code, err, "huge.yaml", "cells")
-    assert time.monotonic() - started < 5
 
 
 @pytest.mark.parametrize("value", ["1e999", "-1", "0", "lots", "nan"])
@@ -393,7 +410,7 @@ def test_a_closed_pipe_ends_quietly():
     assert done.returncode == 141 and done.stderr == ""
 
 
-def test_a_partial_factorial_store_is_analysed_and_marked(tmp_path, quick_extended_report, cli):
+def test_a_partial_factorial_store_is_analysed_and_marked(tmp_path, quick_extended_report):
     import shutil
 
     import pandas as pd
@@ -405,8 +422,11 @@ def test_a_partial_factorial_store_is_analysed_and_marked(tmp_path, quick_extend
     for part in (store / "parts").glob("*.parquet"):
         part.unlink()
     runs.iloc[: len(runs) // 5].to_parquet(store / "parts" / "part-000000.parquet", index=False)
-    code, _, err = cli("analyze", store, "--out", tmp_path / "r")
-    assert code == 0 and "Traceback" not in err, err
+    from kinetrack.report import analyze_stores
+    from kinetrack.report.sections import AnalysisOptions
+
+    # in-process with few resamples: the question is whether it gets through, not the CIs
+    analyze_stores([store], tmp_path / "r", options=AnalysisOptions(n_boot=30))
     md = (tmp_path / "r" / "report.md").read_text()
     assert f"{len(runs) // 5} of {len(runs)} runs" in md and "PARTIAL DATA" in md
 

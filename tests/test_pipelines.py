@@ -76,19 +76,15 @@ def test_report_is_self_contained_and_honest(quick_report):
 
 
 def test_analyze_existing_stores(quick_report, tmp_path, capsys):
+    from kinetrack.report import analyze_stores
+    from kinetrack.report.sections import AnalysisOptions
+
     stores = quick_report / "store"
     out = tmp_path / "analysis"
-    with pytest.raises(SystemExit) as info:
-        main(
-            [
-                "analyze",
-                str(stores / "factorial-quick"),
-                str(stores / "geometry-quick"),
-                "--out",
-                str(out),
-            ]
-        )
-    assert info.value.code == 0
+    # The command itself, with its default resamples, runs in the docs test of
+    # docs/howto/reproduce.md; here the library verb, with few, checks what it writes.
+    chosen = [stores / "factorial-quick", stores / "geometry-quick"]
+    analyze_stores(chosen, out, options=AnalysisOptions(n_boot=50))
     md = (out / "report.md").read_text()
     assert "Table 1" in md and "Geometry limit" in md and "Robustness" not in md
     assert (out / "figures" / "geometry_saturation.svg").exists()

@@ -225,9 +225,16 @@ def _holders(study, out, count: int, hold: float) -> list[subprocess.Popen]:
 
 
 def test_only_one_process_owns_a_store(small_study, tmp_path):
+    """The owner holds the store until the test has every answer, so a contender that
+    the OS starts late cannot find it free: the outcome does not depend on scheduling."""
     out = tmp_path / "store"
-    procs = _holders(small_study, out, 4, hold=2.0)
-    answers = sorted(p.communicate(timeout=60)[0].strip() for p in procs)
+    procs = _holders(small_study, out, 4, hold=120.0)
+    try:
+        answers = sorted(p.stdout.readline().strip() for p in procs)
+    finally:
+        for p in procs:
+            p.kill()
+            p.communicate(timeout=60)
     assert answers == ["busy", "busy", "busy", "owner"]
 
 
