@@ -205,7 +205,7 @@ def test_dask_matches_local_and_survives_a_killed_worker(reference_table, small_
     from distributed import LocalCluster
 
     with LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
     ) as cluster:
         executor = KillingDaskExecutor(scheduler=cluster.scheduler_address)
         table = run_study(small_study, tmp_path / "dask", executor, progress=False)

@@ -201,7 +201,7 @@ class DaskExecutor:
             n_workers=self.workers or default_workers(),
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address=":0",  # a free port: two clusters on one machine do not clash
         )
         return Client(cluster), cluster
 
