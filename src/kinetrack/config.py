@@ -30,7 +30,7 @@ from kinetrack.errors import (  # noqa: F401  (re-exported: the public home of t
     require_count,
 )
 from kinetrack.maps import scenario as map_rules
-from kinetrack.maps.scenario import MAP_NAMES
+from kinetrack.maps.names import MAP_NAMES
 
 # The option families: each name's position is its integer code in the kernels.
 PROTOCOLS: tuple[str, ...] = ("pairwise", "flood", "none", "oracle")

@@ -14,10 +14,10 @@ if TYPE_CHECKING:
     from kinetrack.maps.bundled import bundled_map
     from kinetrack.maps.files import load_map
     from kinetrack.maps.grid import OccupancyMap, from_rectangles
-    from kinetrack.maps.scenario import MAP_NAMES
+    from kinetrack.maps.names import MAP_NAMES
 
 _HOMES = {
-    "MAP_NAMES": "kinetrack.maps.scenario",
+    "MAP_NAMES": "kinetrack.maps.names",
     "bundled_map": "kinetrack.maps.bundled",
     "load_map": "kinetrack.maps.files",
     "OccupancyMap": "kinetrack.maps.grid",

@@ -7,7 +7,7 @@ import numpy as np
 
 from kinetrack.errors import ConfigError, _nearest
 from kinetrack.maps.grid import OccupancyMap
-from kinetrack.maps.scenario import MAP_NAMES  # noqa: E402  (the names' one home)
+from kinetrack.maps.names import MAP_NAMES
 
 CAVE_CELLS = 128  # cells per side of a generated cave
 OFFICE_CELLS = 200

@@ -50,7 +50,7 @@ def whole_cells(side: float, resolution: float) -> int:
 def require_cells(cells: float, what: str) -> None:
     """Refuse a grid of more than :data:`MAX_CELLS` cells, or one whose arrays would not
     fit the memory kinetrack may use, before a byte of it is allocated."""
-    from kinetrack.memory import describe_bytes, require_memory
+    from kinetrack.resources import describe_bytes, require_memory
 
     if cells > MAX_CELLS:
         raise ConfigError(

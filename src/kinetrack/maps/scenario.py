@@ -12,8 +12,6 @@ import numpy as np
 if TYPE_CHECKING:  # the grid modules load with the first map, not with the scenario model
     from kinetrack.maps.grid import OccupancyMap
 
-MAP_NAMES = ("open", "cave", "office")
-"""The bundled maps (:func:`kinetrack.maps.bundled_map`)."""
 MAP_FIELDS = ("obstacles", "map_name", "map_file")
 MAP_KEYS = (*MAP_FIELDS, "map_seed", "map_resolution", "line_of_sight")
 """Every scenario field of the map (config files only; recorded only with a map)."""
