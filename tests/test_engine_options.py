@@ -328,3 +328,16 @@ def test_cli_reads_groups_from_a_config_file(cli, tmp_path):
     assert '"error_scouts"' in out and '"aoi_target_1"' in out
     code, out, err = cli("run", "--config", config, "--n-robots", "9")
     assert code == 2 and "n_robots must equal the groups' total count 15" in err
+
+
+def test_common_draws_give_common_paths_except_for_rendezvous(seed):
+    """docs/model.md section 8: the protocol draws nothing, so a crw team moves the same
+    under any protocol; rendezvous robots move by what they know, so theirs part."""
+    finals = {}
+    for motion in ("crw", "rendezvous"):
+        for protocol in ("none", "pairwise"):
+            sc = make_scenario(robot_motion=motion, protocol=protocol)  # the base, 200 s
+            finals[motion, protocol] = list(iterate_run(sc, seed))[-1].state.pos.copy()
+    np.testing.assert_array_equal(finals["crw", "none"], finals["crw", "pairwise"])
+    moved = np.linalg.norm(finals["rendezvous", "none"] - finals["rendezvous", "pairwise"], axis=1)
+    assert (moved > 1e-9).sum() >= 5  # several robots end elsewhere once they are told

@@ -22,6 +22,12 @@ def paired_effect(
 ) -> pd.DataFrame:
     """Treatment minus control of ``metric``, per group of ``by``, paired by replicate.
 
+    Runs on common seeds share their draws: the same starts, headings and target path.
+    For ``rendezvous`` robots that is all they share: they move by what they know, so
+    when ``field`` changes what they know (the motion, protocol, link success or prior),
+    their paths part after the first exchange, and a pair compares two teams that
+    started alike, not one team moved two ways.
+
     Parameters
     ----------
     runs : run table with ``field``, ``by``, ``replicate`` and ``metric``
