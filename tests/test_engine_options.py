@@ -341,3 +341,35 @@ def test_common_draws_give_common_paths_except_for_rendezvous(seed):
     np.testing.assert_array_equal(finals["crw", "none"], finals["crw", "pairwise"])
     moved = np.linalg.norm(finals["rendezvous", "none"] - finals["rendezvous", "pairwise"], axis=1)
     assert (moved > 1e-9).sum() >= 5  # several robots end elsewhere once they are told
+
+
+@pytest.mark.parametrize(
+    ("bandwidth", "kept"),
+    [
+        (1, [0, 0, 1]),  # gains 4, 4, 12: only target 2's estimate is taken
+        (2, [1, 0, 1]),  # then the tie of 4 and 4 goes to the lower target index
+        (3, [1, 1, 1]),  # as many as offered: nothing is limited
+    ],
+)
+def test_the_bandwidth_limiter_keeps_the_largest_gains_worked_by_hand(bandwidth, kept):
+    """docs/model.md "Several targets and bandwidth", by hand. Robot 0 holds stamps
+    (5, none, 8) of targets 0-2; robot 1 offers (9, 3, 20). The gains s_new - s_own are
+    9 - 5 = 4, 3 - (-1) = 4 and 20 - 8 = 12. Robot 1 is offered nothing newer."""
+    from kinetrack.models.exchange import limit_bandwidth
+
+    stamp = np.array([[5, 9], [-1, 3], [8, 20]], dtype=np.int64)  # (K, N)
+    source = np.array([[1, 1], [1, 1], [1, 1]], dtype=np.int64)  # both adopt robot 1's
+    limit_bandwidth(source, stamp, bandwidth, np.zeros(3, dtype=np.int64))
+    assert source[:, 0].tolist() == kept
+    assert source[:, 1].tolist() == [1, 1, 1]  # robot 1 keeps its own (offered nothing)
+
+
+def test_the_bandwidth_limiter_prefers_the_staler_estimate_over_the_lower_index():
+    """Two targets whose gains differ: the older one held (gain 7) wins over target 0
+    (gain 2), although a tie would have gone to target 0."""
+    from kinetrack.models.exchange import limit_bandwidth
+
+    stamp = np.array([[10, 12], [1, 8]], dtype=np.int64)
+    source = np.array([[1, 1], [1, 1]], dtype=np.int64)
+    limit_bandwidth(source, stamp, 1, np.zeros(2, dtype=np.int64))
+    assert source[:, 0].tolist() == [0, 1]
