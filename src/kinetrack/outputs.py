@@ -66,10 +66,16 @@ def _temporary_beside(path: Path, journal: Path | None) -> tuple[int, Path]:
     descriptor, name = tempfile.mkstemp(
         dir=path.parent, prefix=f"{TEMP_PREFIX}{path.name}.", suffix=TEMP_SUFFIX
     )
-    os.fchmod(descriptor, FILE_MODE)
-    if journal is not None:
-        with open(journal, "a") as record:
-            record.write(f"{os.path.relpath(name, journal.parent)}\n")
+    try:
+        os.fchmod(descriptor, FILE_MODE)
+        if journal is not None:  # appended to, never through a link planted in its place
+            flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC
+            with os.fdopen(os.open(journal, flags, FILE_MODE), "a") as record:
+                record.write(f"{os.path.relpath(name, journal.parent)}\n")
+    except BaseException:
+        os.close(descriptor)
+        os.unlink(name)
+        raise
     return descriptor, Path(name)
 
 
