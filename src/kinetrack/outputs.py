@@ -177,13 +177,20 @@ def check_claimable(
     """Refuse ``out`` unless it is missing, empty, or ours: it holds ``marker``. Entries
     named in ``leftovers`` (``{name: "folder" | "file"}``: an empty folder or a lock file
     that a first attempt left) do not count."""
-    refuse_links_inside(out, param)
+    refuse_link(out, param)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"{param} {str(out)!r} exists and is not a directory", param=param)
-    if not out.exists() or (out / marker).exists():
+    if not out.exists():
+        return
+    if (out / marker).exists():  # ours: walked for links (a foreign folder is not walked)
+        refuse_links_inside(out, param)
         return
     try:
-        foreign = [p for p in out.iterdir() if not _leftover(p, leftovers or {})]
+        entries = list(out.iterdir())  # one level: a large foreign folder is not walked
+        for entry in entries:
+            if entry.is_symlink():
+                refuse_links_inside(out, param)  # says which entry
+        foreign = [p for p in entries if not _leftover(p, leftovers or {})]
     except OSError as exc:
         raise ConfigError(
             f"{param} {str(out)!r} cannot be read ({exc.strerror})", param=param
@@ -194,6 +201,7 @@ def check_claimable(
             "choose a new or empty one (nothing was written)",
             param=param,
         )
+    refuse_links_inside(out, param)  # what a first attempt left: a lock, empty folders
 
 
 def _leftover(entry: Path, leftovers: dict[str, str]) -> bool:
