@@ -98,16 +98,11 @@ def read_tracks(path: str | Path) -> pd.DataFrame:
 
     Examples
     --------
-    >>> import numpy as np
-    >>> from kinetrack.design.tracks import write_tracks
-    >>> t = np.arange(0.0, 60.0, 0.5)  # two robots crossing, a slow target between them
-    >>> robots = np.stack([np.column_stack([10 + t, np.full_like(t, 50.0)]),
-    ...                    np.column_stack([70 - 0.5 * t, np.full_like(t, 52.0)])], axis=1)
-    >>> target = np.column_stack([40 + 0.2 * t, np.full_like(t, 49.0)])
-    >>> write_tracks("log.csv", t, robots, target)
+    >>> from pathlib import Path
     >>> from kinetrack.design.tracks import read_tracks
+    >>> _ = Path("log.csv").write_text("t,id,x,y\\n0,scout,1,1\\n0.5,scout,2,1\\n0,target,5,5\\n")
     >>> read_tracks("log.csv")["id"].unique().tolist()
-    ['robot-0', 'robot-1', 'target']
+    ['scout', 'target']
     """
     path = Path(path)
     name = path.name
@@ -355,14 +350,13 @@ def write_tracks(
     Examples
     --------
     >>> import numpy as np
+    >>> import pandas as pd
     >>> from kinetrack.design.tracks import write_tracks
-    >>> t = np.arange(0.0, 60.0, 0.5)  # two robots crossing, a slow target between them
-    >>> robots = np.stack([np.column_stack([10 + t, np.full_like(t, 50.0)]),
-    ...                    np.column_stack([70 - 0.5 * t, np.full_like(t, 52.0)])], axis=1)
-    >>> target = np.column_stack([40 + 0.2 * t, np.full_like(t, 49.0)])
-    >>> write_tracks("log.csv", t, robots, target)
-    >>> open("log.csv").readline().strip()
-    't,id,x,y'
+    >>> t = np.array([0.0, 1.0])
+    >>> robot = np.array([[[10.0, 50.0]], [[11.0, 50.0]]])  # (steps, N = 1, 2)
+    >>> write_tracks("log.parquet", t, robot, np.array([[40.0, 49.0], [40.5, 49.0]]))
+    >>> pd.read_parquet("log.parquet")["id"].tolist()
+    ['robot-0', 'robot-0', 'target', 'target']
     """
     rows = []
     n = robot_pos.shape[1]
