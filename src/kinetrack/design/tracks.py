@@ -21,6 +21,7 @@ in the data (they set ``tau_fresh`` and X) and may be given instead.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from kinetrack.config import ConfigError, Scenario, make_scenario
+from kinetrack.engine.replay import PresenceReplay, replay_present
 from kinetrack.engine.simulate import Replay, RunResult, replay_run
 from kinetrack.memory import require_memory
 from kinetrack.outputs import atomic_file, write_csv
@@ -38,17 +40,67 @@ REQUIRED = ("t", "id", "x", "y")
 DERIVED_FIELDS = ("n_robots", "duration", "robot_motion", "target_motion", "turn_noise", "dt")
 
 
+MAX_GAP = 2.0
+"""Default longest pause [s] between two samples of a robot that still counts as present."""
+
+
+@dataclass(frozen=True)
+class Presence:
+    """How much of the replay one robot was logged for.
+
+    ``share`` of the grid's steps present; ``first_seen``/``last_seen`` [s of the replay]
+    (NaN if never present); ``gaps`` the pauses longer than ``max_gap`` that fall on the
+    grid; ``outside`` the samples lying outside the target's span (not replayed).
+    """
+
+    robot: str
+    share: float
+    first_seen: float
+    last_seen: float
+    gaps: int
+    outside: int
+
+    def describe(self, duration: float) -> str:
+        """One line for a person, e.g. ``robot4: present 33% of the replay, first seen at
+        600.0 s``."""
+        if not self.share > 0:
+            return f"{self.robot}: never present in the replay (no sample inside its span)"
+        parts = [f"{self.robot}: present {100 * self.share:.0f}% of the replay"]
+        if self.first_seen > 0:
+            parts.append(f"first seen at {self.first_seen:.1f} s")
+        if self.last_seen < duration:
+            parts.append(f"last seen at {self.last_seen:.1f} s")
+        if self.gaps:
+            parts.append(f"absent in {self.gaps} gap(s) between samples")
+        return ", ".join(parts)
+
+
 @dataclass(frozen=True)
 class Tracks:
-    """Resampled logs: robot ids, grid times and the replay arrays."""
+    """Resampled logs: robot ids, grid times and the replay arrays.
+
+    ``times`` (steps + 1,) the grid in the file's clock [s]; ``replay`` a
+    :class:`~kinetrack.engine.run.Replay` when every robot is present at every step,
+    else a :class:`~kinetrack.engine.replay.PresenceReplay`; ``presence`` one
+    :class:`Presence` per robot not present throughout or with samples outside the
+    target's span; ``max_gap`` [s] the longest pause that still counts as present.
+    """
 
     robot_ids: list[str]
     times: np.ndarray
-    replay: Replay
+    replay: Replay | PresenceReplay
     arena_side: float
     origin: tuple[float, float]
     robot_speed: float
     target_speed: float
+    presence: tuple[Presence, ...] = ()
+    max_gap: float = MAX_GAP
+
+    @property
+    def everyone_present(self) -> bool:
+        """Whether every robot is present at every step (the replay is then exact
+        today's: one team throughout)."""
+        return isinstance(self.replay, Replay)
 
 
 def _shown(value) -> str:
@@ -161,6 +213,28 @@ def check_tracks(frame: pd.DataFrame, name: str) -> pd.DataFrame:
     return frame
 
 
+def _present_steps(
+    times: np.ndarray, start: float, dt: float, steps: int, max_gap: float
+) -> list[tuple[int, int]]:
+    """The grid steps ``(first, last)`` (inclusive) at which a robot sampled at
+    ``times`` is present: between its first and last samples, less the inside of every
+    pause longer than ``max_gap`` [s]."""
+    breaks = np.flatnonzero(np.diff(times) > max_gap)
+    lows = np.concatenate([[0], breaks + 1])
+    highs = np.concatenate([breaks, [times.size - 1]])
+    spans = []
+    for low, high in zip(lows, highs, strict=True):
+        first = max(0, int(np.ceil((times[low] - start) / dt - 1e-9)))
+        last = min(steps, int(np.floor((times[high] - start) / dt + 1e-9)))
+        if first > last:
+            continue
+        if spans and first <= spans[-1][1] + 1:  # a pause with no grid time inside it
+            spans[-1] = (spans[-1][0], max(last, spans[-1][1]))
+        else:
+            spans.append((first, last))
+    return spans
+
+
 def resample(
     frame: pd.DataFrame,
     target_id: str,
@@ -168,12 +242,15 @@ def resample(
     arena_side: float | None = None,
     name: str = "tracks",
     origin: tuple[float, float] = (0.0, 0.0),
+    max_gap: float = MAX_GAP,
 ) -> Tracks:
-    """Put every track on the common grid of step ``dt`` and build the replay arrays.
+    """Put every track on the grid of step ``dt`` over the target's span and build the
+    replay (docs/model.md section 12).
 
     Without ``arena_side`` the arena is the samples' bounding box; with it, positions
     less ``origin`` [m] (a map's lower-left corner in the world frame) must lie in
-    ``[0, arena_side]``."""
+    ``[0, arena_side]``. A robot is present at a grid time between its first and last
+    samples, except inside a pause longer than ``max_gap`` [s]."""
     target_id = str(target_id)
     ids = list(dict.fromkeys(frame["id"]))
     if target_id not in ids:
@@ -183,27 +260,25 @@ def resample(
     if len(robots) < 2:
         raise ConfigError(f"{name}: needs at least 2 robots besides the target (got {len(robots)})")
     groups = {i: g for i, g in frame.groupby("id", sort=False)}
-    start = max(g["t"].iloc[0] for g in groups.values())
-    end = min(g["t"].iloc[-1] for g in groups.values())
+    target = groups[target_id]
+    start, end = float(target["t"].iloc[0]), float(target["t"].iloc[-1])
     steps = int(np.floor((end - start) / dt + 1e-9))
     if steps < 1:
         raise ConfigError(
-            f"{name}: the tracks share less than one step of dt={dt:g} s "
-            f"(common span {max(0.0, end - start):g} s)"
+            f"{name}: the target's log spans less than one step of dt={dt:g} s "
+            f"(its span {max(0.0, end - start):g} s)"
         )
+    spans = {
+        i: _present_steps(groups[i]["t"].to_numpy(), start, dt, steps, max_gap) for i in robots
+    }
+    everyone = all(spans[i] == [(0, steps)] for i in robots)
+    present_steps = sum(last - first + 1 for i in robots for first, last in spans[i])
     require_memory(
         f"{name}: {len(robots) + 1} tracks on {steps + 1} samples of dt={dt:g} s",
-        (steps + 1) * (len(robots) + 1) * 16 * 4,  # positions on the grid, clipped copies
+        (steps + 1) * 16 * 4 + present_steps * 16 * 4,  # positions on the grid, clipped copies
         "use a larger --dt or a shorter log",
     )
     times = start + np.arange(steps + 1) * dt
-
-    def on_grid(ident: str) -> np.ndarray:
-        g = groups[ident]
-        return np.column_stack([np.interp(times, g["t"], g["x"]), np.interp(times, g["t"], g["y"])])
-
-    robot_pos = np.stack([on_grid(i) for i in robots], axis=1)  # (steps + 1, N, 2)
-    target_pos = on_grid(target_id)
     if arena_side is None:
         origin = (float(frame["x"].min()), float(frame["y"].min()))
         arena_side = float(max(frame["x"].max() - origin[0], frame["y"].max() - origin[1]))
@@ -219,21 +294,60 @@ def resample(
                 f"[0, {arena_side:g}] m; omit --arena-side to use the bounding box"
             )
     shift = np.array(origin)
-    robot_pos = np.clip(robot_pos - shift, 0.0, arena_side)
-    target_pos = np.clip(target_pos - shift, 0.0, arena_side)
+
+    def on_grid(ident: str, first: int = 0, last: int = steps) -> np.ndarray:
+        g = groups[ident]
+        at = times[first : last + 1]
+        path = np.column_stack([np.interp(at, g["t"], g["x"]), np.interp(at, g["t"], g["y"])])
+        return np.clip(path - shift, 0.0, arena_side)
+
+    target_pos = on_grid(target_id)
     target_vel = np.zeros_like(target_pos)
     target_vel[1:] = np.diff(target_pos, axis=0) / dt
     target_vel[0] = target_vel[1]
-    robot_speed = float(np.linalg.norm(np.diff(robot_pos, axis=0), axis=2).mean() / dt)
     target_speed = float(np.linalg.norm(target_vel[1:], axis=1).mean())
+    if everyone:
+        robot_pos = np.stack([on_grid(i) for i in robots], axis=1)  # (steps + 1, N, 2)
+        robot_speed = float(np.linalg.norm(np.diff(robot_pos, axis=0), axis=2).mean() / dt)
+        replay: Replay | PresenceReplay = Replay(robot_pos, target_pos, target_vel)
+    else:
+        intervals = [
+            (r, first, last, on_grid(ident, first, last))
+            for r, ident in enumerate(robots)
+            for first, last in spans[ident]
+        ]
+        moves = [np.linalg.norm(np.diff(path, axis=0), axis=1) for *_, path in intervals]
+        moved = np.concatenate(moves) if moves else np.zeros(0)
+        robot_speed = float(moved.mean() / dt) if moved.size else 0.0
+        replay = PresenceReplay.from_intervals(target_pos, target_vel, len(robots), intervals)
+    notes = []
+    for ident in robots:
+        stamps = groups[ident]["t"].to_numpy()
+        outside = int(((stamps < start - 1e-9 * dt) | (stamps > end + 1e-9 * dt)).sum())
+        present = spans[ident]
+        if present == [(0, steps)] and not outside:
+            continue
+        count = sum(last - first + 1 for first, last in present)
+        notes.append(
+            Presence(
+                ident,
+                count / (steps + 1),
+                present[0][0] * dt if present else math.nan,
+                present[-1][1] * dt if present else math.nan,
+                max(0, len(present) - 1),
+                outside,
+            )
+        )
     return Tracks(
         robots,
         times,
-        Replay(robot_pos, target_pos, target_vel),
+        replay,
         arena_side,
         origin,
         robot_speed,
         target_speed,
+        tuple(notes),
+        max_gap,
     )
 
 
@@ -272,6 +386,8 @@ def analyze_tracks(
     receive_time: bool = False,
     map_file: str | Path | None = None,
     map_resolution: float | None = None,
+    max_gap: float = MAX_GAP,
+    series: bool = False,
 ) -> tuple[Scenario, RunResult, Tracks]:
     """Read, resample and replay a track file or a ROS bag; return scenario, metrics and
     the tracks.
@@ -281,7 +397,10 @@ def analyze_tracks(
     ``target`` patterns, with header stamps or, with ``receive_time``, receive times.
     With ``map_file`` (a ROS ``map_server`` YAML, or a PNG/PGM/NPY with
     ``map_resolution``) the arena is the map, positions are taken in its frame (less its
-    ROS origin), and links and fixes need a clear line of sight through it.
+    ROS origin), and links and fixes need a clear line of sight through it. A robot
+    takes part only while it is logged (pauses longer than ``max_gap`` [s] are absences;
+    docs/model.md section 12). With ``series``, the result's ``series`` is (steps, 4):
+    team AoI [s], error [d_max], informed and present shares after each step.
 
     Examples
     --------
@@ -305,6 +424,8 @@ def analyze_tracks(
         raise ConfigError(f"dt must be > 0 (got {dt})")
     if arena_side is not None and not arena_side > 0:
         raise ConfigError(f"arena_side must be > 0 (got {arena_side})")
+    if not (isinstance(max_gap, (int, float)) and max_gap > 0 and math.isfinite(max_gap)):
+        raise ConfigError(f"max_gap must be > 0 and finite (got {max_gap})")
     name = Path(path).name
     if is_bag(path):
         if target is None:
@@ -330,9 +451,29 @@ def analyze_tracks(
         settings.update(map_file=str(map_file), line_of_sight=True)
         if map_resolution is not None:
             settings["map_resolution"] = map_resolution
-    tracks = resample(frame, target_id, dt, arena_side, name, origin)
+    tracks = resample(frame, target_id, dt, arena_side, name, origin, max_gap)
     scenario = tracks_scenario(tracks, settings, dt)
-    return scenario, replay_run(scenario, tracks.replay, seed), tracks
+    return scenario, replay_tracks(scenario, tracks, seed, series), tracks
+
+
+def replay_tracks(scenario: Scenario, tracks: Tracks, seed: int, series: bool = False) -> RunResult:
+    """Replay resampled tracks: metrics (with ``present_fraction``) and, with ``series``,
+    the (steps, 4) per-step team AoI, error, informed and present shares."""
+    if tracks.everyone_present:  # one team throughout: exactly the engine's replay
+        result = replay_run(scenario, tracks.replay, seed, series)
+        trace = None
+        if series:
+            trace = np.column_stack([result.series, np.ones(scenario.n_steps)])
+        return RunResult({**result.metrics, "present_fraction": 1.0}, trace)
+    counts = tracks.replay.present_counts()
+    if not counts[scenario.n_steps - scenario.window_steps + 1 :].any():
+        window = scenario.window_steps * scenario.dt
+        raise ConfigError(
+            f"no robot is present in the metric window (the last {window:g} s of the "
+            "replay); set --steady-fraction larger or replay a span the robots were logged"
+        )
+    metrics, trace = replay_present(scenario, tracks.replay, seed, series)
+    return RunResult(metrics, trace)
 
 
 def write_tracks(

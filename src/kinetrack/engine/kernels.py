@@ -277,7 +277,7 @@ def _advance(
                 pos, heading, turns[row], speed, settings.turn_noise, settings.dt, settings.side
             )
         elif motion == ROBOT_REPLAY:
-            replay_positions(pos, draws.replay, k, robot_id)
+            replay_positions(pos, draws.replay, row, robot_id)
         elif motion == ROBOT_LAWNMOWER and on_map:
             route_positions(
                 pos, k * settings.dt, speed, robot_id, work.route_points, work.route_arc,

@@ -96,12 +96,16 @@ def uses_options(settings, n_targets: int, logging: bool) -> bool:
     )
 
 
-def grid_shape(scenario: Scenario, skin: float = 0.0) -> tuple[int, float]:
+def grid_shape(
+    scenario: Scenario, skin: float = 0.0, n_robots: int | None = None
+) -> tuple[int, float]:
     """Cells per side and cell side [m] of the neighbour grid: cells no smaller than the
     largest r_c (plus ``skin`` [m], for robots kept in cell order), and no more than about
-    ``4 N`` of them (a sparse team needs few cells)."""
+    ``4 N`` of them (a sparse team needs few cells); ``n_robots``: for N other than the
+    scenario's (the robots present in a replay)."""
+    n = scenario.n_robots if n_robots is None else n_robots
     by_radius = int(math.floor(scenario.arena_side / (scenario.max_comm_radius + skin)))
-    by_count = int(math.ceil(2.0 * math.sqrt(scenario.n_robots)))
+    by_count = int(math.ceil(2.0 * math.sqrt(max(n, 1))))
     per_side = max(1, min(by_radius, by_count))
     return per_side, scenario.arena_side / per_side
 
@@ -336,12 +340,9 @@ class Run:
                 turns = turns[:, self.team.robot_id]
             if sc.obs_noise > 0.0:  # else a placeholder of zeros, never read
                 observation = observation[:, self.team.robot_id]
-        kernel = run_steps_options if self._options else run_steps
-        if self._in_place:
-            kernel = run_steps_sorted
-        if self.settings.has_map:
-            kernel = run_steps_map
-        status = kernel(
+        if replay.shape[0] > 1:  # logged motion: the block's rows
+            replay = replay[first : last + 1]
+        status = self.kernel(
             first, last, first, self.settings, self.team, self.targets, self.estimates,
             Draws(turns, observation, replay), self.work, self.acc, self.contacts,
         )  # fmt: skip
@@ -349,6 +350,15 @@ class Run:
         self.step = last
         if self._sorting and self._sort_due(rows):
             self._sort()
+
+    @property
+    def kernel(self):
+        """The compiled kernel this run's settings take (:mod:`kinetrack.engine.kernels`)."""
+        if self.settings.has_map:
+            return run_steps_map
+        if self._in_place:
+            return run_steps_sorted
+        return run_steps_options if self._options else run_steps
 
     def _sort_due(self, rows: int) -> bool:
         """Whether to sort now: every :data:`SORT_EVERY` steps, and before a block of

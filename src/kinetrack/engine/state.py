@@ -133,7 +133,7 @@ class Draws(NamedTuple):
     turns : (B, N) standard normals (or (1, N) when no robot turns); by robot id for a
         team of walkers kept in cell order (``walk_in_cell_order``), else in slot order
     observation : (B, N, K, 2) standard normals (or (1, N, K, 2) without sensing noise)
-    replay : (steps + 1, N, 2) logged robot positions by robot id [m] (or (1, 1, 2))
+    replay : (B, N, 2) the block's logged robot positions by robot id [m] (or (1, 1, 2))
     """
 
     turns: np.ndarray
@@ -316,11 +316,12 @@ def workspace(
     cells_per_side: int,
     team: Team | None = None,
     sorting: bool = False,
+    n_robots: int | None = None,
 ) -> Workspace:
-    """Scratch arrays for a team of ``scenario.n_robots`` and ``n_targets`` targets, and
-    the map's arrays (mower routes for ``team``, in id order); ``sorting``: the robots
-    are kept in cell order."""
-    n, k = scenario.n_robots, n_targets
+    """Scratch arrays for a team of ``scenario.n_robots`` (or ``n_robots``) and
+    ``n_targets`` targets, and the map's arrays (mower routes for ``team``, in id order);
+    ``sorting``: the robots are kept in cell order."""
+    n, k = scenario.n_robots if n_robots is None else n_robots, n_targets
     ints = lambda *shape: np.zeros(shape, dtype=np.int64)  # noqa: E731
     return Workspace(
         cell_start=ints(cells_per_side * cells_per_side + 1),

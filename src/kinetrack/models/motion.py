@@ -216,11 +216,12 @@ def lawnmower_positions(pos, t, axis, offset, forward, n_lanes, phase, speed, si
 
 
 @njit(cache=True, error_model="numpy")
-def replay_positions(pos, replay_pos, step, robot_id):
-    """Set ``pos`` (N, 2) to logged positions ``replay_pos[step, robot_id]`` (replay)."""
+def replay_positions(pos, replay_pos, row, robot_id):
+    """Set ``pos`` (N, 2) to logged positions ``replay_pos[row, robot_id]`` (replay; the
+    block's rows, by robot id)."""
     for i in range(pos.shape[0]):
-        pos[i, 0] = replay_pos[step, robot_id[i], 0]
-        pos[i, 1] = replay_pos[step, robot_id[i], 1]
+        pos[i, 0] = replay_pos[row, robot_id[i], 0]
+        pos[i, 1] = replay_pos[row, robot_id[i], 1]
 
 
 def lawnmower_cycle_length(

@@ -1,0 +1,177 @@
+"""Replays in which robots come and go (docs/model.md section 12), against the plain-numpy
+twin in ``naive_replay.py``, and a log where everyone is present against today's numbers."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import naive_replay
+from kinetrack import make_scenario
+from kinetrack.config import ConfigError
+from kinetrack.design.tracks import analyze_tracks, write_tracks
+from kinetrack.engine.run import Run
+
+HERE = Path(__file__).parent
+
+
+def simulated_log(n_robots=6, duration=80.0, seed=5, side=40.0):
+    """Times (steps + 1,), robots (steps + 1, N, 2) and target (steps + 1, 2) of a run."""
+    sc = make_scenario(
+        n_robots=n_robots, duration=duration, arena_side=side, comm_radius=8.0, sense_radius=5.0,
+        robot_speed=1.5, target_speed=0.8,
+    )  # fmt: skip
+    run = Run(sc, seed, 0, 0, series=False)
+    positions = [run.state.pos.copy()]
+    while run.step < sc.n_steps:
+        run.advance(1)
+        positions.append(run.state.pos.copy())
+    return np.arange(sc.n_steps + 1) * sc.dt, np.array(positions), run.target_pos.copy()
+
+
+def frame_of(times, robots, target, keep=None):
+    """A track table; ``keep[i]`` (times,) bool says which samples of robot i are logged."""
+    rows = []
+    for i in range(robots.shape[1]):
+        mask = np.ones(times.size, dtype=bool) if keep is None or i not in keep else keep[i]
+        rows.append(
+            pd.DataFrame(
+                {"t": times[mask], "id": f"r{i}", "x": robots[mask, i, 0], "y": robots[mask, i, 1]}
+            )
+        )
+    rows.append(pd.DataFrame({"t": times, "id": "T", "x": target[:, 0], "y": target[:, 1]}))
+    return pd.concat(rows, ignore_index=True)
+
+
+def samples_of(frame):
+    return {
+        ident: part[["t", "x", "y"]].to_numpy(float)
+        for ident, part in frame.groupby("id", sort=False)
+    }
+
+
+@pytest.fixture(scope="module")
+def log():
+    return simulated_log()
+
+
+def _cases(times):
+    late = times >= 30.05  # joins late (between grid times)
+    gap = (times < 20.0) | (times > 26.0)  # a pause of 6 s > max_gap
+    short = (times < 40.0) | (times > 41.5)  # a pause of 1.5 s < max_gap: stays present
+    leaves = times <= 55.0  # leaves for good
+    nobody = (times < 45.0) | (times > 60.0)
+    return {
+        "joins late": {1: late},
+        "long and short gaps": {2: gap, 3: short},
+        "leaves for good": {4: leaves},
+        "all absent a while": {i: nobody for i in range(6)},
+        "all at once": {1: late, 2: gap, 3: short, 4: leaves},
+    }
+
+
+SETTINGS = [
+    {},
+    {"protocol": "flood", "link_success": 0.7},
+    {"protocol": "oracle"},
+    {"protocol": "none"},
+    {"obs_noise": 0.5, "estimator": "constant_velocity"},
+    {"prior": "uniform", "steady_fraction": 0.8},
+]
+
+
+@pytest.mark.parametrize("case", list(_cases(np.zeros(1))))
+@pytest.mark.parametrize("settings", SETTINGS, ids=lambda s: ",".join(s) or "default")
+def test_presence_replay_equals_the_twin(tmp_path, log, case, settings):
+    times, robots, target = log
+    frame = frame_of(times, robots, target, _cases(times)[case])
+    path = tmp_path / "log.csv"
+    frame.to_csv(path, index=False)
+    settings = {"comm_radius": 8.0, "sense_radius": 5.0, **settings}
+    scenario, result, tracks = analyze_tracks(path, "T", settings, dt=0.1, series=True, seed=9)
+    assert not tracks.everyone_present
+    # the twin reads the file back, so both see the same rounded numbers
+    want, series = naive_replay.replay(scenario, samples_of(pd.read_csv(path)), "T", seed=9)
+    for name, value in want.items():
+        got = result.metrics[name]
+        if math.isnan(value):
+            assert math.isnan(got), name
+        else:
+            assert got == pytest.approx(value, rel=1e-9, abs=1e-12), name
+    np.testing.assert_allclose(result.series, series, rtol=1e-9, atol=1e-12, equal_nan=True)
+
+
+def test_absent_robots_keep_what_they_hold_and_age(tmp_path):
+    """Worked by hand: robot b sits on the target for 2 s, is away from 2 to 8 s, and comes
+    back far from it; c is far all along; no exchange. Away, b is not measured (the team
+    AoI is c's alone, k s); back, b's fix of t = 2 s has aged: the AoI is
+    ((k - 2) + k) / 2 = k - 1 s."""
+    rows = [(t, "c", 30.0, 32.0) for t in range(13)] + [(t, "T", 10.0, 10.0) for t in range(13)]
+    rows += [(t, "b", 10.0, 10.0) for t in (0, 1, 2)] + [(t, "b", 30.0, 30.0) for t in range(8, 13)]
+    path = tmp_path / "log.csv"
+    pd.DataFrame(rows, columns=["t", "id", "x", "y"]).to_csv(path, index=False)
+    _, result, tracks = analyze_tracks(path, "T", {"protocol": "none"}, dt=1.0, series=True)
+    (note,) = tracks.presence
+    assert (note.robot, note.gaps, note.first_seen, note.last_seen) == ("b", 1, 0.0, 12.0)
+    assert note.share == pytest.approx(8 / 13)
+    aoi, present = result.series[:, 0], result.series[:, 3]
+    for k in range(3, 8):
+        assert (aoi[k - 1], present[k - 1]) == (k, 0.5)
+    for k in range(8, 13):
+        assert (aoi[k - 1], present[k - 1]) == (k - 1, 1.0)
+
+
+def test_everyone_present_takes_todays_path(tmp_path, log):
+    times, robots, target = log
+    path = tmp_path / "log.csv"
+    write_tracks(path, times, robots, target, target_id="T")
+    _, result, tracks = analyze_tracks(path, "T", {}, series=True)
+    assert tracks.everyone_present and tracks.presence == ()
+    assert result.metrics["present_fraction"] == 1.0
+    assert (result.series[:, 3] == 1.0).all()
+
+
+def test_todays_numbers_for_logs_where_everyone_is_present(tmp_path):
+    """Value for value, the numbers `tracks` gave before robots could come and go."""
+    sys_path = str(HERE / "regression")
+    import sys
+
+    sys.path.insert(0, sys_path)
+    try:
+        from tracks_fixture import SETTINGS as FIXTURE_SETTINGS
+        from tracks_fixture import make_logs
+    finally:
+        sys.path.remove(sys_path)
+    expected = json.loads((HERE / "regression" / "tracks.json").read_text())
+    make_logs(tmp_path)
+    for key, want in expected.items():
+        name, index, dt = key.split("|")
+        _, result, tracks = analyze_tracks(
+            tmp_path / name, "target", FIXTURE_SETTINGS[int(index)], dt=float(dt)
+        )
+        assert tracks.everyone_present
+        got = {k: (None if v != v else float(v)) for k, v in result.metrics.items()}
+        assert {k: got[k] for k in want} == want, key
+
+
+def test_a_window_with_nobody_present_is_refused(tmp_path, log):
+    times, robots, target = log
+    gone = times < 30.0
+    frame = frame_of(times, robots, target, {i: gone for i in range(6)})
+    path = tmp_path / "log.csv"
+    frame.to_csv(path, index=False)
+    with pytest.raises(ConfigError, match="no robot is present in the metric window"):
+        analyze_tracks(path, "T", {})
+
+
+def test_max_gap_must_be_positive(tmp_path, log):
+    times, robots, target = log
+    path = tmp_path / "log.csv"
+    write_tracks(path, times, robots, target, target_id="T")
+    with pytest.raises(ConfigError, match=r"max_gap must be > 0 and finite \(got -1"):
+        analyze_tracks(path, "T", {}, max_gap=-1.0)
