@@ -2,7 +2,8 @@
 
 Prints the engine table (ns per robot-step), the factorial study's wall time and peak
 memory, the full reproduce wall time with and without ``--extended``, the animation's
-speed and size, and how fast each hostile input is refused. ``--quick`` shortens the
+speed and size, how fast each hostile input is refused, and a crowd replay's time
+and memory. ``--quick`` shortens the
 engine pass and runs ``reproduce --quick`` (and ``--quick --extended``).
 """
 
@@ -23,6 +24,7 @@ def main() -> None:
         "bench_reproduce.py",
         "bench_animate.py",
         "bench_hostile.py",
+        "bench_crowd.py",
     )
     for script in scripts:
         flags = quick if script in ("bench_engine.py", "bench_reproduce.py") else []

@@ -202,15 +202,26 @@ def check_tracks(frame: pd.DataFrame, name: str) -> pd.DataFrame:
         row = int(np.flatnonzero(frame["id"].isna().to_numpy())[0])
         raise ConfigError(f"{name}: column 'id' is empty at row {row + 2}")
     frame["id"] = frame["id"].astype(str)
-    for ident, part in frame.groupby("id", sort=False):
-        steps = np.diff(part["t"].to_numpy())
+    samples = _by_id(frame)
+    for ident, (times, _, _) in samples.items():
+        steps = np.diff(times)
         if (steps <= 0).any():
             at = int(np.flatnonzero(steps <= 0)[0])
             raise ConfigError(
                 f"{name}: time must increase for each id: id {ident!r} goes from "
-                f"t={part['t'].iloc[at]:g} to t={part['t'].iloc[at + 1]:g}"
+                f"t={times[at]:g} to t={times[at + 1]:g}"
             )
     return frame
+
+
+def _by_id(frame: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Each id's ``(t, x, y)`` arrays in file order, ids in order of first appearance."""
+    codes, ids = pd.factorize(frame["id"], sort=False)
+    order = np.argsort(codes, kind="stable")
+    cuts = np.flatnonzero(np.diff(codes[order])) + 1
+    columns = [frame[c].to_numpy(float)[order] for c in ("t", "x", "y")]
+    parts = [np.split(column, cuts) for column in columns]
+    return {str(ident): (parts[0][i], parts[1][i], parts[2][i]) for i, ident in enumerate(ids)}
 
 
 def _present_steps(
@@ -252,16 +263,15 @@ def resample(
     ``[0, arena_side]``. A robot is present at a grid time between its first and last
     samples, except inside a pause longer than ``max_gap`` [s]."""
     target_id = str(target_id)
-    ids = list(dict.fromkeys(frame["id"]))
+    groups = _by_id(frame)
+    ids = list(groups)
     if target_id not in ids:
         shown = ", ".join(map(repr, ids[:8])) + (" ..." if len(ids) > 8 else "")
         raise ConfigError(f"{name}: target id {target_id!r} is not in the file (ids: {shown})")
     robots = [i for i in ids if i != target_id]
     if len(robots) < 2:
         raise ConfigError(f"{name}: needs at least 2 robots besides the target (got {len(robots)})")
-    groups = {i: g for i, g in frame.groupby("id", sort=False)}
-    target = groups[target_id]
-    start, end = float(target["t"].iloc[0]), float(target["t"].iloc[-1])
+    start, end = float(groups[target_id][0][0]), float(groups[target_id][0][-1])
     steps = int(np.floor((end - start) / dt + 1e-9))
     if steps < 1:
         raise ConfigError(
@@ -269,7 +279,7 @@ def resample(
             f"(its span {max(0.0, end - start):g} s)"
         )
     spans = {
-        i: _present_steps(groups[i]["t"].to_numpy(), start, dt, steps, max_gap) for i in robots
+        i: _present_steps(groups[i][0], start, dt, steps, max_gap) for i in robots
     }
     everyone = all(spans[i] == [(0, steps)] for i in robots)
     present_steps = sum(last - first + 1 for i in robots for first, last in spans[i])
@@ -296,9 +306,9 @@ def resample(
     shift = np.array(origin)
 
     def on_grid(ident: str, first: int = 0, last: int = steps) -> np.ndarray:
-        g = groups[ident]
+        t, x, y = groups[ident]
         at = times[first : last + 1]
-        path = np.column_stack([np.interp(at, g["t"], g["x"]), np.interp(at, g["t"], g["y"])])
+        path = np.column_stack([np.interp(at, t, x), np.interp(at, t, y)])
         return np.clip(path - shift, 0.0, arena_side)
 
     target_pos = on_grid(target_id)
@@ -322,7 +332,7 @@ def resample(
         replay = PresenceReplay.from_intervals(target_pos, target_vel, len(robots), intervals)
     notes = []
     for ident in robots:
-        stamps = groups[ident]["t"].to_numpy()
+        stamps = groups[ident][0]
         outside = int(((stamps < start - 1e-9 * dt) | (stamps > end + 1e-9 * dt)).sum())
         present = spans[ident]
         if present == [(0, steps)] and not outside:
