@@ -334,6 +334,9 @@ TRACK_SETTINGS: tuple[str, ...] = tuple(
     "estimator obs_noise steady_fraction tau_fresh bandwidth link_success".split()
 )
 """Fields a replay of logged tracks may set (the others come from the data)."""
+REPLAY_MAX_GAP = 2.0
+"""Default longest pause [s] between two samples of a robot that still counts as present
+in a replay (docs/model.md section 12)."""
 PARAMETER_UNITS: dict[str, str] = {
     "n_robots": "robots",
     "arena_side": "m",

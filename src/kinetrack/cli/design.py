@@ -13,6 +13,7 @@ from kinetrack.cli.options import (
     FINITE,
     clean_json,
     friendly_errors,
+    given_flags,
     json_option,
     out_file_option,
     processes_option,
@@ -21,6 +22,7 @@ from kinetrack.cli.options import (
     scenario_options,
     seed_option,
 )
+from kinetrack.cli.run import log_reading, replay_options
 from kinetrack.config import DESIGN_PARAMETERS
 
 
@@ -156,13 +158,31 @@ def design_command(
 @seed_option
 @click.option("--every", type=COUNT, default=None, help="steps per frame (default ~120 frames)")
 @click.option("--fps", type=COUNT, default=20, show_default=True, help="frames per second")
-@friendly_errors({"out": "--out"})
-def animate_command(out: Path, seed: int, every: int | None, fps: int, **options: Any) -> None:
-    """Animate one run: robots coloured by AoI, target, disks, links, live AoI."""
-    from kinetrack.design.animate import animate
+@click.option(
+    "--tracks",
+    "tracks_path",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="animate the replay of this log (CSV, Parquet or a ROS bag) instead of a simulation",
+)
+@replay_options(grid=False)
+@friendly_errors({"out": "--out", "map_file": "--map", "max_gap": "--max-gap"})
+def animate_command(
+    out: Path, seed: int, every: int | None, fps: int, tracks_path: Path | None, **options: Any
+) -> None:
+    """Animate one run: robots coloured by AoI, target, disks, links, live AoI.
 
-    scenario = scenario_from_flags(options)
-    path = animate(scenario, out, seed=seed, every=every, fps=fps)
+    With --tracks LOG, animate the replay of a log as 'kinetrack tracks' replays it (its
+    options, and --dt, --arena-side and --map-resolution); absent robots are hidden."""
+    from kinetrack.design.animate import animate_log
+
+    target_id, reading = log_reading(options, grid=False)
+    settings = given_flags(options)
+    config = options.pop("config", None)
+    path = animate_log(
+        out, seed=seed, every=every, fps=fps, tracks_path=tracks_path, target_id=target_id,
+        settings=settings, config=config, **reading,
+    )  # fmt: skip
     click.echo(f"animation written to {path}")
 
 

@@ -226,20 +226,27 @@ def _metavar(name: str) -> str:
 
 
 def scenario_options(
-    func: Callable | None = None, *, fields: tuple[str, ...] = FLAG_FIELDS, config: bool = True
+    func: Callable | None = None,
+    *,
+    fields: tuple[str, ...] = FLAG_FIELDS,
+    config: bool = True,
+    defaults: dict[str, str] | None = None,
 ) -> Callable:
     """Add ``--config FILE`` and one flag per scenario field (``--n-robots`` ...); robot
     groups, obstacles and the rendezvous point, which are lists, come from the config
-    file (:data:`kinetrack.config.FILE_ONLY_FIELDS`).
+    file (:data:`kinetrack.config.FILE_ONLY_FIELDS`). ``defaults`` replaces the help's
+    "(default ...)" of some fields (a replay's speeds are measured from the data).
 
     Flags take text and are validated by the Scenario model, so every bad value gets the
     same message form as a bad file entry.
     """
     if func is None:
-        return functools.partial(scenario_options, fields=fields, config=config)
+        return functools.partial(scenario_options, fields=fields, config=config, defaults=defaults)
     for name in reversed(fields):
         info = Scenario.model_fields[name]
         default = "" if info.default is None else f" (default {info.default})"
+        if defaults and name in defaults:
+            default = f" (default: {defaults[name]})"
         if info.annotation is bool:  # a switch: --line-of-sight / --no-line-of-sight
             flag = name.replace("_", "-")
             func = click.option(

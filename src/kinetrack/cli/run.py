@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +25,7 @@ from kinetrack.cli.options import (
     scenario_options,
     seed_option,
 )
-from kinetrack.config import PARAMETER_UNITS, TRACK_SETTINGS, Scenario
+from kinetrack.config import PARAMETER_UNITS, REPLAY_MAX_GAP, TRACK_SETTINGS, Scenario
 
 
 def _payload(scenario: Scenario, summary: dict, **extra: Any) -> dict[str, Any]:
@@ -128,102 +130,245 @@ def run_command(
         click.echo(f"series written to {series_path}")
 
 
-@click.command("tracks")
-@click.argument("path", type=click.Path(path_type=Path))
-@click.option("--target-id", default=None, help="CSV/Parquet: the id of the target's rows")
-@click.option(
-    "--robots",
-    "robot_patterns",
-    multiple=True,
-    help="bag: topics or TF frames of the robots, e.g. '/robot*/odom' (repeatable)",
-)
-@click.option("--target", "target_pattern", default=None, help="bag: the target's topic or frame")
-@click.option("--receive-time", is_flag=True, help="bag: use receive times, not the header stamps")
-@click.option(
-    "--arena-side",
-    type=FINITE,
-    default=None,
-    help="arena side [m] (default: the bounding box of all samples)",
-)
-@click.option("--dt", type=FINITE, default=0.1, show_default=True, help="resampling step [s]")
-@click.option(
-    "--map",
-    "map_file",
-    type=click.Path(path_type=Path),
-    default=None,
-    help="replay on this map with line of sight: a ROS map_server YAML, or PNG/PGM/NPY",
-)
-@click.option(
-    "--map-resolution", type=FINITE, default=None, help="cell side [m] of a PNG/PGM/NPY map"
-)
-@scenario_options(fields=TRACK_SETTINGS, config=False)
-@seed_option
-@json_option
-@friendly_errors(
-    {"map_file": "--map", "map_resolution": "--map-resolution", "arena_side": "--arena-side"}
-)
-def tracks_command(
-    path: Path,
-    target_id: str | None,
-    robot_patterns: tuple[str, ...],
-    target_pattern: str | None,
-    receive_time: bool,
-    arena_side: float | None,
-    dt: float,
-    map_file: Path | None,
-    map_resolution: float | None,
-    seed: int,
-    as_json: bool,
-    **options: Any,
-) -> None:
-    """Replay logged positions (CSV, Parquet or a ROS bag) through sensing and exchange.
+REPLAY_DEFAULTS = {
+    "robot_speed": "the robots' mean speed measured in the data",
+    "target_speed": "the target's mean speed measured in the data",
+    "tau_fresh": "r_s / v_t, with v_t measured in the data",
+}
+"""Help text of the replay's defaults that come from the data."""
+SHOWN_PRESENCE = 20  # robots listed one per line; --json lists all
 
-    A CSV or Parquet file has columns t, id, x, y (s, m) and --target-id names the
-    target; a bag picks robots with --robots and the target with --target. With --map,
-    positions are in the map's frame and links and fixes need a clear line of sight."""
-    import pandas as pd
 
-    from kinetrack.analysis.tables import replicate_summary
-    from kinetrack.design.tracks import analyze_tracks
-    from kinetrack.engine.simulate import scenario_record
+def replay_options(grid: bool = True) -> Callable:
+    """The options that read a log (``tracks`` and ``animate --tracks``); ``animate``
+    has its own ``--dt``, ``--arena-side`` and ``--map-resolution`` (``grid=False``)."""
+    options = [
+        click.option("--target-id", default=None, help="CSV/Parquet: the id of the target's rows"),
+        click.option(
+            "--robots",
+            "robot_patterns",
+            multiple=True,
+            help="bag: topics or TF frames of the robots, e.g. '/robot*/odom' (repeatable)",
+        ),
+        click.option(
+            "--target", "target_pattern", default=None, help="bag: the target's topic or frame"
+        ),
+        click.option(
+            "--receive-time", is_flag=True, help="bag: use receive times, not the header stamps"
+        ),
+        click.option(
+            "--max-gap",
+            type=FINITE,
+            default=REPLAY_MAX_GAP,
+            show_default=True,
+            help="longest pause [s] between a robot's samples that still counts as present",
+        ),
+        click.option(
+            "--map",
+            "map_file",
+            type=click.Path(path_type=Path),
+            default=None,
+            help="replay on this map with line of sight: a ROS map_server YAML, or PNG/PGM/NPY",
+        ),
+    ]
+    if grid:
+        options += [
+            click.option(
+                "--arena-side",
+                type=FINITE,
+                default=None,
+                help="arena side [m] (default: the bounding box of all samples)",
+            ),
+            click.option(
+                "--dt", type=FINITE, default=0.1, show_default=True, help="replay step [s]"
+            ),
+            click.option(
+                "--map-resolution",
+                type=FINITE,
+                default=None,
+                help="cell side [m] of a PNG/PGM/NPY map",
+            ),
+        ]
 
-    settings = given_flags(options)
-    scenario, result, tracks = analyze_tracks(
-        path,
-        target_id,
-        settings,
-        dt,
-        arena_side,
-        seed,
-        robots=robot_patterns,
-        target=target_pattern,
-        receive_time=receive_time,
-        map_file=map_file,
-        map_resolution=map_resolution,
-    )
-    records = pd.DataFrame([{**scenario_record(scenario), **result.metrics}])
-    summary = replicate_summary(records)
-    if as_json:
-        payload = _payload(
-            scenario,
-            summary,
-            file=str(path),
-            target_id=target_id,
-            origin=list(tracks.origin),
-            onsets=result.metrics["onsets"],
-            regime=_regime(summary),
-        )
-        click.echo(json.dumps(clean_json(payload), indent=2))
-        return
-    click.echo(
-        f"{path.name}: {scenario.n_robots} robots, {len(tracks.times)} samples every "
-        f"{dt:g} s ({scenario.duration:g} s), arena {scenario.arena_side:g} m, mean "
-        f"speeds v_r = {tracks.robot_speed:.3g}, v_t = {tracks.target_speed:.3g} m/s"
-    )
+    def wrap(func: Callable) -> Callable:
+        for option in reversed(options):
+            func = option(func)
+        return func
+
+    return wrap
+
+
+LOG_OPTIONS = ("arena_side", "dt", "map_file", "map_resolution", "max_gap", "receive_time")
+
+
+def log_reading(options: dict[str, Any], grid: bool = True) -> tuple[str | None, dict[str, Any]]:
+    """Pop :func:`replay_options`' values (``grid`` as there): the target id, and the
+    keywords of :func:`~kinetrack.design.tracks.analyze_tracks` that say how to read the
+    log."""
+    target_id = options.pop("target_id")
+    names = LOG_OPTIONS if grid else ("map_file", "max_gap", "receive_time")
+    reading = {name: options.pop(name) for name in names}
+    reading["robots"] = options.pop("robot_patterns")
+    reading["target"] = options.pop("target_pattern")
+    return target_id, reading
+
+
+def replay_payload(
+    path: Path, scenario: Scenario, result: Any, tracks: Any, target_id: str | None
+) -> dict[str, Any]:
+    """What ``tracks --json`` says: only what applies to a replay."""
+    from kinetrack import __version__
+    from kinetrack.metrics import METRIC_UNITS
+
+    metrics = result.metrics
+    units = {**METRIC_UNITS, "present_fraction": "1"}
+    settings = {name: getattr(scenario, name) for name in TRACK_SETTINGS}
+    settings["tau_fresh"] = scenario.fresh_threshold
+    grid = scenario.occupancy
+    return {
+        "replay": str(path),
+        "target_id": target_id,
+        "n_robots": scenario.n_robots,
+        "duration": scenario.duration,
+        "dt": scenario.dt,
+        "max_gap": tracks.max_gap,
+        "arena_side": scenario.arena_side,
+        "origin": list(tracks.origin),
+        "map": None
+        if grid is None
+        else {
+            "file": scenario.map_file,
+            "resolution": grid.resolution,
+            "free_area": grid.free_area,
+            "line_of_sight": scenario.line_of_sight,
+        },
+        "measured_speeds": {"robot_speed": tracks.robot_speed, "target_speed": tracks.target_speed},
+        "settings": settings,
+        "units": {**{name: PARAMETER_UNITS.get(name, "1") for name in settings}, **units},
+        "presence": [dataclasses.asdict(note) for note in tracks.presence],
+        "metrics": {
+            name: {"value": metrics[name], "unit": units[name]} for name in units if name in metrics
+        },
+        "regime": _regime_of(metrics),
+        "kinetrack_version": __version__,
+    }
+
+
+def _regime_of(metrics: dict[str, float]) -> str | None:
+    from kinetrack.design.diagnose import regime_of
+
+    staleness = metrics["staleness"]
+    if not (staleness > 0 and metrics["coverage"] > 0):
+        return None
+    return regime_of(metrics["coverage"], staleness)
+
+
+def print_replay(path: Path, scenario: Scenario, result: Any, tracks: Any, given: dict) -> None:
+    """The human account of a replay: what was replayed, who came and went, the metrics."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from kinetrack.design.tracks import replay_title
+    from kinetrack.metrics import METRIC_UNITS
+
+    console = Console()
+    box = "given" if "arena_side" in given else "the samples' bounding box"
+    speeds = []
+    for name, symbol in (("robot_speed", "v_r"), ("target_speed", "v_t")):
+        measured = getattr(tracks, name)
+        if name in given:
+            speeds.append(
+                f"{symbol} = {getattr(scenario, name):.3g} m/s (given; measured {measured:.3g})"
+            )
+        else:
+            speeds.append(f"{symbol} = {measured:.3g} m/s (measured)")
+    click.echo(replay_title(path.name, scenario))
+    click.echo(f"arena {scenario.arena_side:g} m ({box}); speeds {', '.join(speeds)}")
     if scenario.occupancy is not None:
         click.echo(
             f"map {Path(scenario.map_file).name}: free area {scenario.occupancy.free_area:.4g}"
             " m^2; links and fixes need a clear line of sight"
         )
-    click.echo(f"encounter onsets in the window: {result.metrics['onsets']:.0f}")
-    print_run_table(scenario, 1, seed, summary, _regime(summary))
+    for note in tracks.presence[:SHOWN_PRESENCE]:
+        click.echo(note.describe(scenario.duration))
+    hidden = len(tracks.presence) - SHOWN_PRESENCE
+    if hidden > 0:
+        click.echo(
+            f"... and {hidden} more robots present for less than the whole replay "
+            "(--json lists every one)"
+        )
+    metrics = result.metrics
+    click.echo(f"encounter onsets in the window: {metrics['onsets']:.0f}")
+    table = Table(title="metrics of the replay (one run: no replicates)")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    units = {**METRIC_UNITS, "present_fraction": "1"}
+    for name, unit in units.items():
+        if name in metrics and name != "onsets":
+            table.add_row(f"{name} [{unit}]" if unit != "1" else name, fmt(metrics[name]))
+    console.print(table)
+    console.print(
+        f"regime coordinates: coverage Lambda = {metrics['coverage']:.4g}, staleness X = "
+        f"{fmt(metrics['staleness'])} (N={scenario.n_robots}, L={scenario.arena_side:g} m, "
+        f"r_c={scenario.comm_radius:g} m, v_t={scenario.target_speed:.3g} m/s, "
+        f"protocol={scenario.protocol})"
+    )
+    regime = _regime_of(metrics)
+    if regime is not None:
+        console.print(f"regime: {regime}-limited (see 'kinetrack diagnose')")
+
+
+@click.command("tracks")
+@click.argument("path", type=click.Path(path_type=Path))
+@replay_options()
+@scenario_options(fields=TRACK_SETTINGS, config=False, defaults=REPLAY_DEFAULTS)
+@seed_option
+@json_option
+@out_file_option(
+    "--series", "series_path", "write per-step team AoI, error, informed and present shares (CSV)"
+)
+@out_file_option(
+    "--plot", "plot_path", "draw the series and the regime-map point (PNG, PDF or SVG)"
+)
+@friendly_errors(
+    {"map_file": "--map", "map_resolution": "--map-resolution", "arena_side": "--arena-side",
+     "max_gap": "--max-gap"}
+)  # fmt: skip
+def tracks_command(
+    path: Path,
+    seed: int,
+    as_json: bool,
+    series_path: Path | None,
+    plot_path: Path | None,
+    **options: Any,
+) -> None:
+    """Replay logged positions (CSV, Parquet or a ROS bag) through sensing and exchange.
+
+    A CSV or Parquet file has columns t, id, x, y (s, m) and --target-id names the
+    target; a bag picks robots with --robots and the target with --target. The replay
+    spans the target's samples; a robot takes part only while it is logged (a pause
+    longer than --max-gap is an absence). With --map, positions are in the map's frame
+    and links and fixes need a clear line of sight."""
+    from kinetrack.design.tracks import replay_log
+
+    target_id, log_options = log_reading(options)
+    settings = given_flags(options)
+    scenario, result, tracks = replay_log(
+        path,
+        target_id,
+        settings,
+        seed=seed,
+        series_path=series_path,
+        plot_path=plot_path,
+        **log_options,
+    )
+    if as_json:
+        payload = replay_payload(path, scenario, result, tracks, target_id)
+        click.echo(json.dumps(clean_json(payload), indent=2))
+        return
+    given = {**settings, **({"arena_side": 1} if log_options["arena_side"] is not None else {})}
+    print_replay(path, scenario, result, tracks, given)
+    if series_path is not None:
+        click.echo(f"series written to {series_path}")
+    if plot_path is not None:
+        click.echo(f"figure written to {plot_path}")

@@ -8,11 +8,13 @@ wheel ships ffmpeg).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from kinetrack.config import ConfigError, Scenario, check_seed
+from kinetrack.config import REPLAY_MAX_GAP, ConfigError, Scenario, check_seed
 from kinetrack.engine.simulate import iterate_run
 from kinetrack.memory import require_memory, run_bytes
 from kinetrack.outputs import atomic_path, check_output_file
@@ -22,23 +24,15 @@ def record_frames(scenario: Scenario, seed: int, every: int) -> dict[str, np.nda
     """Positions, ages, the links that can carry an exchange (in range, and with
     ``line_of_sight`` in clear sight) and the engine's own team AoI and error every
     ``every`` steps."""
-    from kinetrack.models.sight import segments_clear
 
     pos, ages, target, times, aoi, error, links = [], [], [], [], [], [], []
-    radius = np.array([g.comm_radius for g in scenario.team_groups for _ in range(g.count)])
-    grid = scenario.occupancy
     for run in iterate_run(scenario, seed, series=True):
         if run.step % every:
             continue
         k = run.step
         age = (k - np.maximum(run.state.stamp, 0)) * scenario.dt
         p = run.state.pos.copy()
-        reach = np.minimum(radius[:, None], radius[None, :]) ** 2
-        a, b = np.nonzero(np.triu(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1) <= reach, 1))
-        if scenario.line_of_sight and grid is not None and len(a):
-            clear = segments_clear(grid.occupied, grid.resolution, p[a], p[b])
-            a, b = a[clear], b[clear]
-        links.append(np.stack([p[a], p[b]], axis=1))
+        links.append(_links(scenario, p))
         pos.append(p)
         ages.append(age)
         target.append(tuple(run.target_pos[k]))
@@ -57,6 +51,48 @@ def record_frames(scenario: Scenario, seed: int, every: int) -> dict[str, np.nda
     }
 
 
+def _links(scenario: Scenario, p: np.ndarray) -> np.ndarray:
+    """(L, 2, 2) segments between robots in range (and, with line of sight, in clear
+    sight) at positions ``p`` (N, 2); NaN rows (absent robots) have none."""
+    from kinetrack.models.sight import segments_clear
+
+    radius = np.array([g.comm_radius for g in scenario.team_groups for _ in range(g.count)])
+    grid = scenario.occupancy
+    reach = np.minimum(radius[:, None], radius[None, :]) ** 2
+    a, b = np.nonzero(np.triu(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1) <= reach, 1))
+    if scenario.line_of_sight and grid is not None and len(a):
+        clear = segments_clear(grid.occupied, grid.resolution, p[a], p[b])
+        a, b = a[clear], b[clear]
+    return np.stack([p[a], p[b]], axis=1)
+
+
+def replay_frames(scenario: Scenario, tracks, seed: int, every: int) -> dict[str, np.ndarray]:
+    """:func:`record_frames` of a replay of logged tracks
+    (:class:`~kinetrack.design.tracks.Tracks`): absent robots have NaN positions and
+    ages (they are not drawn); the team AoI and error are over the robots present."""
+    from kinetrack.engine.replay import PresenceReplay, replay_present
+
+    replay = tracks.replay
+    if not isinstance(replay, PresenceReplay):  # everyone present: one interval each
+        steps = replay.robot_pos.shape[0] - 1
+        replay = PresenceReplay.from_intervals(
+            replay.target_pos, replay.target_vel, replay.robot_pos.shape[1],
+            [(r, 0, steps, replay.robot_pos[:, r]) for r in range(replay.robot_pos.shape[1])],
+        )  # fmt: skip
+    _, series, shots = replay_present(scenario, replay, seed, series=True, frames_every=every)
+    steps = shots.step
+    ages = np.where(shots.stamp >= -1, steps[:, None] - np.maximum(shots.stamp, 0), np.nan)
+    return {
+        "pos": shots.pos,
+        "age": ages * scenario.dt,
+        "target": replay.target_pos[steps],
+        "t": steps * scenario.dt,
+        "aoi": series[steps - 1, 0],
+        "error": series[steps - 1, 1],
+        "links": [_links(scenario, p) for p in shots.pos],
+    }
+
+
 MAX_DEFAULT_FRAMES = 120
 
 
@@ -67,8 +103,12 @@ def animate(
     every: int | None = None,
     fps: int = 20,
     dpi: int = 80,
+    tracks=None,
 ) -> Path:
-    """Write an animation of one run to ``out`` (``.gif`` or ``.mp4``).
+    """Write an animation of one run to ``out`` (``.gif`` or ``.mp4``); with ``tracks``
+    (:class:`~kinetrack.design.tracks.Tracks` and ``scenario`` from
+    :func:`~kinetrack.design.tracks.analyze_tracks`), of that replay instead, absent
+    robots hidden.
 
     One frame every ``every`` steps (default: about ``MAX_DEFAULT_FRAMES`` frames in all;
     matplotlib renders roughly 4 frames per second here). Robots are coloured by the age
@@ -102,8 +142,16 @@ def animate(
         raise ConfigError(f"every must be >= 1 (got {every})")
     if fps < 1:
         raise ConfigError(f"fps must be >= 1 (got {fps})")
-    frames = record_frames(scenario, seed, every)
-    fig, artists, draw = _figure(scenario, frames, dpi)
+    if tracks is None:
+        frames = record_frames(scenario, seed, every)
+    else:
+        frames = replay_frames(scenario, tracks, seed, every)
+    title = None
+    if tracks is not None:
+        from kinetrack.design.tracks import replay_title
+
+        title = replay_title(Path(tracks.name).name, scenario) if tracks.name else "replay"
+    fig, artists, draw = _figure(scenario, frames, dpi, title)
     try:
         with atomic_path(out) as tmp:
             writer = _Mp4Writer(tmp, fig, fps) if suffix == ".mp4" else _GifWriter(tmp, fps)
@@ -183,8 +231,9 @@ class _Mp4Writer:
         self.frames.close()
 
 
-def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int):
-    """The figure, the artists that move, and the function that updates them to frame i."""
+def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int, title: str | None):
+    """The figure, the artists that move, and the function that updates them to frame i;
+    a replay (``title``) shows how many robots are present, absent ones hidden."""
     import matplotlib.pyplot as plt
     from matplotlib.collections import EllipseCollection, LineCollection
     from matplotlib.lines import Line2D
@@ -207,7 +256,7 @@ def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int):
     arena.set_aspect("equal")
     arena.set_xlabel("x [m]")
     arena.set_ylabel("y [m]")
-    vmax = max(float(np.percentile(frames["age"], 95)), scenario.dt)
+    vmax = max(float(np.nan_to_num(np.nanpercentile(frames["age"], 95))), scenario.dt)
     robots = arena.scatter(
         frames["pos"][0, :, 0],
         frames["pos"][0, :, 1],
@@ -284,7 +333,7 @@ def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int):
     )
     for ax, key, label in ((ax_aoi, "aoi", "team AoI [s]"), (ax_err, "error", "team error")):
         ax.set_xlim(0, scenario.duration)
-        ax.set_ylim(0, max(float(frames[key].max()) * 1.1, 1e-6))
+        ax.set_ylim(0, max(float(np.nan_to_num(np.nanmax(frames[key]))) * 1.1, 1e-6))
         ax.set_ylabel(label)
     ax_err.set_xlabel("t [s]")
     (aoi_line,) = ax_aoi.plot([], [], color="#0072B2")
@@ -299,14 +348,86 @@ def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int):
         links.set_segments(frames["links"][i] if len(frames["links"][i]) else [])
         target.set_data([frames["target"][i, 0]], [frames["target"][i, 1]])
         sensing.center = tuple(frames["target"][i])
+        present = ""
+        if title is not None:
+            present = f"   present {int(np.isfinite(p[:, 0]).sum())}/{scenario.n_robots}"
         clock.set_text(
             f"t = {frames['t'][i]:.1f} s   AoI = {frames['aoi'][i]:.1f} s   "
-            f"error = {frames['error'][i]:.3f}"
+            f"error = {frames['error'][i]:.3f}{present}"
         )
         aoi_line.set_data(frames["t"][: i + 1], frames["aoi"][: i + 1])
         err_line.set_data(frames["t"][: i + 1], frames["error"][: i + 1])
         return robots, links, target, sensing, sensing_disks, clock, aoi_line, err_line
 
+    if title is not None:
+        fig.suptitle(title, fontsize=10)
     fig.tight_layout()  # once, before the background is drawn
     moving = [comm, sensing_disks, links, robots, target, sensing, clock, aoi_line, err_line]
     return fig, moving, draw
+
+
+REPLAY_GRID_FIELDS = ("dt", "arena_side", "map_resolution")
+"""Scenario flags that ``animate --tracks`` reads as the replay's grid."""
+
+
+def animate_log(
+    out: str | Path,
+    *,
+    seed: int = 2026,
+    every: int | None = None,
+    fps: int = 20,
+    tracks_path: str | Path | None = None,
+    target_id: str | None = None,
+    settings: dict[str, Any] | None = None,
+    config: str | Path | None = None,
+    map_file: str | Path | None = None,
+    max_gap: float = REPLAY_MAX_GAP,
+    **reading: Any,
+) -> Path:
+    """Animate a simulation of ``settings`` (and ``config``), or, with ``tracks_path``,
+    the replay of that log as :func:`~kinetrack.design.tracks.analyze_tracks` reads it
+    (``settings`` then holds the replay's fields and its ``dt``, ``arena_side`` and
+    ``map_resolution``; ``reading`` the bag options)."""
+    from kinetrack.config import TRACK_SETTINGS, load_scenario, make_scenario
+    from kinetrack.design.tracks import analyze_tracks
+
+    settings = dict(settings or {})
+    check_output_file(Path(out), (".gif", ".mp4"), "out")
+    if tracks_path is None:
+        used = [
+            flag
+            for flag, value in (("--target-id", target_id), ("--map", map_file))
+            if value is not None
+        ]
+        used += ["--robots"] if reading.get("robots") else []
+        used += ["--target"] if reading.get("target") is not None else []
+        if used:
+            verb = "applies" if len(used) == 1 else "apply"
+            raise ConfigError(f"{', '.join(used)} {verb} only with --tracks LOG")
+        scenario = load_scenario(config, **settings) if config else make_scenario(settings)
+        return animate(scenario, out, seed=seed, every=every, fps=fps)
+    if config is not None:
+        raise ConfigError("--config does not apply to a replay (--tracks): flags set it")
+    foreign = [k for k in settings if k not in TRACK_SETTINGS and k not in REPLAY_GRID_FIELDS]
+    if foreign:
+        flags = ", ".join("--" + k.replace("_", "-") for k in foreign)
+        raise ConfigError(f"{flags} cannot be set for a replay (--tracks): taken from the data")
+    grid = {
+        name: _number(name, settings.pop(name)) for name in REPLAY_GRID_FIELDS if name in settings
+    }
+    scenario, _, tracks = analyze_tracks(
+        tracks_path, target_id, settings, dt=grid.get("dt", 0.1), arena_side=grid.get("arena_side"),
+        seed=seed, map_file=map_file, map_resolution=grid.get("map_resolution"), max_gap=max_gap,
+        **reading,
+    )  # fmt: skip
+    return animate(scenario, out, seed=seed, every=every, fps=fps, tracks=tracks)
+
+
+def _number(name: str, value: Any) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a number (got {value!r})") from None
+    if not math.isfinite(number):
+        raise ConfigError(f"{name} must be a finite number (got {value!r})")
+    return number

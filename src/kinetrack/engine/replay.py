@@ -158,15 +158,31 @@ class _Sums:
             self.by_target = share if self.by_target is None else self.by_target + share
 
 
+@dataclass(frozen=True)
+class TeamFrames:
+    """The team every few steps of a replay: ``step`` (F,); ``pos`` (F, N, 2) [m] and
+    ``stamp`` (F, N) the sensing step of each robot's estimate (-1: none), both NaN / -2
+    where a robot is absent."""
+
+    step: np.ndarray
+    pos: np.ndarray
+    stamp: np.ndarray
+
+
 def replay_present(
-    scenario: Scenario, replay: PresenceReplay, seed: int, series: bool = False
-) -> tuple[dict[str, float], np.ndarray | None]:
+    scenario: Scenario,
+    replay: PresenceReplay,
+    seed: int,
+    series: bool = False,
+    frames_every: int = 0,
+) -> tuple[dict[str, float], np.ndarray | None, TeamFrames | None]:
     """Sensing, exchange and metrics over logged motion with robots that come and go.
 
     Returns the metrics (docs/model.md section 6 names, taken over present robots, plus
-    ``present_fraction``) and, with ``series``, a (steps, 4) array of the team-mean AoI
-    [s], error [d_max], informed share and present share after each step (the first three
-    NaN at a step with nobody present).
+    ``present_fraction``); with ``series``, a (steps, 4) array of the team-mean AoI [s],
+    error [d_max], informed share and present share after each step (the first three
+    NaN at a step with nobody present); with ``frames_every`` > 0, the team at every
+    ``frames_every``-th step (:class:`TeamFrames`), for an animation.
     """
     n, steps = replay.n_robots, replay.steps
     counts = replay.present_counts()
@@ -181,6 +197,9 @@ def replay_present(
     far = 4.0 * (scenario.arena_side + scenario.max_comm_radius)
     block = max(1, BLOCK_VALUES // max(1, n * k))
     changes = np.union1d(replay.first, replay.last + 1)
+    shots: list[tuple[int, np.ndarray, np.ndarray]] = []
+    if frames_every > 0:  # a segment ends at every frame's step
+        changes = np.union1d(changes, np.arange(frames_every, steps + 1, frames_every) + 1)
     for block_first in range(1, steps + 1, block):
         block_last = min(steps, block_first + block - 1)
         positions = replay.block_positions(block_first, block_last)
@@ -194,6 +213,8 @@ def replay_present(
             ids = np.flatnonzero(~np.isnan(positions[first - block_first, :, 0]))
             if ids.size == 0:  # nobody senses, gives, takes or is measured
                 last_pos[:] = np.nan
+                if frames_every > 0 and last % frames_every == 0:
+                    shots.append((last, last_pos.copy(), np.full(n, -2)))
                 continue
             rows = slice(first - block_first, last - block_first + 1)
             start = last_pos[ids].copy()
@@ -229,11 +250,22 @@ def replay_present(
             last_pos[:] = np.nan
             last_pos[ids] = team.pos
             sums.add(acc.total, acc.by_target, ids.size, k)
+            if frames_every > 0 and last % frames_every == 0:
+                stamp = np.full(n, -2)
+                stamp[ids] = held.stamp[0]
+                shots.append((last, last_pos.copy(), stamp))
     window = counts[settings.window_first : steps + 1]
     metrics = _presence_metrics(scenario, sums, window, n, k)
+    frames = None
+    if frames_every > 0:
+        frames = TeamFrames(
+            np.array([shot[0] for shot in shots], dtype=np.int64),
+            np.array([shot[1] for shot in shots]).reshape(len(shots), n, 2),
+            np.array([shot[2] for shot in shots]).reshape(len(shots), n),
+        )
     if not series:
-        return metrics, None
-    return metrics, np.column_stack([trace, counts[1:] / n])
+        return metrics, None, frames
+    return metrics, np.column_stack([trace, counts[1:] / n]), frames
 
 
 def _presence_metrics(
