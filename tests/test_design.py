@@ -237,7 +237,16 @@ def test_tracks_cli_json(tmp_path, cli, seed):
     payload = json.loads(out)
     assert code == 0 and payload["n_robots"] == 10
     assert payload["regime"] in ("access", "staleness", "geometry")
-    assert {"mean", "se", "unit"} == set(payload["aoi"]) and payload["aoi"]["unit"] == "s"
+    aoi = payload["metrics"]["aoi"]
+    assert {"value", "unit"} == set(aoi) and aoi["unit"] == "s"
+    scenario, result, tracks = analyze_tracks(path, "target", {}, arena_side=100.0)
+    assert aoi["value"] == result.metrics["aoi"]
+    assert payload["measured_speeds"]["target_speed"] == tracks.target_speed
+    assert payload["settings"]["target_speed"] == tracks.target_speed
+    assert payload["presence"] == [] and payload["metrics"]["present_fraction"]["value"] == 1.0
+    simulated = {"turn_noise", "robot_motion", "target_motion", "replicates", "seed_key"}
+    assert not simulated & (set(payload) | set(payload["settings"]))
+    assert not {"mean", "se"} & {key for v in payload["metrics"].values() for key in v}
 
 
 # ---------------------------------------------------------------------------- animation

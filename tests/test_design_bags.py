@@ -141,4 +141,4 @@ def test_tracks_cli_reads_a_bag(tmp_path, logged, cli):
     )
     assert code == 0, err
     payload = json.loads(out)
-    assert payload["n_robots"] == 6 and payload["aoi"]["unit"] == "s"
+    assert payload["n_robots"] == 6 and payload["metrics"]["aoi"]["unit"] == "s"

@@ -175,3 +175,123 @@ def test_max_gap_must_be_positive(tmp_path, log):
     write_tracks(path, times, robots, target, target_id="T")
     with pytest.raises(ConfigError, match=r"max_gap must be > 0 and finite \(got -1"):
         analyze_tracks(path, "T", {}, max_gap=-1.0)
+
+
+# ------------------------------------------------------------------ the command line
+@pytest.fixture
+def late_log(tmp_path, log):
+    """r1 joins at 30.05 s, r4 leaves at 55 s; and r5 has samples before the target's."""
+    times, robots, target = log
+    keep = _cases(times)["all at once"]
+    frame = frame_of(times, robots, target, keep)
+    early = pd.DataFrame({"t": [-3.0, -2.0], "id": "r5", "x": [1.0, 1.0], "y": [1.0, 1.0]})
+    path = tmp_path / "late.csv"
+    pd.concat([early, frame], ignore_index=True).to_csv(path, index=False)
+    return path
+
+
+def test_tracks_says_who_came_and_went(late_log, cli):
+    code, out, err = cli("tracks", late_log, "--target-id", "T")
+    assert code == 0, err
+    lines = out.splitlines()
+    assert lines[0] == "replay of late.csv: 6 robots, 80 s, dt = 0.1 s"
+    assert "r1: present 62% of the replay, first seen at 30.1 s" in out
+    assert "r2: present 92% of the replay, absent in 1 gap(s) between samples" in out
+    assert "r4: present 69% of the replay, last seen at 55.0 s" in out
+    assert "r5: present 100% of the replay, 2 samples outside the target's span" in out
+    assert "r3" not in out  # a pause shorter than --max-gap is no absence
+    assert "replicates" not in out and "std. error" not in out
+    assert "present_fraction" in out and "speeds v_r =" in out and "(measured)" in out
+
+
+def test_tracks_json_lists_presence(late_log, cli):
+    code, out, _ = cli("tracks", late_log, "--target-id", "T", "--json", "--max-gap", "10")
+    payload = json.loads(out)
+    assert code == 0 and payload["max_gap"] == 10.0
+    notes = {note["robot"]: note for note in payload["presence"]}
+    assert set(notes) == {"r1", "r4", "r5"}  # with --max-gap 10, r2's 6 s pause is kept
+    assert notes["r1"]["first_seen"] == pytest.approx(30.1) and notes["r5"]["outside"] == 2
+    share = payload["metrics"]["present_fraction"]
+    assert share["unit"] == "1" and 0.8 < share["value"] < 1.0
+
+
+def test_tracks_writes_series_and_figure(late_log, cli, tmp_path):
+    series, figure = tmp_path / "out" / "series.csv", tmp_path / "out" / "replay.png"
+    code, out, err = cli(
+        "tracks", late_log, "--target-id", "T", "--series", series, "--plot", figure
+    )
+    assert code == 0, err
+    table = pd.read_csv(series)
+    assert list(table.columns) == ["t", "aoi", "error", "informed_fraction", "present_fraction"]
+    assert len(table) == 800 and table["t"].iloc[0] == pytest.approx(0.1)
+    assert table["present_fraction"].iloc[0] == pytest.approx(5 / 6)  # r1 not yet
+    assert table["present_fraction"].iloc[250] == pytest.approx(4 / 6)  # and r2 paused
+    assert table["present_fraction"].iloc[-1] == pytest.approx(5 / 6)
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    code, _, err = cli("tracks", late_log, "--target-id", "T", "--plot", tmp_path / "x.gif")
+    assert code == 2 and "plot must be a .png or .pdf or .svg file" in err
+
+
+def test_tracks_help_says_speeds_are_measured(cli):
+    code, out, _ = cli("tracks", "--help")
+    text = " ".join(out.split())
+    assert code == 0
+    assert "robot speed v_r [m/s] (default: the robots' mean speed measured in the data)" in text
+    assert "--max-gap" in text and "default 2.0" not in text.split("--robot-speed")[1][:120]
+
+
+def test_animate_a_replay(late_log, cli, tmp_path):
+    out = tmp_path / "replay.gif"
+    code, _, err = cli(
+        "animate", "--tracks", late_log, "--target-id", "T", "--every", "100", "--out", out
+    )
+    assert code == 0, err
+    from PIL import Image
+
+    with Image.open(out) as image:
+        assert image.n_frames == 8
+    code, _, err = cli("animate", "--tracks", late_log, "--target-id", "T", "--n-robots", "3",
+                       "--out", out)  # fmt: skip
+    assert code == 2 and "--n-robots cannot be set for a replay" in err
+    code, _, err = cli("animate", "--target-id", "T", "--out", out)
+    assert code == 2 and "--target-id applies only with --tracks LOG" in err
+
+
+def test_replay_frames_hide_absent_robots(late_log):
+    from kinetrack.design.animate import replay_frames
+
+    scenario, _, tracks = analyze_tracks(late_log, "T", {})
+    frames = replay_frames(scenario, tracks, 2026, 50)
+    at_10s = int(np.flatnonzero(np.isclose(frames["t"], 10.0))[0])
+    late, gone = tracks.robot_ids.index("r1"), tracks.robot_ids.index("r4")
+    assert np.isnan(frames["pos"][at_10s, late]).all() and np.isnan(frames["age"][at_10s, late])
+    assert np.isfinite(frames["pos"][at_10s, gone]).all()
+    assert np.isfinite(frames["pos"][-1, late]).all() and np.isnan(frames["pos"][-1, gone]).all()
+
+
+def test_a_bag_topic_that_starts_late_is_a_robot_that_comes_late(tmp_path, log):
+    from kinetrack.design.bags import write_bag
+
+    times, robots, target = log
+    late = robots.copy()
+    late[times < 30.05, 1] = np.nan  # /robot1 starts late
+    late[(times > 20.0) & (times < 26.0), 2] = np.nan  # /robot2 pauses
+    stamps = np.round(times * 1e9).astype(np.int64) + 1_700_000_000 * 10**9
+    topics = {f"/robot{i}/odom": late[:, i] for i in range(robots.shape[1])}
+    topics["/target/pose"] = target
+    bag = write_bag(tmp_path / "late.bag", stamps, topics, storage="ros1")
+    scenario, result, tracks = analyze_tracks(
+        bag, None, {}, robots=["/robot*/odom"], target="/target/pose"
+    )
+    notes = {note.robot: note for note in tracks.presence}
+    assert set(notes) == {"/robot1/odom", "/robot2/odom"}
+    assert notes["/robot1/odom"].first_seen == pytest.approx(30.1)
+    assert notes["/robot2/odom"].gaps == 1
+    csv = tmp_path / "same.csv"
+    frame = frame_of(
+        times, robots, target, {1: times >= 30.05, 2: (times <= 20.0) | (times >= 26.0)}
+    )
+    frame.to_csv(csv, index=False)
+    _, from_csv, _ = analyze_tracks(csv, "T", {})
+    for name in ("aoi", "error", "present_fraction"):
+        assert result.metrics[name] == pytest.approx(from_csv.metrics[name], rel=1e-6), name

@@ -299,7 +299,7 @@ def print_replay(path: Path, scenario: Scenario, result: Any, tracks: Any, given
         )
     metrics = result.metrics
     click.echo(f"encounter onsets in the window: {metrics['onsets']:.0f}")
-    table = Table(title="metrics of the replay (one run: no replicates)")
+    table = Table(title="metrics of the replay")
     table.add_column("metric")
     table.add_column("value", justify="right")
     units = {**METRIC_UNITS, "present_fraction": "1"}

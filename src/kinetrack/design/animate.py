@@ -231,7 +231,7 @@ class _Mp4Writer:
         self.frames.close()
 
 
-def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int, title: str | None):
+def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int, title: str | None = None):
     """The figure, the artists that move, and the function that updates them to frame i;
     a replay (``title``) shows how many robots are present, absent ones hidden."""
     import matplotlib.pyplot as plt

@@ -189,8 +189,9 @@ def write_bag(
     """Write positions as a bag, one topic per id (or one ``/tf`` topic of frames): for
     tests and examples. ``times_ns`` (steps,) integer nanoseconds; ``positions`` maps a
     topic (or frame) to its (steps, 2) positions [m]; ``storage`` is ``ros1``, ``sqlite3``
-    or ``mcap``. ``stamps_ns`` gives a topic header stamps other than its receive times
-    (a clock that runs backwards, in tests).
+    or ``mcap``; a NaN position is a time at which that topic sent nothing (a robot that
+    comes late or pauses). ``stamps_ns`` gives a topic header stamps other than its
+    receive times (a clock that runs backwards, in tests).
 
     Examples
     --------
@@ -267,6 +268,8 @@ def write_bag(
             for k, t in enumerate(int(v) for v in times_ns):
                 transforms = []
                 for ident, xy in positions.items():
+                    if np.isnan(xy[k]).any():
+                        continue
                     move = types["geometry_msgs/msg/Vector3"](
                         x=float(xy[k, 0]), y=float(xy[k, 1]), z=0.0
                     )
@@ -289,6 +292,8 @@ def write_bag(
         stamps = stamps_ns or {}
         for k, t in enumerate(int(v) for v in times_ns):
             for ident, xy in positions.items():
+                if np.isnan(xy[k]).any():  # not logged at this time
+                    continue
                 stamp = int(stamps[ident][k]) if ident in stamps else t
                 value = message(stamp, ident, float(xy[k, 0]), float(xy[k, 1]))
                 writer.write(connections[ident], t, serialize(value, msgtype))

@@ -63,7 +63,10 @@ class Presence:
         """One line for a person, e.g. ``robot4: present 33% of the replay, first seen at
         600.0 s``."""
         if not self.share > 0:
-            return f"{self.robot}: never present in the replay (no sample inside its span)"
+            return (
+                f"{self.robot}: never present at a step of the replay ({self.outside} of its "
+                "samples lie outside the target's span)"
+            )
         parts = [f"{self.robot}: present {100 * self.share:.0f}% of the replay"]
         if self.first_seen > 0:
             parts.append(f"first seen at {self.first_seen:.1f} s")
@@ -71,6 +74,8 @@ class Presence:
             parts.append(f"last seen at {self.last_seen:.1f} s")
         if self.gaps:
             parts.append(f"absent in {self.gaps} gap(s) between samples")
+        if self.outside:
+            parts.append(f"{self.outside} samples outside the target's span, not replayed")
         return ", ".join(parts)
 
 
