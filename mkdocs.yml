@@ -15,6 +15,7 @@ nav:
       - Studies beyond the paper: howto/beyond-the-paper.md
       - Try a team on its floor plan: howto/floor-plans.md
       - Import your robots' logs: howto/import-logs.md
+      - Replay logs where robots come and go: howto/come-and-go.md
       - Run a study on a Dask cluster: howto/dask-cluster.md
       - Read results with pandas, polars or DuckDB: howto/read-results.md
       - Reproduce the paper: howto/reproduce.md

@@ -268,7 +268,7 @@ def print_replay(path: Path, scenario: Scenario, result: Any, tracks: Any, given
     from rich.console import Console
     from rich.table import Table
 
-    from kinetrack.design.tracks import replay_title
+    from kinetrack.design.replay_outputs import replay_title
     from kinetrack.metrics import METRIC_UNITS
 
     console = Console()
@@ -349,7 +349,7 @@ def tracks_command(
     spans the target's samples; a robot takes part only while it is logged (a pause
     longer than --max-gap is an absence). With --map, positions are in the map's frame
     and links and fixes need a clear line of sight."""
-    from kinetrack.design.tracks import replay_log
+    from kinetrack.design.replay_outputs import replay_log
 
     target_id, log_options = log_reading(options)
     settings = given_flags(options)

@@ -148,7 +148,7 @@ def animate(
         frames = replay_frames(scenario, tracks, seed, every)
     title = None
     if tracks is not None:
-        from kinetrack.design.tracks import replay_title
+        from kinetrack.design.replay_outputs import replay_title
 
         title = replay_title(Path(tracks.name).name, scenario) if tracks.name else "replay"
     fig, artists, draw = _figure(scenario, frames, dpi, title)

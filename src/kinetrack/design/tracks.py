@@ -1,22 +1,7 @@
-"""Real trajectories: replay logged positions through sensing and exchange.
-
-File format (CSV or Parquet), one row per sample::
-
-    t,id,x,y
-    0.0,robot-1,12.5,40.1
-    0.0,target,50.0,50.0
-    ...
-
-``t`` in seconds, ``x, y`` in metres; ``id`` names a robot or, for the rows whose id equals
-``--target-id``, the target. Every id's times must increase. Samples need not be even or
-shared between ids: every track is linearly interpolated onto the common grid
-``t0, t0 + dt, ...`` where ``t0`` is the latest first sample and the grid ends at the
-earliest last sample. Positions are shifted so the bounding box of all samples starts at
-the origin, and the arena side is the box's larger extent unless ``arena_side`` is given
-(then positions must already lie in ``[0, L]^2``). The target's velocity (for
-``constant_velocity``) is its backward difference on the grid. ``n_robots`` and
-``duration`` come from the data; the robot and target speeds default to their mean speeds
-in the data (they set ``tau_fresh`` and X) and may be given instead.
+"""Replay of logged tracks: who is present when, the grid, the replay's scenario and its
+run (docs/model.md section 12). Reading and writing track files is in
+:mod:`kinetrack.design.track_files`, a replay's series and figure in
+:mod:`kinetrack.design.replay_outputs`.
 """
 
 from __future__ import annotations
@@ -31,12 +16,16 @@ import numpy as np
 import pandas as pd
 
 from kinetrack.config import REPLAY_MAX_GAP, ConfigError, Scenario, make_scenario
+from kinetrack.design.track_files import (  # noqa: F401  (the track format's API, here too)
+    check_tracks,
+    read_tracks,
+    samples_by_id,
+    write_tracks,
+)
 from kinetrack.engine.replay import PresenceReplay, replay_present
 from kinetrack.engine.simulate import Replay, RunResult, replay_run
 from kinetrack.memory import require_memory
-from kinetrack.outputs import atomic_file, write_csv
 
-REQUIRED = ("t", "id", "x", "y")
 DERIVED_FIELDS = ("n_robots", "duration", "robot_motion", "target_motion", "turn_noise", "dt")
 
 
@@ -108,127 +97,6 @@ class Tracks:
         return isinstance(self.replay, Replay)
 
 
-def _shown(value) -> str:
-    """A cell's value as a person would write it (``nan``, not ``np.float64(nan)``)."""
-    if isinstance(value, str):
-        return repr(value)
-    if hasattr(value, "item"):
-        value = value.item()
-    return str(value)
-
-
-def _seconds(times: pd.Series, name: str) -> pd.Series:
-    """A ``t`` column of datetimes (or datetime text) as seconds since its first sample;
-    numbers are kept as they are."""
-    if pd.api.types.is_datetime64_any_dtype(times) or pd.api.types.is_timedelta64_dtype(times):
-        values = times
-    elif (
-        (times.dtype == object or pd.api.types.is_string_dtype(times))
-        and len(times)
-        and not _numeric_text(times.iloc[0])
-    ):
-        try:
-            values = pd.to_datetime(times, utc=True, format="ISO8601")
-        except (ValueError, TypeError):
-            return times  # reported below as a non-number
-    else:
-        return times
-    if values.isna().any():
-        row = int(np.flatnonzero(values.isna().to_numpy())[0])
-        raise ConfigError(f"{name}: column 't' has no time at row {row + 2}")
-    return (values - values.min()).dt.total_seconds()
-
-
-def _numeric_text(value) -> bool:
-    try:
-        float(value)
-    except (TypeError, ValueError):
-        return False
-    return True
-
-
-def read_tracks(path: str | Path) -> pd.DataFrame:
-    """Read and check a track file (CSV or Parquet); one clear error per problem.
-
-    Columns ``t`` [s], ``id``, ``x`` and ``y`` [m]; a ``t`` of datetimes is read as
-    seconds since the first sample.
-
-    Examples
-    --------
-    >>> from pathlib import Path
-    >>> from kinetrack.design.tracks import read_tracks
-    >>> _ = Path("log.csv").write_text("t,id,x,y\\n0,scout,1,1\\n0.5,scout,2,1\\n0,target,5,5\\n")
-    >>> read_tracks("log.csv")["id"].unique().tolist()
-    ['scout', 'target']
-    """
-    path = Path(path)
-    name = path.name
-    if not path.exists():
-        raise ConfigError(f"track file {str(path)!r} does not exist")
-    if not path.is_file():
-        raise ConfigError(f"track file {str(path)!r} is not a file")
-    try:
-        if path.suffix.lower() in (".parquet", ".pq"):
-            frame = pd.read_parquet(path)
-        elif path.suffix.lower() == ".csv":
-            frame = pd.read_csv(path)
-        else:
-            raise ConfigError(f"{name}: file type must be .csv or .parquet (got {path.suffix!r})")
-    except ConfigError:
-        raise
-    except Exception as exc:  # parser errors differ; report them alike
-        raise ConfigError(f"{name}: cannot read tracks: {exc}".replace("\n", " ")) from None
-    return check_tracks(frame, name)
-
-
-def check_tracks(frame: pd.DataFrame, name: str) -> pd.DataFrame:
-    """Check a track table (columns ``t, id, x, y``); one clear error per problem."""
-    missing = [c for c in REQUIRED if c not in frame.columns]
-    if missing:
-        raise ConfigError(
-            f"{name}: missing column(s) {', '.join(map(repr, missing))} "
-            f"(need t, id, x, y; got {', '.join(map(str, frame.columns))})"
-        )
-    frame = frame[list(REQUIRED)].copy()
-    frame["t"] = _seconds(frame["t"], name)
-    for column in ("t", "x", "y"):
-        if pd.api.types.is_bool_dtype(frame[column]):
-            raise ConfigError(f"{name}: column '{column}' must hold numbers, not booleans")
-        values = pd.to_numeric(frame[column], errors="coerce")
-        bad = values.isna() | ~np.isfinite(values.to_numpy(float, na_value=np.nan))
-        if bad.any():
-            row = int(np.flatnonzero(bad.to_numpy())[0])
-            raise ConfigError(
-                f"{name}: column '{column}' must hold finite numbers (row {row + 2}"
-                f" has {_shown(frame[column].iloc[row])})"
-            )
-        frame[column] = values.astype(float)
-    if frame["id"].isna().any():
-        row = int(np.flatnonzero(frame["id"].isna().to_numpy())[0])
-        raise ConfigError(f"{name}: column 'id' is empty at row {row + 2}")
-    frame["id"] = frame["id"].astype(str)
-    samples = _by_id(frame)
-    for ident, (times, _, _) in samples.items():
-        steps = np.diff(times)
-        if (steps <= 0).any():
-            at = int(np.flatnonzero(steps <= 0)[0])
-            raise ConfigError(
-                f"{name}: time must increase for each id: id {ident!r} goes from "
-                f"t={times[at]:g} to t={times[at + 1]:g}"
-            )
-    return frame
-
-
-def _by_id(frame: pd.DataFrame) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Each id's ``(t, x, y)`` arrays in file order, ids in order of first appearance."""
-    codes, ids = pd.factorize(frame["id"], sort=False)
-    order = np.argsort(codes, kind="stable")
-    cuts = np.flatnonzero(np.diff(codes[order])) + 1
-    columns = [frame[c].to_numpy(float)[order] for c in ("t", "x", "y")]
-    parts = [np.split(column, cuts) for column in columns]
-    return {str(ident): (parts[0][i], parts[1][i], parts[2][i]) for i, ident in enumerate(ids)}
-
-
 def _present_steps(
     times: np.ndarray, start: float, dt: float, steps: int, max_gap: float
 ) -> list[tuple[int, int]]:
@@ -268,7 +136,7 @@ def resample(
     ``[0, arena_side]``. A robot is present at a grid time between its first and last
     samples, except inside a pause longer than ``max_gap`` [s]."""
     target_id = str(target_id)
-    groups = _by_id(frame)
+    groups = samples_by_id(frame)
     ids = list(groups)
     if target_id not in ids:
         shown = ", ".join(map(repr, ids[:8])) + (" ..." if len(ids) > 8 else "")
@@ -470,33 +338,6 @@ def analyze_tracks(
     return scenario, replay_tracks(scenario, tracks, seed, series), tracks
 
 
-def replay_log(
-    path: str | Path,
-    target_id: str | None,
-    settings: dict[str, Any] | None = None,
-    *,
-    series_path: str | Path | None = None,
-    plot_path: str | Path | None = None,
-    **options: Any,
-) -> tuple[Scenario, RunResult, Tracks]:
-    """:func:`analyze_tracks`, then write the series (CSV) to ``series_path`` and the
-    figure (:func:`plot_replay`) to ``plot_path``; both are checked before the replay
-    runs, and written whole or not at all."""
-    from kinetrack.outputs import check_output_file
-
-    if series_path is not None:
-        series_path = check_output_file(Path(series_path), (".csv",), "series")
-    if plot_path is not None:
-        plot_path = check_output_file(Path(plot_path), (".png", ".pdf", ".svg"), "plot")
-    wanted = series_path is not None or plot_path is not None
-    scenario, result, tracks = analyze_tracks(path, target_id, settings, series=wanted, **options)
-    if series_path is not None:
-        write_csv(series_table(scenario, result), series_path)
-    if plot_path is not None:
-        plot_replay(scenario, result, Path(path).name, plot_path)
-    return scenario, result, tracks
-
-
 def replay_tracks(scenario: Scenario, tracks: Tracks, seed: int, series: bool = False) -> RunResult:
     """Replay resampled tracks: metrics (with ``present_fraction``) and, with ``series``,
     the (steps, 4) per-step team AoI, error, informed and present shares."""
@@ -515,101 +356,3 @@ def replay_tracks(scenario: Scenario, tracks: Tracks, seed: int, series: bool = 
         )
     metrics, trace, _ = replay_present(scenario, tracks.replay, seed, series)
     return RunResult(metrics, trace)
-
-
-SERIES_COLUMNS = ("t", "aoi", "error", "informed_fraction", "present_fraction")
-"""Columns of a replay's series: replay time [s] after each step, team AoI [s], error
-[d_max], informed and present shares."""
-
-
-def series_table(scenario: Scenario, result: RunResult) -> pd.DataFrame:
-    """The per-step series of a replay run with ``series=True``, as a table."""
-    times = np.arange(1, scenario.n_steps + 1) * scenario.dt
-    return pd.DataFrame(np.column_stack([times, result.series]), columns=list(SERIES_COLUMNS))
-
-
-def replay_title(name: str, scenario: Scenario) -> str:
-    """``replay of FILE: N robots, T s, dt = D s``."""
-    return (
-        f"replay of {name}: {scenario.n_robots} robots, {scenario.duration:g} s, "
-        f"dt = {scenario.dt:g} s"
-    )
-
-
-def plot_replay(scenario: Scenario, result: RunResult, name: str, path: str | Path) -> Path:
-    """Write the figure of a replay (PNG, PDF or SVG by suffix): its team AoI, error,
-    informed and present shares over time, and its point on the regime map."""
-    import matplotlib.pyplot as plt
-
-    from kinetrack import plots
-    from kinetrack.design.diagnose import regime_points
-    from kinetrack.design.surrogate import Surrogate
-    from kinetrack.plots.replay import replay_series
-
-    fig = plt.figure(figsize=(11, 5.2), constrained_layout=True)
-    grid = fig.add_gridspec(3, 2, width_ratios=(1.25, 1))
-    left = [fig.add_subplot(grid[0, 0])]
-    left += [fig.add_subplot(grid[row, 0], sharex=left[0]) for row in (1, 2)]
-    window_start = (scenario.n_steps - scenario.window_steps) * scenario.dt
-    replay_series(series_table(scenario, result), window_start, axes=left)
-    regime = fig.add_subplot(grid[:, 1])
-    band = Surrogate.load().access_band
-    plots.regime_map(
-        regime_points(),
-        (band["interval_low"], band["interval_high"]),
-        ax=regime,
-        title="on the regime map (factorial study's conditions)",
-    )
-    metrics = result.metrics
-    plots.mark_design(
-        regime,
-        metrics["coverage"],
-        metrics["staleness"],
-        f"this replay (error {metrics['error']:.2f})",
-    )
-    fig.suptitle(replay_title(name, scenario), fontsize=11)
-    plots.save_figure_file(fig, Path(path), dpi=130)
-    plt.close(fig)
-    return Path(path)
-
-
-def write_tracks(
-    path: str | Path,
-    times: np.ndarray,
-    robot_pos: np.ndarray,
-    target_pos: np.ndarray,
-    target_id: str = "target",
-) -> None:
-    """Write trajectories in the track format (CSV or Parquet by suffix).
-
-    ``times`` (steps,) [s]; ``robot_pos`` (steps, N, 2) and ``target_pos`` (steps, 2) [m].
-    Robots are named ``robot-0`` ... ``robot-{N-1}``, the target ``target_id``.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> import pandas as pd
-    >>> from kinetrack.design.tracks import write_tracks
-    >>> t = np.array([0.0, 1.0])
-    >>> robot = np.array([[[10.0, 50.0]], [[11.0, 50.0]]])  # (steps, N = 1, 2)
-    >>> write_tracks("log.parquet", t, robot, np.array([[40.0, 49.0], [40.5, 49.0]]))
-    >>> pd.read_parquet("log.parquet")["id"].tolist()
-    ['robot-0', 'robot-0', 'target', 'target']
-    """
-    rows = []
-    n = robot_pos.shape[1]
-    for i in range(n):
-        rows.append(
-            pd.DataFrame(
-                {"t": times, "id": f"robot-{i}", "x": robot_pos[:, i, 0], "y": robot_pos[:, i, 1]}
-            )
-        )
-    rows.append(
-        pd.DataFrame({"t": times, "id": target_id, "x": target_pos[:, 0], "y": target_pos[:, 1]})
-    )
-    frame = pd.concat(rows, ignore_index=True)
-    if str(path).endswith((".parquet", ".pq")):
-        with atomic_file(Path(path)) as handle:
-            frame.to_parquet(handle, index=False)
-    else:
-        write_csv(frame, Path(path))

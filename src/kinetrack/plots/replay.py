@@ -27,7 +27,7 @@ def replay_series(series: pd.DataFrame, window_start: float, axes=None):
     ax_share.legend(fontsize=7, loc="upper right")
     ax_present.fill_between(t, series["present_fraction"], color=OKABE_ITO[5], alpha=0.6, lw=0)
     ax_present.set_ylim(0, 1.02)
-    ax_present.set_ylabel("robots present")
+    ax_present.set_ylabel("share present")
     ax_present.set_xlabel("replay time t [s]")
     for ax in axes:
         ax.axvspan(window_start, float(t.iloc[-1]), color="#999999", alpha=0.15, lw=0)
