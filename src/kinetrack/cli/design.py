@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +25,7 @@ from kinetrack.cli.options import (
     seed_option,
 )
 from kinetrack.cli.run import log_reading, replay_options
-from kinetrack.config import DESIGN_PARAMETERS
+from kinetrack.config import DESIGN_MAX_RUNS, DESIGN_PARAMETERS, ConfigError
 
 
 @click.command("diagnose")
@@ -100,6 +102,20 @@ def diagnose_command(
         click.echo(f"regime map written to {plot_path}")
 
 
+def _over_values(text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        values = [float(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise ConfigError(
+            f"over values must be numbers separated by commas (got {text!r})"
+        ) from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise ConfigError(f"over values must be finite numbers separated by commas (got {text!r})")
+    return values
+
+
 @click.command("design")
 @scenario_options
 @click.option("--target-error", type=FINITE, required=True, help="error to reach [d_max]")
@@ -109,47 +125,77 @@ def diagnose_command(
     required=True,
     help="the field to size (for a team of groups, that of the last group)",
 )
+@click.option(
+    "--quantile",
+    type=FINITE,
+    default=None,
+    help="size so that this share of runs (deployments) meets the target, not the mean",
+)
+@click.option(
+    "--over",
+    nargs=2,
+    type=(str, str),
+    default=None,
+    metavar="FIELD VALUES",
+    help="a frontier: the answer for each of these values of another field, e.g. "
+    "--over comm_radius 5,10,15,20",
+)
+@click.option(
+    "--max-runs",
+    type=COUNT,
+    default=DESIGN_MAX_RUNS,
+    show_default=True,
+    help="runs one design may spend",
+)
 @replicates_option
 @seed_option
 @json_option
-@friendly_errors()
+@out_file_option("--plot", "plot_path", "draw the answer (or the frontier): PNG, PDF or SVG")
+@friendly_errors({"quantile": "--quantile", "over": "--over", "max_runs": "--max-runs"})
 def design_command(
-    target_error: float, vary: str, replicates: int, seed: int, as_json: bool, **options: Any
+    target_error: float,
+    vary: str,
+    quantile: float | None,
+    over: tuple[str, str] | None,
+    max_runs: int,
+    replicates: int,
+    seed: int,
+    as_json: bool,
+    plot_path: Path | None,
+    **options: Any,
 ) -> None:
-    """Smallest (largest for arena_side) value of --vary reaching --target-error."""
-    from kinetrack.design.inverse import design
+    """Smallest (largest for arena_side) value of --vary reaching --target-error, with a
+    90% interval; with --over, the frontier of such answers over a second field."""
+    from kinetrack.design.inverse import run_design
 
     scenario = scenario_from_flags(options)
-    result = design(scenario, target_error, vary, replicates=replicates, seed=seed)
+    over_field, over_values = (over[0], _over_values(over[1])) if over else (None, None)
+    with _progress(not as_json) as tell:
+        outcome = run_design(
+            scenario, target_error, vary, over=over_field, over_values=over_values,
+            plot_path=plot_path, progress=tell, replicates=replicates, seed=seed,
+            quantile=quantile, max_runs=max_runs,
+        )  # fmt: skip
     if as_json:
-        click.echo(json.dumps(clean_json(result.to_dict()), indent=2))
+        click.echo(json.dumps(clean_json(outcome.to_dict()), indent=2))
         return
-    if result.surrogate_value is not None:
-        click.echo(
-            f"surrogate: {vary} = {result.surrogate_value:g} (predicted error "
-            f"{result.surrogate_error:.3f})"
-        )
-    else:
-        click.echo(
-            f"surrogate: no {vary} in [{result.allowed_range[0]:g}, "
-            f"{result.allowed_range[1]:g}] reaches {target_error:g}"
-        )
-    click.echo(f"simulated on common seeds ({replicates} replicates each):")
-    for sim in result.simulations:
-        verdict = "meets" if sim["upper"] <= target_error else "misses"
-        click.echo(
-            f"  {vary} = {sim['value']:g}: error {sim['error']:.4f} +- {sim['error_se']:.4f}, "
-            f"90% upper bound {sim['upper']:.4f} ({verdict})"
-        )
-    if result.confirmed_value is not None:
-        sides = [
-            f"{label} {side['value']:g} (bound {side['upper']:.4f})"
-            for label, side in (("below:", result.below), ("beyond:", result.above))
-            if side is not None
-        ]
-        if sides:
-            click.echo("either side: " + ", ".join(sides))
-    click.echo(result.message)
+    for result_line in outcome.lines():
+        click.echo(result_line)
+    if plot_path is not None:
+        click.echo(f"figure written to {plot_path}")
+
+
+@contextlib.contextmanager
+def _progress(show: bool):
+    """A status line on the terminal (stderr) while a design runs."""
+    from rich.console import Console
+
+    console = Console(stderr=True)
+    if not show or not console.is_terminal:
+        yield None
+        return
+    with console.status("design: starting") as status:
+        yield lambda runs, text: status.update(f"design: {runs} runs; {text}")
 
 
 @click.command("animate")

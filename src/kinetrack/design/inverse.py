@@ -1,69 +1,29 @@
 """Inverse design by simulation: the smallest team (or radio, or sensing radius), or the
-largest arena, that reaches a target error with stated confidence.
+largest arena, that reaches a target error, with an interval; and the frontier of such
+answers over a second field.
 
-The surrogate brackets the answer; simulations on common seeds decide it.
+The surrogate suggests where to look; simulations on common seeds decide
+(:mod:`kinetrack.design.search`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from kinetrack.config import DESIGN_PARAMETERS, ConfigError, Scenario
-from kinetrack.design.diagnose import simulate_mean
+from kinetrack.design.search import (  # noqa: F401  (the design's API, here too)
+    CONFIDENCE,
+    MAX_RUNS,
+    DesignResult,
+    SequentialSearch,
+    _value,
+    with_value,
+)
 from kinetrack.design.surrogate import Surrogate
-
-CONFIDENCE = 0.90
-Z_ONE_SIDED = 1.2815515655446004  # the standard normal's 90% quantile
-RELATIVE_TOLERANCE = 0.02  # bisection stops when a length bracket is this narrow
-MAX_SIMULATIONS = 40
-
-GROUP_FIELDS_VARIED = {
-    "n_robots": "count",
-    "comm_radius": "comm_radius",
-    "sense_radius": "sense_radius",
-}
-
-
-def with_value(scenario: Scenario, vary: str, value: float) -> Scenario:
-    """The design with ``vary`` set to ``value``. For a team of groups, ``n_robots``,
-    ``comm_radius`` and ``sense_radius`` are those of the last group (the one being sized,
-    e.g. the relays), and the team's total follows."""
-    if scenario.groups is None or vary not in GROUP_FIELDS_VARIED:
-        return scenario.replace(**{vary: value})
-    groups = [g.model_dump() for g in scenario.groups]
-    groups[-1][GROUP_FIELDS_VARIED[vary]] = value
-    return scenario.replace(groups=groups, n_robots=sum(g["count"] for g in groups))
-
-
-@dataclass
-class DesignResult:
-    """Outcome of an inverse design search for one parameter.
-
-    ``confirmed_value`` is the smallest value (largest for ``arena_side``) whose simulated
-    error meets the target with ``confidence`` (its one-sided upper bound is at most the
-    target); ``below`` and ``above`` are the simulations either side of it (the last value
-    that misses, and the next value past it). ``simulations`` lists every value tried.
-    """
-
-    parameter: str
-    target_error: float
-    allowed_range: tuple[float, float]
-    surrogate_value: float | None
-    surrogate_error: float | None
-    confirmed_value: float | None
-    simulated_error: float | None
-    simulated_error_se: float | None
-    simulations: list[dict[str, float]]
-    message: str
-    confidence: float = CONFIDENCE
-    upper_bound: float | None = None
-    below: dict[str, float] | None = None
-    above: dict[str, float] | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
 
 
 def _allowed(scenario: Scenario, parameter: str) -> tuple[float, float, int]:
@@ -81,10 +41,6 @@ def _allowed(scenario: Scenario, parameter: str) -> tuple[float, float, int]:
     return max(scenario.comm_radius, 2.0 * step), 20.0 * side, -1
 
 
-def _value(parameter: str, value: float) -> float:
-    return int(round(value)) if parameter == "n_robots" else float(value)
-
-
 def design(
     scenario: Scenario,
     target_error: float,
@@ -93,25 +49,32 @@ def design(
     replicates: int = 10,
     seed: int = 2026,
     surrogate: Surrogate | None = None,
+    quantile: float | None = None,
+    max_runs: int = MAX_RUNS,
+    progress: Callable[[int, str], None] | None = None,
 ) -> DesignResult:
-    """Smallest ``vary`` (largest for ``arena_side``) whose simulated error reaches
-    ``target_error`` with 90% confidence.
+    """Smallest ``vary`` (largest for ``arena_side``) whose error reaches
+    ``target_error``, with a 90% interval.
 
-    The surrogate only brackets the answer: its first value on a fine grid that meets the
-    target. Simulation on common seeds (every value uses the same ``seed`` and replicate
-    keys) then widens the bracket until one end misses and the other meets the target,
-    and bisects it: to one robot for ``n_robots``, to 2% for lengths and link success.
-    For a team of groups, see :func:`with_value`. A value "meets" when
-    the upper one-sided 90% bound of its mean error, ``mean + 1.2816 SE``, is at most the
-    target. Error is taken to fall monotonically in the helpful direction.
+    The surrogate suggests where to start; simulation decides, on common seeds (replicate
+    ``r`` has the same seed key at every value). The search brackets the answer with
+    ``replicates`` runs a value, spreads a few values over the bracket, and then, round
+    by round, doubles the replicates of the values around the crossing (and tries the
+    crossing itself) until the 90% bootstrap interval of the answer spans at most 5% of
+    it (two robots at least), or ``max_runs`` runs are spent. The error is fitted
+    against the parameter by isotonic regression (:mod:`kinetrack.analysis.monotone`):
+    the criterion is the mean run error, or with ``quantile`` q, the q-quantile of the
+    run errors (a share q of deployments meets the target). For a team of groups, see
+    :func:`with_value`. ``progress(runs, text)`` hears of every round.
 
     Examples
     --------
     >>> from kinetrack import make_scenario
     >>> from kinetrack.design.inverse import design
     >>> result = design(make_scenario(duration=50.0), target_error=0.5, vary="n_robots",
-    ...                 replicates=3)
-    >>> result.parameter, result.upper_bound <= 0.5 < result.below["upper"]
+    ...                 replicates=4, max_runs=120)
+    >>> low, high = result.interval
+    >>> result.parameter, bool(low <= result.confirmed_value <= high)
     ('n_robots', True)
     """
     if vary not in DESIGN_PARAMETERS:
@@ -120,55 +83,19 @@ def design(
         raise ConfigError(f"target_error must be > 0 and < 1 (got {target_error})")
     if replicates < 2:
         raise ConfigError(f"replicates must be >= 2 for a confidence bound (got {replicates})")
+    if quantile is not None and not 0 < quantile < 1:
+        raise ConfigError(f"quantile must be > 0 and < 1 (got {quantile})")
+    if max_runs < 4 * replicates:
+        raise ConfigError(f"max_runs must be >= 4 x replicates = {4 * replicates} (got {max_runs})")
     surrogate = surrogate or Surrogate.load()
     low, high, direction = _allowed(scenario, vary)
     found, found_error = _surrogate_bracket(scenario, surrogate, target_error, vary, low, high)
-    search = _Search(scenario, vary, replicates, seed, target_error, low, high, direction)
-    answer = search.run(found)
-    which = "smallest" if direction > 0 else "largest"
-    below = above = None
-    if answer is None:
-        chosen = search.best()
-        message = (
-            f"no {vary} in [{low:g}, {high:g}] reaches error <= {target_error:g} with "
-            f"{CONFIDENCE:.0%} confidence: the best value tried, {chosen['value']:g}, "
-            f"simulates to {chosen['error']:.4f} +- {chosen['error_se']:.4f}"
-        )
-        if found is not None:
-            message = (
-                f"the surrogate suggests {vary} = {found:g}, but simulation does not reach it; "
-                + message
-            )
-    else:
-        chosen = search.results[answer]
-        below, above = search.neighbours(answer)
-        message = (
-            f"{which} {vary} reaching error <= {target_error:g} with {CONFIDENCE:.0%} "
-            f"confidence: {answer:g} (simulated {chosen['error']:.4f} +- "
-            f"{chosen['error_se']:.4f}, upper bound {chosen['upper']:.4f}, {replicates} "
-            "replicates on common seeds)"
-        )
-        if below is not None:
-            message += (
-                f"; {below['value']:g} gives {below['error']:.4f} (bound {below['upper']:.4f})"
-            )
-        if found is None:
-            message += "; the surrogate found no value, simulation did"
-    return DesignResult(
-        vary,
-        target_error,
-        (low, high),
-        found,
-        found_error,
-        answer,
-        chosen["error"],
-        chosen["error_se"],
-        search.tried(),
-        message,
-        upper_bound=chosen["upper"],
-        below=below,
-        above=above,
-    )
+    search = SequentialSearch(
+        scenario, vary, replicates, seed, target_error, (low, high, direction), quantile,
+        max_runs, progress,
+    )  # fmt: skip
+    search.run(found)
+    return search.result(found, found_error)
 
 
 def _surrogate_bracket(scenario, surrogate, target_error, vary, low, high):
@@ -189,104 +116,207 @@ def _surrogate_bracket(scenario, surrogate, target_error, vary, low, high):
     return None, None
 
 
-class _Search:
-    """Simulated errors by value, and the bracketing search over them."""
+MAX_OVER = 12  # values of a frontier's second field
 
-    def __init__(self, scenario, vary, replicates, seed, target, low, high, direction):
-        self.scenario, self.vary = scenario, vary
-        self.replicates, self.seed, self.target = replicates, seed, target
-        self.low, self.high, self.direction = low, high, direction
-        self.results: dict[float, dict[str, float]] = {}
 
-    def evaluate(self, value: float) -> dict[str, float]:
-        value = _value(self.vary, min(max(value, self.low), self.high))
-        if value not in self.results:
-            error, se, _ = simulate_mean(
-                with_value(self.scenario, self.vary, value), self.replicates, self.seed
-            )
-            self.results[value] = {
-                "value": value,
-                "error": error,
-                "error_se": se,
-                "upper": error + Z_ONE_SIDED * se,
-            }
-        return self.results[value]
+def design_frontier(
+    scenario: Scenario,
+    target_error: float,
+    vary: str,
+    over: str,
+    values: Sequence[float],
+    progress: Callable[[int, str], None] | None = None,
+    **options,
+) -> list[tuple[float, DesignResult]]:
+    """:func:`design` of ``vary`` for each value of a second field ``over`` (any numeric
+    scenario field, e.g. ``comm_radius`` or ``robot_speed``): the frontier of the
+    designs that meet ``target_error``. ``options`` go to :func:`design`.
 
-    def meets(self, value: float) -> bool:
-        return self.evaluate(value)["upper"] <= self.target
+    Examples
+    --------
+    >>> from kinetrack import make_scenario
+    >>> from kinetrack.design.inverse import design_frontier
+    >>> rows = design_frontier(make_scenario(duration=50.0), 0.5, "n_robots", "comm_radius",
+    ...                        [8.0, 16.0], replicates=4, max_runs=100)
+    >>> [radius for radius, _ in rows]
+    [8.0, 16.0]
+    """
+    from kinetrack.config import NUMERIC_FIELDS
 
-    def toward(self, value: float, helpful: bool, factor: float = 2.0) -> float:
-        """A value ``factor`` times further in the helpful (or unhelpful) direction."""
-        up = (self.direction > 0) == helpful
-        moved = value * factor if up else value / factor
-        moved = _value(self.vary, min(max(moved, self.low), self.high))
-        if moved == value and self.vary == "n_robots":
-            moved = min(max(value + (1 if up else -1), self.low), self.high)
-        return moved
+    if over == vary:
+        raise ConfigError(f"over must differ from vary (both {vary!r})")
+    if over not in NUMERIC_FIELDS:
+        allowed = ", ".join(sorted(NUMERIC_FIELDS))
+        raise ConfigError(f"over must be a numeric scenario field ({allowed}; got {over!r})")
+    if not 1 <= len(values) <= MAX_OVER:
+        raise ConfigError(f"over takes 1 to {MAX_OVER} values (got {len(values)})")
+    rows = []
+    for index, value in enumerate(values):
+        base = with_value(scenario, over, value)
 
-    def run(self, start: float | None) -> float | None:
-        """The first value (in the helpful order) that meets the target, or None."""
-        if start is None:
-            start = self.high if self.direction > 0 else self.low
-        start = _value(self.vary, start)
-        good = bad = None
-        value = start
-        while len(self.results) < MAX_SIMULATIONS:
-            if self.meets(value):
-                good = value
-                nxt = self.toward(value, helpful=False)
-                if nxt == value:
-                    return value  # the range's least helpful end already meets it
-                if bad is not None:
-                    break
-                value = nxt
-            else:
-                bad = value
-                nxt = self.toward(value, helpful=True)
-                if nxt == value:
-                    return None  # the range's most helpful end misses
-                if good is not None:
-                    break
-                value = nxt
-            if good is not None and bad is not None:
-                break
-        if good is None or bad is None:
-            return good
-        while not self._narrow(bad, good) and len(self.results) < MAX_SIMULATIONS:
-            middle = self._middle(bad, good)
-            if self.meets(middle):
-                good = middle
-            else:
-                bad = middle
-        return good
+        def told(runs: int, text: str, index=index, value=value) -> None:
+            if progress is not None:
+                progress(runs, f"{over} = {value:g} ({index + 1}/{len(values)}): {text}")
 
-    def _middle(self, a: float, b: float) -> float:
-        if self.vary == "n_robots":
-            return (int(a) + int(b)) // 2
-        return math.sqrt(a * b)
+        rows.append((float(value), design(base, target_error, vary, progress=told, **options)))
+    return rows
 
-    def _narrow(self, bad: float, good: float) -> bool:
-        if self.vary == "n_robots":
-            return abs(good - bad) <= 1
-        return abs(good - bad) <= RELATIVE_TOLERANCE * abs(good)
 
-    def neighbours(self, answer: float) -> tuple[dict | None, dict | None]:
-        """The simulations either side of ``answer``: the nearest value that misses, and
-        the next value past it (simulated here if it was not yet)."""
-        misses = [v for v, r in self.results.items() if r["upper"] > self.target]
-        worse = [v for v in misses if (v < answer) == (self.direction > 0)]
-        below = None
-        if worse:
-            below = self.results[min(worse, key=lambda v: abs(v - answer))]
-        step = 1 if self.vary == "n_robots" else RELATIVE_TOLERANCE * answer
-        beyond = answer + step if self.direction > 0 else answer - step
-        above = None
-        if self.low <= beyond <= self.high:
-            above = self.evaluate(beyond)
-        return below, above
+def plot_design_curve(result: DesignResult, path: str | Path, title: str | None = None) -> Path:
+    """Write the figure of one design (PNG, PDF or SVG): the simulated error of every value
+    tried with its 90% interval, the fitted monotone curve over the values it used, the
+    target line, and the answer with its interval."""
+    import matplotlib.pyplot as plt
+    import pandas as pd
 
-    def best(self) -> dict[str, float]:
-        return min(self.results.values(), key=lambda r: r["upper"])
+    from kinetrack import plots
+    from kinetrack.plots.design import design_curve
 
-    def tried(self) -> list[dict[str, float]]:
-        return sorted(self.results.values(), key=lambda r: r["value"])
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
+    design_curve(pd.DataFrame(result.simulations), result, ax=ax, title=title)
+    plots.save_figure_file(fig, Path(path), dpi=130)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_frontier(rows: list[tuple[float, DesignResult]], over: str, path: str | Path) -> Path:
+    """Write the frontier (PNG, PDF or SVG): the answer for each value of ``over``, with
+    its 90% interval."""
+    import matplotlib.pyplot as plt
+
+    from kinetrack import plots
+    from kinetrack.plots.design import frontier
+
+    fig, ax = plt.subplots(figsize=(6.0, 4.2), constrained_layout=True)
+    frontier(frontier_table(rows, over), over, ax=ax)
+    plots.save_figure_file(fig, Path(path), dpi=130)
+    plt.close(fig)
+    return Path(path)
+
+
+def frontier_table(rows: list[tuple[float, DesignResult]], over: str):
+    """One row per value of ``over``: the answer, its interval, the statistic at the
+    answer and its standard error, the runs spent, whether the interval was decided."""
+    import pandas as pd
+
+    records = []
+    for value, result in rows:
+        low, high = result.interval if result.interval is not None else (math.nan, math.nan)
+        records.append({
+            over: value, "parameter": result.parameter, "answer": result.confirmed_value,
+            "low": low, "high": high, "error": result.simulated_error,
+            "error_se": result.simulated_error_se, "runs": result.runs,
+            "decided": result.decided, "target_error": result.target_error,
+            "quantile": result.quantile,
+        })  # fmt: skip
+    return pd.DataFrame(records)
+
+
+@dataclass
+class DesignOutcome:
+    """What ``kinetrack design`` answers: one design, or a frontier over ``over``."""
+
+    result: DesignResult | None = None
+    frontier: list[tuple[float, DesignResult]] | None = None
+    over: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        if self.frontier is None:
+            return self.result.to_dict()
+        return {
+            "over": self.over,
+            "frontier": [{self.over: value, **result.to_dict()} for value, result in self.frontier],
+        }
+
+    def lines(self) -> list[str]:
+        """The account for a person."""
+        if self.frontier is not None:
+            return _frontier_lines(self.frontier, self.over)
+        return _result_lines(self.result)
+
+
+def run_design(
+    scenario: Scenario,
+    target_error: float,
+    vary: str,
+    *,
+    over: str | None = None,
+    over_values: Sequence[float] | None = None,
+    plot_path: str | Path | None = None,
+    progress: Callable[[int, str], None] | None = None,
+    **options: Any,
+) -> DesignOutcome:
+    """The verb of ``kinetrack design``: :func:`design`, or with ``over``
+    :func:`design_frontier`, and its figure at ``plot_path`` (checked first)."""
+    from kinetrack.outputs import check_output_file
+
+    if plot_path is not None:
+        plot_path = check_output_file(Path(plot_path), (".png", ".pdf", ".svg"), "plot")
+    if over is not None:
+        rows = design_frontier(
+            scenario, target_error, vary, over, over_values or (), progress=progress, **options
+        )
+        if plot_path is not None:
+            plot_frontier(rows, over, plot_path)
+        return DesignOutcome(frontier=rows, over=over)
+    result = design(scenario, target_error, vary, progress=progress, **options)
+    if plot_path is not None:
+        plot_design_curve(result, plot_path)
+    return DesignOutcome(result=result)
+
+
+def _result_lines(result: DesignResult) -> list[str]:
+    vary = result.parameter
+    lines = []
+    if result.surrogate_value is not None:
+        lines.append(
+            f"surrogate: {vary} = {result.surrogate_value:g} (predicted error "
+            f"{result.surrogate_error:.3f})"
+        )
+    else:
+        low, high = result.allowed_range
+        lines.append(f"surrogate: no {vary} in [{low:g}, {high:g}] reaches {result.target_error:g}")
+    statistic = "mean" if result.quantile is None else f"q{result.quantile:g}"
+    lines.append(
+        f"simulated on common seeds: {len(result.simulations)} values, {result.runs} runs "
+        f"(fitted: the monotone fit near the answer, over the values it used)"
+    )
+    lines.append(
+        f"  {vary:>12} {'runs':>6} {'mean error':>11} {'se':>7} {statistic:>8} {'fitted':>8}"
+    )
+    for sim in result.simulations:
+        fitted = "-" if sim["fitted"] is None else f"{sim['fitted']:.4f}"
+        lines.append(
+            f"  {sim['value']:>12g} {sim['runs']:>6} {sim['error']:>11.4f} "
+            f"{sim['error_se']:>7.4f} {sim['statistic']:>8.4f} {fitted:>8}"
+        )
+    lines.append(result.message)
+    if result.spread is not None:
+        shown = ", ".join(f"{key[1:]}% {value:.3f}" for key, value in result.spread.items()
+                          if key != "mean")  # fmt: skip
+        lines.append(
+            f"run errors at {result.confirmed_value:g} ({result.answer_runs} runs): {shown}; "
+            f"{result.never_saw} never saw the target"
+        )
+    return lines
+
+
+def _frontier_lines(rows: list[tuple[float, DesignResult]], over: str) -> list[str]:
+    first = rows[0][1]
+    criterion = "mean error" if first.quantile is None else f"{first.quantile:.0%} of runs' error"
+    which = "largest" if first.parameter == "arena_side" else "smallest"
+    lines = [
+        f"frontier: {which} {first.parameter} with {criterion} <= {first.target_error:g}, "
+        f"by {over} (90% intervals; common seeds)",
+        f"  {over:>12} {first.parameter:>12} {'90% interval':>16} {'error':>8} {'runs':>6}",
+    ]
+    for value, result in rows:
+        if result.confirmed_value is None:
+            lines.append(f"  {value:>12g} {'none':>12} {'-':>16} {'-':>8} {result.runs:>6}")
+            continue
+        interval = "-" if result.interval is None else "{:g}-{:g}".format(*result.interval)
+        lines.append(
+            f"  {value:>12g} {result.confirmed_value:>12g} {interval:>16} "
+            f"{result.simulated_error:>8.4f} {result.runs:>6}"
+        )
+    return lines

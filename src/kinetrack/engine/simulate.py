@@ -232,13 +232,15 @@ def simulate(
     condition: int = 0,
     workers: int | None = None,
     series: bool = False,
+    first_replicate: int = 0,
 ) -> pd.DataFrame | tuple[pd.DataFrame, pd.DataFrame]:
     """Run ``replicates`` independent runs of one scenario.
 
     Parameters
     ----------
     scenario : Scenario, a dict of fields, or None for the paper's base condition
-    replicates : number of runs; replicate r uses seed key ``(seed, condition, r)``
+    replicates : number of runs; replicate r uses seed key ``(seed, condition, r)``, for
+        ``r`` from ``first_replicate`` (to add replicates to earlier ones)
     seed : study seed (docs/model.md section 8)
     workers : threads running replicates at once (default: all cores); results do not
         depend on it
@@ -266,11 +268,12 @@ def simulate(
     require_count("workers", workers)
     check_seed(seed)
     require_count("condition", condition, 0)
+    require_count("first_replicate", first_replicate, 0)
     workers = max(1, min(int(workers or os.cpu_count() or 1), replicates))
     check_simulation(scenario, replicates, workers, series)
 
-    def one(replicate: int) -> RunResult:
-        return simulate_run(scenario, seed, condition, replicate, series)
+    def one(index: int) -> RunResult:
+        return simulate_run(scenario, seed, condition, first_replicate + index, series)
 
     if workers == 1:
         results = [one(r) for r in range(replicates)]
@@ -280,7 +283,10 @@ def simulate(
         results = [] if compiled else [one(0)]
         with ThreadPoolExecutor(max_workers=workers) as pool:
             results += list(pool.map(one, range(len(results), replicates)))
-    rows = [run_record(scenario, seed, condition, r, res.metrics) for r, res in enumerate(results)]
+    rows = [
+        run_record(scenario, seed, condition, first_replicate + r, res.metrics)
+        for r, res in enumerate(results)
+    ]
     import pandas as pd  # here, not at import: study workers never need it
 
     records = pd.DataFrame(rows)
@@ -291,6 +297,6 @@ def simulate(
         frame = pd.DataFrame(res.series, columns=list(SERIES_NAMES))
         frame.insert(0, "t", np.arange(1, scenario.n_steps + 1) * scenario.dt)
         frame.insert(0, "step", np.arange(1, scenario.n_steps + 1))
-        frame.insert(0, "replicate", r)
+        frame.insert(0, "replicate", first_replicate + r)
         frames.append(frame)
     return records, pd.concat(frames, ignore_index=True)
