@@ -1,5 +1,5 @@
 """Design a team for a target error: place a design on the regime map, then search by
-simulation for the smallest team that reaches the target with 90% confidence."""
+simulation for the smallest team that reaches the target, with a 90% interval."""
 
 from kinetrack import make_scenario
 from kinetrack.design.diagnose import diagnose
@@ -14,7 +14,10 @@ print(
 for item in diagnosis.interventions[:3]:
     print(f"  {item.name}: predicted error {item.predicted_error:.3f}")
 
-result = design(scenario, target_error=0.25, vary="n_robots", replicates=6)
+result = design(scenario, target_error=0.25, vary="n_robots", replicates=6, max_runs=400)
 print(result.message)
+low, high = result.interval or (float("nan"), float("nan"))
+print(f"answer {result.confirmed_value:g}, 90% interval {low:g}-{high:g}, {result.runs} runs")
 for row in result.simulations:
-    print(f"  N = {row['value']:g}: error {row['error']:.3f}, 90% bound {row['upper']:.3f}")
+    fitted = "" if row["fitted"] is None else f", fitted {row['fitted']:.3f}"
+    print(f"  N = {row['value']:g}: {row['runs']} runs, mean error {row['error']:.3f}{fitted}")

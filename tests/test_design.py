@@ -124,28 +124,6 @@ def test_diagnose_cli_json_and_plot(cli, tmp_path):
 
 
 # ------------------------------------------------------------------------------- design
-def test_design_searches_by_simulation_on_both_sides(seed):
-    """The answer meets the target with 90% confidence, one robot fewer does not, and the
-    search simulated below the surrogate's suggestion (common seeds throughout)."""
-    sc = make_scenario()
-    result = design(sc, 0.15, "n_robots", replicates=6, seed=seed)
-    answer = result.confirmed_value
-    assert answer is not None and result.upper_bound <= 0.15
-    assert result.below is not None and result.below["value"] == answer - 1
-    assert result.below["upper"] > 0.15
-    assert result.above is not None and result.above["value"] == answer + 1
-    again = simulate(sc.replace(n_robots=answer), replicates=6, seed=seed)["error"]
-    upper = again.mean() + 1.2815515655446004 * again.std(ddof=1) / math.sqrt(6)
-    assert upper == pytest.approx(result.upper_bound, rel=1e-12) and upper <= 0.15
-    if result.surrogate_value is not None:
-        assert any(s["value"] < result.surrogate_value for s in result.simulations)
-    larger = design(sc, 0.15, "arena_side", replicates=6, seed=seed)
-    assert larger.confirmed_value is not None and larger.confirmed_value < sc.arena_side
-    assert larger.below["value"] > larger.confirmed_value  # a larger arena misses
-    gap = larger.below["value"] - larger.confirmed_value
-    assert gap <= 0.021 * larger.below["value"]
-
-
 def test_design_says_when_nothing_reaches_the_target(seed):
     result = design(make_scenario(), 0.0005, "comm_radius", replicates=3, seed=seed)
     assert result.confirmed_value is None

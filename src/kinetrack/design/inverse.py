@@ -276,19 +276,18 @@ def _result_lines(result: DesignResult) -> list[str]:
     else:
         low, high = result.allowed_range
         lines.append(f"surrogate: no {vary} in [{low:g}, {high:g}] reaches {result.target_error:g}")
-    statistic = "mean" if result.quantile is None else f"q{result.quantile:g}"
+    quantile = "" if result.quantile is None else f" {'q' + format(result.quantile, 'g'):>8}"
     lines.append(
         f"simulated on common seeds: {len(result.simulations)} values, {result.runs} runs "
         f"(fitted: the monotone fit near the answer, over the values it used)"
     )
-    lines.append(
-        f"  {vary:>12} {'runs':>6} {'mean error':>11} {'se':>7} {statistic:>8} {'fitted':>8}"
-    )
+    lines.append(f"  {vary:>12} {'runs':>6} {'mean error':>11} {'se':>7}{quantile} {'fitted':>8}")
     for sim in result.simulations:
         fitted = "-" if sim["fitted"] is None else f"{sim['fitted']:.4f}"
+        shown = "" if result.quantile is None else f" {sim['statistic']:>8.4f}"
         lines.append(
             f"  {sim['value']:>12g} {sim['runs']:>6} {sim['error']:>11.4f} "
-            f"{sim['error_se']:>7.4f} {sim['statistic']:>8.4f} {fitted:>8}"
+            f"{sim['error_se']:>7.4f}{shown} {fitted:>8}"
         )
     lines.append(result.message)
     if result.spread is not None:

@@ -226,10 +226,13 @@ class SequentialSearch:
             stats = value_statistic(part, quantile=self.quantile)
             fit = power_fit(stats["value"], stats["statistic"], stats["runs"], larger_helps)
             estimate = crossing(fit, self.target, larger_helps)
-            if not math.isfinite(estimate):
+            if center is not None and not math.isfinite(estimate):
                 break  # the values near did not cross: keep the fit over every value
+            self.fit, self.used, self.estimate, kept = fit, used, estimate, part
+            if not math.isfinite(estimate):
+                break
             center = estimate
-        self.fit, self.used, self.estimate = fit, used, estimate
+        part = kept
         self.crossings = bootstrap_crossings(
             part, self.target, larger_helps, quantile=self.quantile, draws=BOOTSTRAP_DRAWS,
             seed=self.seed,
@@ -344,6 +347,12 @@ class SequentialSearch:
                 f"{self.target:g}: the best value tried, {best['value']:g}, simulates to "
                 f"{best['statistic']:.4f} ({self.spent} runs)"
             )
+            if best["statistic"] <= self.target:
+                message = (
+                    f"{self.vary} = {best['value']:g} simulates to {criterion} "
+                    f"{best['statistic']:.4f} <= {self.target:g}, but {self.spent} runs did "
+                    "not place the smallest value that does; raise --max-runs"
+                )
             if found is not None:
                 message = (
                     f"the surrogate suggests {self.vary} = {found:g}, but simulation does not "
@@ -368,7 +377,8 @@ class SequentialSearch:
         spread["mean"] = float(errors.mean())
         never = int((informed == 0).sum())
         interval_text = f"{low:g}-{high:g}" if low is not None else "not decided"
-        fitted = float(self.fit.at(answer)) if answer in self.used else math.nan
+        inside = self.fit.low <= answer <= self.fit.high
+        fitted = float(self.fit.at(answer)) if inside else math.nan
         message = (
             f"{which} {self.vary} with {criterion} <= {self.target:g}: {answer:g} "
             f"({CONFIDENCE:.0%} interval {interval_text}); the fit gives {fitted:.3f} at "
