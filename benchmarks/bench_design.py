@@ -8,7 +8,7 @@
    errors) and lie within 5% of the true smallest size; the median time must be under
    10 s.
 3. The same question on the bundled cave with line of sight (error 0.3, under 60 s) and
-   for a mixed team of scouts and relays with lossy links (relays sized, error 0.25,
+   for a mixed team of scouts and relays with lossy links (relays sized, error 0.22,
    under 30 s).
 
 Prints a table and exits 1 if a bound is missed. ``--quick`` skips the brute force and
@@ -105,7 +105,7 @@ def main() -> int:
     failed |= median > 10.0
     cases = (
         ("cave map, line of sight", make_scenario(map_name="cave", line_of_sight=True), 0.3, 60),
-        ("scouts and relays, p = 0.7", _mixed(), 0.25, 30),
+        ("scouts and relays, p = 0.7", _mixed(), 0.22, 30),
     )
     for name, scenario, target, limit in cases:
         result, seconds = timed(scenario, target, 2026)

@@ -13,7 +13,12 @@ from PIL import Image
 from kinetrack import make_scenario, simulate, theory
 from kinetrack.config import ConfigError
 from kinetrack.design import surrogate as surrogate_module
-from kinetrack.design.diagnose import GEOMETRY_STALENESS, binding_limit, diagnose
+from kinetrack.design.diagnose import (
+    GEOMETRY_STALENESS,
+    apply_intervention,
+    binding_limit,
+    diagnose,
+)
 from kinetrack.design.inverse import design
 from kinetrack.design.surrogate import Surrogate, fit_gamma
 from kinetrack.design.tracks import analyze_tracks, write_tracks
@@ -98,6 +103,24 @@ def test_diagnose_with_simulation_measures_and_confirms(seed):
     assert all(i.simulated_error is not None for i in result.interventions)
     simulated = [i.simulated_gain for i in result.interventions]
     assert simulated == sorted(simulated, reverse=True)
+    for item in result.interventions:  # paired on common seeds: the interval is the gain's
+        low, high = item.simulated_gain_interval
+        assert low <= item.simulated_gain <= high
+        assert item.within_noise == (low <= 0.0 <= high)
+        changed = simulate(apply_intervention(sc, item.name), replicates=3, seed=seed)
+        base = simulate(sc, replicates=3, seed=seed)
+        differences = base["error"] - changed["error"]
+        assert item.simulated_gain == pytest.approx(differences.mean(), rel=1e-12, abs=1e-15)
+        assert item.simulated_gain_se == pytest.approx(differences.std(ddof=1) / math.sqrt(3))
+
+
+def test_paired_gain_is_within_noise_when_its_interval_holds_zero():
+    from kinetrack.design.diagnose import paired_gain
+
+    gain, se, (low, high), noise = paired_gain([0.5, 0.4, 0.6], [0.3, 0.2, 0.4])
+    assert gain == pytest.approx(0.2) and se == pytest.approx(0.0) and not noise
+    gain, _, (low, high), noise = paired_gain([0.5, 0.4, 0.6], [0.6, 0.3, 0.55])
+    assert noise and low < 0 < high
 
 
 def test_binding_limit_boundaries():

@@ -94,7 +94,12 @@ def diagnose_command(
                 f"(gain {item.predicted_gain:+.3f})"
             )
             if item.simulated_gain is not None:
-                line += f"; simulated {item.simulated_error:.3f} (gain {item.simulated_gain:+.3f})"
+                low, high = item.simulated_gain_interval
+                line += (
+                    f"; simulated {item.simulated_error:.3f} (gain {item.simulated_gain:+.3f},"
+                    f" 90% interval {low:+.3f} to {high:+.3f}"
+                    f"{', within noise' if item.within_noise else ''})"
+                )
             if item.note:
                 line += f"  note: {item.note}"
             click.echo(line)

@@ -136,6 +136,8 @@ class Intervention:
     simulated_gain: float | None = None
     simulated_gain_se: float | None = None
     note: str = ""
+    simulated_gain_interval: tuple[float, float] | None = None
+    within_noise: bool | None = None
 
 
 @dataclass
@@ -162,12 +164,36 @@ class Diagnosis:
         return asdict(self)
 
 
-def simulate_mean(scenario: Scenario, replicates: int, seed: int) -> tuple[float, float, float]:
+Z_TWO_SIDED_90 = 1.6448536269514722
+
+
+def simulate_runs(scenario: Scenario, replicates: int, seed: int):
+    """The runs of one design (replicates 0..replicates-1: common seeds)."""
     from kinetrack.engine.simulate import simulate
 
-    runs = simulate(scenario, replicates=replicates, seed=seed)
+    return simulate(scenario, replicates=replicates, seed=seed)
+
+
+def simulate_mean(scenario: Scenario, replicates: int, seed: int) -> tuple[float, float, float]:
+    """Mean error, its standard error and mean AoI of ``replicates`` runs."""
+    runs = simulate_runs(scenario, replicates, seed)
     se = float(runs["error"].std(ddof=1) / math.sqrt(replicates)) if replicates > 1 else math.nan
     return float(runs["error"].mean()), se, float(runs["aoi"].mean())
+
+
+def paired_gain(before, after) -> tuple[float, float, tuple[float, float], bool]:
+    """Gain in mean error of ``after`` over ``before`` (per-replicate errors on common
+    seeds): the mean of the paired differences, its standard error, its 90% interval and
+    whether that interval holds 0 (the gain is within noise)."""
+    import numpy as np
+
+    differences = np.asarray(before, float) - np.asarray(after, float)
+    gain = float(differences.mean())
+    if differences.size < 2:
+        return gain, math.nan, (math.nan, math.nan), True
+    se = float(differences.std(ddof=1) / math.sqrt(differences.size))
+    interval = (gain - Z_TWO_SIDED_90 * se, gain + Z_TWO_SIDED_90 * se)
+    return gain, se, interval, bool(interval[0] <= 0.0 <= interval[1])
 
 
 def diagnose(
@@ -204,7 +230,10 @@ def diagnose(
     edge = surrogate.access_band["interval_high"]
     sim_error = sim_se = None
     if simulate:
-        sim_error, sim_se, sim_aoi = simulate_mean(scenario, replicates, seed)
+        base_runs = simulate_runs(scenario, replicates, seed)
+        sim_error = float(base_runs["error"].mean())
+        sim_se = float(base_runs["error"].std(ddof=1) / math.sqrt(replicates))
+        sim_aoi = float(base_runs["aoi"].mean())
         aoi = sim_aoi if aoi is None else aoi
         source = "simulated" if aoi == sim_aoi else "measured"
     else:
@@ -246,12 +275,12 @@ def diagnose(
         item = Intervention(
             name, list(spec["limit"]), after.error, before.error - after.error, note=note
         )
-        if simulate:
-            err, se, _ = simulate_mean(changed, replicates, seed)
-            item.simulated_error = err
-            item.simulated_gain = sim_error - err
-            # Common seeds make the paired difference far tighter than this bound.
-            item.simulated_gain_se = math.hypot(se, sim_se) if se == se else None
+        if simulate:  # common seeds: the gain is the mean of paired differences
+            runs = simulate_runs(changed, replicates, seed)
+            item.simulated_error = float(runs["error"].mean())
+            gain, se, interval, noise = paired_gain(base_runs["error"], runs["error"])
+            item.simulated_gain, item.simulated_gain_se = gain, se
+            item.simulated_gain_interval, item.within_noise = interval, noise
         result.interventions.append(item)
     key = (lambda i: -i.simulated_gain) if simulate else (lambda i: -i.predicted_gain)
     result.interventions.sort(key=key)

@@ -63,8 +63,10 @@ def frontier(table: pd.DataFrame, over: str, ax=None):
     found = table.dropna(subset=["answer"])
     below = (found["answer"] - found["low"]).clip(lower=0)
     above = (found["high"] - found["answer"]).clip(lower=0)
+    ax.plot(found[over], found["answer"], ":", color="#999999", lw=1.0,
+            label="answers joined for the eye (not a fit)")  # fmt: skip
     ax.errorbar(
-        found[over], found["answer"], yerr=[below.fillna(0), above.fillna(0)], fmt="o-",
+        found[over], found["answer"], yerr=[below.fillna(0), above.fillna(0)], fmt="o",
         color=OKABE_ITO[0], capsize=3, label="answer (90% interval)",
     )  # fmt: skip
     missing = table[table["answer"].isna()]
