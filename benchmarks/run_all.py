@@ -2,8 +2,8 @@
 
 Prints the engine table (ns per robot-step), the factorial study's wall time and peak
 memory, the full reproduce wall time with and without ``--extended``, the animation's
-speed and size, how fast each hostile input is refused, and a crowd replay's time
-and memory. ``--quick`` shortens the
+speed and size, how fast each hostile input is refused, a crowd replay's time
+and memory, and inverse design against a brute-force truth. ``--quick`` shortens the
 engine pass and runs ``reproduce --quick`` (and ``--quick --extended``).
 """
 
@@ -25,6 +25,7 @@ def main() -> None:
         "bench_animate.py",
         "bench_hostile.py",
         "bench_crowd.py",
+        "bench_design.py",
     )
     for script in scripts:
         flags = quick if script in ("bench_engine.py", "bench_reproduce.py") else []
