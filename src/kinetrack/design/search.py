@@ -119,6 +119,8 @@ class SequentialSearch:
         self.crossings = np.zeros(0)
         self.estimate = math.nan
         self.decided = False
+        self.fit = None
+        self.used: list[float] = []
 
     # ---- runs ------------------------------------------------------------------------
     @property
@@ -272,6 +274,8 @@ class SequentialSearch:
     def interval(self) -> tuple[float | None, float | None]:
         """The 5th and 95th percentiles of the bootstrap answers (None while more than 5%
         of them fall outside the values tried)."""
+        if self.crossings.size == 0:
+            return None, None
         draws = self.crossings
         if np.mean(~np.isfinite(draws)) > OUTSIDE_SHARE:
             return None, None
@@ -377,7 +381,7 @@ class SequentialSearch:
         spread["mean"] = float(errors.mean())
         never = int((informed == 0).sum())
         interval_text = f"{low:g}-{high:g}" if low is not None else "not decided"
-        inside = self.fit.low <= answer <= self.fit.high
+        inside = self.fit is not None and self.fit.low <= answer <= self.fit.high
         fitted = float(self.fit.at(answer)) if inside else math.nan
         message = (
             f"{which} {self.vary} with {criterion} <= {self.target:g}: {answer:g} "
