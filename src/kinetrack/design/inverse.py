@@ -59,11 +59,12 @@ def design(
     The surrogate suggests where to start; simulation decides, on common seeds (replicate
     ``r`` has the same seed key at every value). The search brackets the answer with
     ``replicates`` runs a value, spreads a few values over the bracket, and then, round
-    by round, doubles the replicates of the values around the crossing (and tries the
-    crossing itself) until the 90% bootstrap interval of the answer spans at most 5% of
+    by round, doubles the replicates of the answer and its neighbours (and tries the
+    crossing itself) until the 90% bootstrap interval of the answer spans at most 6% of
     it (two robots at least), or ``max_runs`` runs are spent. The error is fitted
-    against the parameter by isotonic regression (:mod:`kinetrack.analysis.monotone`):
-    the criterion is the mean run error, or with ``quantile`` q, the q-quantile of the
+    against the parameter by a power law whose slope keeps the physics' sign, over the
+    values near the crossing (:mod:`kinetrack.analysis.monotone`; docs/model.md section
+    12): the criterion is the mean run error, or with ``quantile`` q, the q-quantile of the
     run errors (a share q of deployments meets the target). For a team of groups, see
     :func:`with_value`. ``progress(runs, text)`` hears of every round.
 
