@@ -389,7 +389,7 @@ def animate_log(
     (``settings`` then holds the replay's fields and its ``dt``, ``arena_side`` and
     ``map_resolution``; ``reading`` the bag options)."""
     from kinetrack.config import TRACK_SETTINGS, load_scenario, make_scenario
-    from kinetrack.design.tracks import analyze_tracks
+    from kinetrack.design.tracks import load_tracks
 
     settings = dict(settings or {})
     check_output_file(Path(out), (".gif", ".mp4"), "out")
@@ -415,10 +415,9 @@ def animate_log(
     grid = {
         name: _number(name, settings.pop(name)) for name in REPLAY_GRID_FIELDS if name in settings
     }
-    scenario, _, tracks = analyze_tracks(
+    scenario, tracks = load_tracks(
         tracks_path, target_id, settings, dt=grid.get("dt", 0.1), arena_side=grid.get("arena_side"),
-        seed=seed, map_file=map_file, map_resolution=grid.get("map_resolution"), max_gap=max_gap,
-        **reading,
+        map_file=map_file, map_resolution=grid.get("map_resolution"), max_gap=max_gap, **reading,
     )  # fmt: skip
     return animate(scenario, out, seed=seed, every=every, fps=fps, tracks=tracks)
 

@@ -263,16 +263,12 @@ def analyze_tracks(
     arena_side: float | None = None,
     seed: int = 2026,
     *,
-    robots: Sequence[str] = (),
-    target: str | None = None,
-    receive_time: bool = False,
-    map_file: str | Path | None = None,
-    map_resolution: float | None = None,
-    max_gap: float = MAX_GAP,
     series: bool = False,
+    **reading: Any,
 ) -> tuple[Scenario, RunResult, Tracks]:
     """Read, resample and replay a track file or a ROS bag; return scenario, metrics and
-    the tracks.
+    the tracks. ``reading`` holds :func:`load_tracks`' keywords (``robots``, ``target``,
+    ``receive_time``, ``map_file``, ``map_resolution``, ``max_gap``).
 
     A CSV or Parquet file names the target by ``target_id``; a bag (see
     :mod:`kinetrack.design.bags`) chooses robots and target by the ``robots`` and
@@ -300,6 +296,26 @@ def analyze_tracks(
     >>> bool(0.0 <= result.metrics["error"] <= 1.0)
     True
     """
+    scenario, tracks = load_tracks(path, target_id, settings, dt, arena_side, **reading)
+    return scenario, replay_tracks(scenario, tracks, seed, series), tracks
+
+
+def load_tracks(
+    path: str | Path,
+    target_id: str | None,
+    settings: dict[str, Any] | None = None,
+    dt: float = 0.1,
+    arena_side: float | None = None,
+    *,
+    robots: Sequence[str] = (),
+    target: str | None = None,
+    receive_time: bool = False,
+    map_file: str | Path | None = None,
+    map_resolution: float | None = None,
+    max_gap: float = MAX_GAP,
+) -> tuple[Scenario, Tracks]:
+    """Read and resample a log (:func:`analyze_tracks` less the replay): the replay's
+    scenario and the tracks."""
     from kinetrack.design.bags import is_bag, read_bag
 
     if not dt > 0:
@@ -334,8 +350,7 @@ def analyze_tracks(
         if map_resolution is not None:
             settings["map_resolution"] = map_resolution
     tracks = resample(frame, target_id, dt, arena_side, name, origin, max_gap)
-    scenario = tracks_scenario(tracks, settings, dt)
-    return scenario, replay_tracks(scenario, tracks, seed, series), tracks
+    return tracks_scenario(tracks, settings, dt), tracks
 
 
 def replay_tracks(scenario: Scenario, tracks: Tracks, seed: int, series: bool = False) -> RunResult:
