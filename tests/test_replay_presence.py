@@ -258,7 +258,7 @@ def test_animate_a_replay(late_log, cli, tmp_path):
 
 
 def test_replay_frames_hide_absent_robots(late_log):
-    from kinetrack.design.animate import replay_frames
+    from kinetrack.design.animate_replay import replay_frames
 
     scenario, _, tracks = analyze_tracks(late_log, "T", {})
     frames = replay_frames(scenario, tracks, 2026, 50)

@@ -15,14 +15,13 @@ from pathlib import Path
 from typing import Any
 
 from kinetrack.config import DESIGN_PARAMETERS, ConfigError, Scenario
-from kinetrack.design.search import (  # noqa: F401  (the design's API, here too)
+from kinetrack.design.answer import (  # noqa: F401  (the design's API, here too)
     CONFIDENCE,
-    MAX_RUNS,
     DesignResult,
-    SequentialSearch,
     _value,
     with_value,
 )
+from kinetrack.design.search import MAX_RUNS, SequentialSearch
 from kinetrack.design.surrogate import Surrogate
 
 
