@@ -14,7 +14,6 @@ from kinetrack import make_scenario, simulate, theory
 from kinetrack.config import ConfigError
 from kinetrack.design import surrogate as surrogate_module
 from kinetrack.design.diagnose import (
-    GEOMETRY_STALENESS,
     apply_intervention,
     binding_limit,
     diagnose,
@@ -99,7 +98,7 @@ def test_diagnose_with_simulation_measures_and_confirms(seed):
     sc = make_scenario(target_speed=32.0)
     result = diagnose(sc, simulate=True, replicates=3, seed=seed)
     assert result.aoi_source == "simulated" and result.limit == "geometry"
-    assert result.staleness >= GEOMETRY_STALENESS
+    assert result.staleness >= theory.GEOMETRY_STALENESS
     assert all(i.simulated_error is not None for i in result.interventions)
     simulated = [i.simulated_gain for i in result.interventions]
     assert simulated == sorted(simulated, reverse=True)
@@ -126,7 +125,7 @@ def test_paired_gain_is_within_noise_when_its_interval_holds_zero():
 def test_binding_limit_boundaries():
     assert binding_limit(0.1, 0.1, 0.75) == "access"
     assert binding_limit(2.0, 0.1, 0.75) == "staleness"
-    assert binding_limit(2.0, GEOMETRY_STALENESS, 0.75) == "geometry"
+    assert binding_limit(2.0, theory.GEOMETRY_STALENESS, 0.75) == "geometry"
 
 
 def test_diagnose_cli_json_and_plot(cli, tmp_path):
@@ -274,7 +273,27 @@ def test_animate_writes_an_mp4_with_the_bundled_ffmpeg(tmp_path, cli):
     count = sum(1 for _ in frames)
     assert count == 4 and meta["size"] == (720, 416)
     code, _, err = cli("animate", "--out", str(tmp_path / "run.avi"))
-    assert code == 2 and "--out must be a .gif or .mp4 file" in err
+    assert code == 2 and "--out must be a .gif or .mp4 or .png file" in err
+
+
+def test_animate_png_is_the_last_frame_of_the_gif(tmp_path, cli):
+    flags = ["--duration", "3", "--n-robots", "12", "--every", "6"]
+    assert cli("animate", "--out", str(tmp_path / "run.gif"), *flags)[0] == 0
+    code, out, err = cli("animate", "--out", str(tmp_path / "run.png"), *flags)
+    assert code == 0 and "still (the last frame) written to" in out, err
+    with Image.open(tmp_path / "run.gif") as gif:
+        gif.seek(gif.n_frames - 1)
+        last = np.asarray(gif.convert("RGB"), dtype=float)
+    with Image.open(tmp_path / "run.png") as still:
+        assert still.format == "PNG" and still.info["Software"].startswith("matplotlib")
+        picture = np.asarray(still.convert("RGB"), dtype=float)
+    first = None
+    with Image.open(tmp_path / "run.gif") as gif:
+        first = np.asarray(gif.convert("RGB"), dtype=float)
+    assert picture.shape == last.shape
+    # the GIF holds 64 colours; the still is exact: close to the last frame, not the first
+    assert np.abs(picture - last).mean() < np.abs(picture - first).mean()
+    assert np.abs(picture - last).mean() < 6
 
 
 def test_animation_shows_the_engines_own_error(seed):

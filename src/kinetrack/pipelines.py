@@ -24,6 +24,7 @@ from kinetrack.report import (
 )
 from kinetrack.studies.catalog import (
     QUICK_DURATION,
+    QUICK_MARK,
     QUICK_REPLICATES,
     READING_STUDIES,
     get_study,
@@ -106,6 +107,7 @@ def _reproduce(out, pool, quick, extended, progress, options, start) -> Report:
         options=replace(options, n_boot=200) if quick else options,
         notes=notes,
         contacts=contacts,
+        mark=QUICK_MARK if quick else None,
     )
 
 

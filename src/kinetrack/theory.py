@@ -29,6 +29,10 @@ GEOMETRY_ERROR = (
 )
 """e_inf: mean distance of two independent uniform points in a square over its diagonal."""
 
+GEOMETRY_STALENESS = 1.0
+"""X at and above which the geometry limit binds: the target crosses the arena in one
+mean age of information, and error saturates toward e_inf (docs/model.md section 7)."""
+
 
 def finite_box_factor(comm_radius, arena_side):
     """Correction c = 1 - 4 r_c/(pi L) + r_c^2/(pi L^2) of the lemma in a finite square.

@@ -112,14 +112,11 @@ def apply_intervention(scenario: Scenario, name: str) -> Scenario:
     return scenario.replace(**{field_name: value})
 
 
-GEOMETRY_STALENESS = 1.0  # X at and above which the geometry limit binds
-
-
 def binding_limit(coverage: float, staleness: float, access_edge: float) -> str:
     """Which limit binds at (Lambda, X) (see the module docstring)."""
     if coverage < access_edge:
         return "access"
-    if staleness >= GEOMETRY_STALENESS:
+    if staleness >= theory.GEOMETRY_STALENESS:
         return "geometry"
     return "staleness"
 
@@ -245,7 +242,7 @@ def diagnose(
         edge=edge,
         x=base.staleness,
         einf=theory.GEOMETRY_ERROR,
-        xgeo=GEOMETRY_STALENESS,
+        xgeo=theory.GEOMETRY_STALENESS,
     )
     result = Diagnosis(
         scenario.model_dump(),
@@ -320,7 +317,7 @@ def plot_design(result: Diagnosis, path: str | Path, scenario: Scenario | None =
         regime_points(),
         (band["interval_low"], band["interval_high"]),
         ax=ax,
-        title=f"design: {result.limit}-limited",
+        title=f"Diagnosis: this design is {result.limit}-limited",
     )
     plots.mark_design(ax, result.coverage, result.staleness, f"design (error {result.error:.2f})")
     grid = scenario.occupancy if scenario is not None else None

@@ -1,54 +1,35 @@
 """Figures. Each function takes tidy data (and precomputed fits) plus an optional ``ax``,
-draws, and computes nothing. Colours are the Okabe-Ito palette and the cividis colormap,
-both safe for colour-blind readers."""
+draws, and computes nothing. The rules every figure follows (labels, fits, bars, ticks,
+titles, quick marks) live in :mod:`kinetrack.plots.style`."""
 
 from __future__ import annotations
 
-from pathlib import Path
+import numpy as np
+import pandas as pd
 
-import matplotlib
+from kinetrack.config import PROTOCOLS
+from kinetrack.plots.style import (
+    BARS_SE,
+    CMAP,
+    ERROR_DOMAIN,
+    OKABE_ITO,
+    axes,
+    bars_legend,
+    draw_fit,
+    label,
+    plain_log_ticks,
+    save,
+    save_figure_file,
+    ticks_for,
+    value_ticks,
+)
+from kinetrack.theory import GEOMETRY_STALENESS
 
-matplotlib.use("Agg")
-matplotlib.rcParams["svg.fonttype"] = "none"  # SVG text stays text: smaller, searchable, faster
-
-import matplotlib.pyplot as plt  # noqa: E402
-import matplotlib.ticker  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from kinetrack.config import PROTOCOLS  # noqa: E402
-from kinetrack.outputs import atomic_file  # noqa: E402
-
-OKABE_ITO = ("#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442", "#000000")
 PROTOCOL_COLOURS = dict(zip(PROTOCOLS, ("#0072B2", "#CC79A7", "#D55E00", "#009E73"), strict=True))
-CMAP = "cividis"
-LAMBDA = r"coverage $\Lambda = N\pi r_c^2/A$"
+LAMBDA = label("coverage")
 STALENESS = r"staleness $\mathcal{X} = v_t\,\overline{\mathrm{AoI}}/d_{\max}$"
-ERROR = r"normalized error $\hat e$"
-
-
-def _axes(ax, size=(5.5, 4.0)):
-    if ax is None:
-        _, ax = plt.subplots(figsize=size, constrained_layout=True)
-    return ax
-
-
-def save(fig, stem: Path) -> list[Path]:
-    """Write ``stem.png`` and ``stem.svg``; return both paths."""
-    stem.parent.mkdir(parents=True, exist_ok=True)
-    paths = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
-    save_figure_file(fig, paths[0], dpi=130)
-    save_figure_file(fig, paths[1])
-    plt.close(fig)
-    return paths
-
-
-def save_figure_file(fig, path: Path, **options) -> Path:
-    """``fig.savefig`` through :func:`kinetrack.outputs.atomic_file` (format from the
-    suffix): never half a file, never through a link."""
-    with atomic_file(Path(path)) as handle:
-        fig.savefig(handle, format=Path(path).suffix.lstrip(".").lower(), **options)
-    return Path(path)
+ERROR = label("error")
+_axes = axes
 
 
 def shade_band(
@@ -75,28 +56,48 @@ def access_transition(
     band_label: str = "25-75%",
     ax=None,
 ):
-    """Error vs Lambda coloured by X, the fitted logistic, the quantile band
-    (``band_label``) and the bootstrap interval of the inflection (and the paper's band,
-    dashed)."""
-    ax = _axes(ax)
+    """Error vs Lambda coloured by X, the fitted logistic (over the data's Lambda and
+    inside [0, 1] only), the quantile band (``band_label``) and the bootstrap interval of
+    the inflection (and the paper's band, dashed)."""
+    ax = axes(ax)
     shade_band(ax, band, f"{band_label} of the fitted drop", "#56B4E9", 0.18)
-    shade_band(ax, interval, "95% interval of the inflection", "#E69F00", 0.35)
+    shade_band(ax, interval, "95% bootstrap interval of the inflection", "#E69F00", 0.35)
     if paper_band is not None:
         for edge in paper_band:
             ax.axvline(edge, color="k", ls="--", lw=0.8)
         ax.plot([], [], "k--", lw=0.8, label=f"paper band [{paper_band[0]}, {paper_band[1]}]")
     points = ax.scatter(
-        means["coverage"], means["error"], c=means["staleness"], cmap=CMAP, s=14, edgecolor="none"
+        means["coverage"],
+        means["error"],
+        c=means["staleness"],
+        cmap=CMAP,
+        s=14,
+        edgecolor="none",
+        label="condition means",
     )
-    ax.plot(curve["coverage"], curve["error"], color="#D55E00", lw=1.8, label="logistic fit")
+    data_range = (float(means["coverage"].min()), float(means["coverage"].max()))
+    draw_fit(
+        ax,
+        curve["coverage"],
+        curve["error"],
+        data_range,
+        ERROR_DOMAIN,
+        color="#D55E00",
+        lw=1.8,
+        label="logistic fit",
+    )
     ax.axvline(midpoint, color="#D55E00", lw=0.8, ls=":")
     ax.set_xscale("log")
+    plain_log_ticks(ax.xaxis)
     ax.set_xlabel(LAMBDA)
     ax.set_ylabel(ERROR)
-    ax.figure.colorbar(points, ax=ax, label=r"$\mathcal{X}$")
-    ax.legend(fontsize=7, loc="upper right")
-    ax.set_title("Access limit under mixed variation")
+    ax.figure.colorbar(points, ax=ax, label=label("staleness"))
+    bars_legend(ax, loc="upper right")
+    ax.set_title("Access limit: error against coverage, logistic fit")
     return ax
+
+
+REGION_LABELS = ("access-limited", "staleness-limited", "geometry-limited")
 
 
 def regime_map(
@@ -105,11 +106,16 @@ def regime_map(
     ax=None,
     title: str = "Access-staleness regime map",
     vmax: float | None = None,
+    band_label: str = "access band (95% interval of the inflection)",
+    xlabel: str = LAMBDA,
 ):
-    """Conditions in (Lambda, X), coloured by error; optional access band."""
-    ax = _axes(ax)
+    """Conditions in (Lambda, X), coloured by error, with the geometry line X = 1. Given
+    the access ``band`` (its upper edge is where access stops binding), the band is
+    shaded and the three regions are named: access-limited left of it, then
+    staleness-limited below X = 1 and geometry-limited above."""
+    ax = axes(ax)
     if band is not None:
-        shade_band(ax, band, "access band", "#999999", 0.25)
+        shade_band(ax, band, band_label, "#999999", 0.25)
     points = ax.scatter(
         means["coverage"],
         means["staleness"],
@@ -122,13 +128,62 @@ def regime_map(
     )
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel(LAMBDA)
-    ax.set_ylabel(STALENESS)
-    ax.figure.colorbar(points, ax=ax, label=r"$\hat e$")
+    low, high = ax.get_ylim()
+    ax.set_ylim(min(low, GEOMETRY_STALENESS / 2), max(high, GEOMETRY_STALENESS * 2))
+    ax.axhline(
+        GEOMETRY_STALENESS,
+        color="k",
+        lw=0.9,
+        ls="--",
+        label=rf"geometry line $\mathcal{{X}} = {GEOMETRY_STALENESS:g}$",
+    )
     if band is not None:
-        ax.legend(fontsize=7, loc="upper right")
+        _name_regions(ax, band)
+    for axis in (ax.xaxis, ax.yaxis):
+        plain_log_ticks(axis)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(STALENESS)
+    ax.figure.colorbar(points, ax=ax, label=label("error"))
+    _legend_below(ax)
     ax.set_title(title)
     return ax
+
+
+def _legend_below(ax):
+    """A regime map's legend under its axes, where it hides no region or point."""
+    from matplotlib.transforms import ScaledTranslation
+
+    below_labels = ScaledTranslation(0, -0.5, ax.figure.dpi_scale_trans)  # inches
+    return ax.legend(
+        fontsize=7, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncols=2, frameon=False,
+        bbox_transform=ax.transAxes + below_labels,
+    )  # fmt: skip
+
+
+def _name_regions(ax, band: tuple[float, float]) -> None:
+    """The three regions' names, placed inside the axes' current limits."""
+    (x_low, x_high), (y_low, y_high) = ax.get_xlim(), ax.get_ylim()
+    style = {
+        "fontsize": 9,
+        "fontweight": "bold",
+        "color": "#333333",
+        "ha": "center",
+        "va": "center",
+        "zorder": 4,
+        "bbox": {"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.7},
+    }
+    right = np.sqrt(max(band[1], x_low) * x_high)
+    if band[0] > x_low:
+        ax.text(
+            np.sqrt(x_low * band[0]),
+            y_low**0.3 * y_high**0.7,
+            REGION_LABELS[0],
+            rotation=90,
+            **style,
+        )
+    if band[1] < x_high:
+        ax.text(right, np.sqrt(y_low * GEOMETRY_STALENESS), REGION_LABELS[1], **style)
+        ax.text(right, np.sqrt(GEOMETRY_STALENESS * y_high), REGION_LABELS[2], **style)
 
 
 FEATURE_LABELS = {
@@ -139,8 +194,11 @@ FEATURE_LABELS = {
 
 
 def predictive_bars(comparison: pd.DataFrame, title: str, axes=None):
-    """Ours vs paper bars of RMSE, MAE and R^2 per feature set (a comparison table)."""
+    """Ours vs paper bars of RMSE, MAE and R^2 per feature set (a comparison table); the
+    bars are the fold-averaged scores, not intervals."""
     if axes is None:
+        import matplotlib.pyplot as plt
+
         fig, axes = plt.subplots(1, 3, figsize=(10, 3.4), constrained_layout=True)
     for ax, quantity in zip(axes, ("RMSE", "MAE", "R^2"), strict=True):
         part = comparison[comparison["quantity"] == quantity]
@@ -150,14 +208,15 @@ def predictive_bars(comparison: pd.DataFrame, title: str, axes=None):
         ax.set_xticks(x, [FEATURE_LABELS.get(r, r) for r in part["row"]])
         ax.set_title(quantity.replace("R^2", r"$R^2$"))
         ax.axhline(0, color="k", lw=0.6)
-    axes[0].legend(fontsize=7)
-    axes[0].figure.suptitle(title)
+    axes[0].legend(fontsize=7, title="bars: scores (no intervals)", title_fontsize=7)
+    if title:
+        axes[0].figure.suptitle(title)
     return axes
 
 
 def error_vs_coverage(means_by_policy: dict[str, pd.DataFrame], ax=None):
-    """Error vs Lambda for several motion policies."""
-    ax = _axes(ax)
+    """Error vs Lambda for several motion policies (condition means)."""
+    ax = axes(ax)
     for colour, (policy, means) in zip(OKABE_ITO, means_by_policy.items(), strict=False):
         ax.scatter(
             means["coverage"],
@@ -169,10 +228,11 @@ def error_vs_coverage(means_by_policy: dict[str, pd.DataFrame], ax=None):
             label=policy,
         )
     ax.set_xscale("log")
+    plain_log_ticks(ax.xaxis)
     ax.set_xlabel(LAMBDA)
     ax.set_ylabel(ERROR)
-    ax.legend(fontsize=8)
-    ax.set_title("(A) error vs coverage")
+    ax.legend(fontsize=8, title="condition means", title_fontsize=7)
+    ax.set_title("(A) error against coverage, by motion")
     return ax
 
 
@@ -183,8 +243,10 @@ def staleness_response(
     ax=None,
     title: str = "Staleness response",
 ):
-    """Run-level (X, error) with each fitted family, CV RMSE in the legend."""
-    ax = _axes(ax, (6, 4.2))
+    """Run-level (X, error) with each fitted family, CV RMSE in the legend. A curve is
+    drawn over the runs' X only and inside the error's domain [0, 1]; the runs set the
+    axis limits."""
+    ax = axes(ax, (6, 4.2))
     ax.scatter(
         points["staleness"],
         points["error"],
@@ -194,13 +256,17 @@ def staleness_response(
         edgecolor="none",
         label="runs",
     )
+    data_range = (float(points["staleness"].min()), float(points["staleness"].max()))
     styles = ["-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1))]
     for colour, style, (family, part) in zip(
         OKABE_ITO, styles, curves.groupby("family", sort=False), strict=False
     ):
-        ax.plot(
+        draw_fit(
+            ax,
             part["staleness"],
             part["error"],
+            data_range,
+            ERROR_DOMAIN,
             color=colour,
             ls=style,
             lw=1.6,
@@ -214,7 +280,7 @@ def staleness_response(
 
 
 def protocol_lines(ax, means: pd.DataFrame, x: str, marker_size: float = 4):
-    """Error (with its standard error) against column ``x``, one line per protocol."""
+    """Error (bars: its standard error) against column ``x``, one line per protocol."""
     for protocol, rows in means.groupby("protocol"):
         rows = rows.sort_values(x)
         ax.errorbar(
@@ -232,29 +298,24 @@ def protocol_lines(ax, means: pd.DataFrame, x: str, marker_size: float = 4):
 
 def geometry_saturation(table: pd.DataFrame, e_inf: float, ax=None):
     """Error vs target speed per protocol, with the e_inf reference."""
-    ax = _axes(ax)
+    ax = axes(ax)
     protocol_lines(ax, table, "target_speed")
     ax.axhline(e_inf, color="k", ls=":", label=rf"$\hat e_\infty = {e_inf:.4f}$")
     ax.set_xscale("log")
-    ax.set_xlabel(r"target speed $v_t$ [m/s]")
+    value_ticks(ax.xaxis, table["target_speed"])
+    ax.set_xlabel(label("target_speed"))
     ax.set_ylabel(ERROR)
-    ax.legend(fontsize=8)
-    ax.set_title("Geometry limit")
+    bars_legend(ax, BARS_SE, fontsize=8)
+    ax.set_title(r"Geometry limit: error toward $\hat e_\infty$ as the target speeds up")
     return ax
-
-
-SWEEP_LABELS = {
-    "n_robots": r"team size $N$",
-    "arena_side": r"arena side $L$ [m]",
-    "comm_radius": r"communication radius $r_c$ [m]",
-    "target_speed": r"target speed $v_t$ [m/s]",
-}
 
 
 def sweep_panels(means: pd.DataFrame, axes=None):
     """none / pairwise / oracle error across each one-at-a-time sweep (``group`` column)."""
     groups = [g for g in dict.fromkeys(means["group"]) if g.startswith("sweep:")]
     if axes is None:
+        import matplotlib.pyplot as plt
+
         fig, axes = plt.subplots(
             1, len(groups), figsize=(3.4 * len(groups), 3.3), constrained_layout=True, squeeze=False
         )
@@ -264,18 +325,16 @@ def sweep_panels(means: pd.DataFrame, axes=None):
         part = means[means["group"] == group]
         protocol_lines(ax, part, parameter, marker_size=3)
         ax.set_xscale("log")
-        values = sorted(part[parameter].unique())
-        ax.set_xticks(values, [f"{v:g}" for v in values])
-        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-        ax.set_xlabel(SWEEP_LABELS.get(parameter, parameter))
+        ticks_for(ax.xaxis, part[parameter].unique(), log=True)
+        ax.set_xlabel(label(parameter))
         ax.set_ylabel(ERROR)
-    axes[0].legend(fontsize=7)
+    bars_legend(axes[0], BARS_SE)
     return axes
 
 
 def encounter_rates(check: pd.DataFrame, ax=None):
     """Measured vs predicted pair encounter rate (finite-box lemma), with y = x."""
-    ax = _axes(ax, (4.6, 4.2))
+    ax = axes(ax, (4.6, 4.2))
     points = ax.scatter(
         check["pair_rate_predicted"],
         check["pair_encounter_rate"],
@@ -283,8 +342,9 @@ def encounter_rates(check: pd.DataFrame, ax=None):
         c=np.log10(check["coverage"]),
         cmap=CMAP,
         edgecolor="none",
+        label="condition means",
     )
-    ax.figure.colorbar(points, ax=ax, label=r"$\log_{10}\Lambda$")
+    ax.figure.colorbar(points, ax=ax, label=label("log10_coverage"))
     lo = float(np.nanmin(check["pair_rate_predicted"])) * 0.8
     hi = float(np.nanmax(check["pair_rate_predicted"])) * 1.2
     ax.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="measured = predicted")
@@ -293,7 +353,7 @@ def encounter_rates(check: pd.DataFrame, ax=None):
     ax.set_xlabel(r"predicted $c\,\lambda_{enc} = c\,8 v_r r_c/(\pi A)$ [1/s]")
     ax.set_ylabel(r"measured pair encounter rate [1/s]")
     ax.legend(fontsize=8)
-    ax.set_title("Encounter lemma")
+    ax.set_title("Encounter lemma: measured against predicted rate")
     return ax
 
 
@@ -309,5 +369,5 @@ def mark_design(ax, coverage: float, staleness: float, label: str):
         zorder=5,
         label=label,
     )
-    ax.legend(fontsize=8, loc="upper right")
+    _legend_below(ax)
     return ax

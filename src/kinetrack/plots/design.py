@@ -6,7 +6,7 @@ import matplotlib.ticker
 import numpy as np
 import pandas as pd
 
-from kinetrack.plots import OKABE_ITO, _axes
+from kinetrack.plots.style import BARS_90, OKABE_ITO, axes, label, value_ticks
 
 Z_TWO_SIDED_90 = 1.6448536269514722
 
@@ -16,14 +16,14 @@ def design_curve(simulations: pd.DataFrame, result, ax=None, title: str | None =
     quantile), the fitted curve over the values it used (never beyond them), the target
     line and the answer with its interval. ``simulations`` is
     :attr:`~kinetrack.design.search.DesignResult.simulations` as a table."""
-    ax = _axes(ax)
+    ax = axes(ax)
     table = simulations.sort_values("value")
     mean = result.quantile is None
-    label = "mean error (90% interval)" if mean else f"{result.quantile:.0%} quantile of run error"
+    statistic = "mean error (90% interval)" if mean else f"{result.quantile:.0%} quantile of error"
     spread = Z_TWO_SIDED_90 * table["error_se"] if mean else None
     ax.errorbar(
         table["value"], table["statistic"], yerr=spread, fmt="o", ms=4, color=OKABE_ITO[0],
-        ecolor="#7FA9CF", capsize=2, label=f"{label}, runs as marker labels",
+        ecolor="#7FA9CF", capsize=2, label=f"{statistic}, runs as marker labels",
     )  # fmt: skip
     for row in table.itertuples():
         ax.annotate(f"{row.runs}", (row.value, row.statistic), textcoords="offset points",
@@ -47,11 +47,12 @@ def design_curve(simulations: pd.DataFrame, result, ax=None, title: str | None =
     ax.xaxis.set_major_formatter(plain)
     ax.xaxis.set_minor_formatter(plain)
     ax.tick_params(axis="x", which="minor", labelsize=7)
-    ax.set_xlabel(result.parameter)
-    ax.set_ylabel("error [d_max]")
+    ax.set_xlabel(label(result.parameter))
+    ax.set_ylabel(label("error"))
     ax.legend(fontsize=7, loc="upper right")
     criterion = "mean error" if mean else f"{result.quantile:.0%} of runs"
-    ax.set_title(title or f"design: {result.parameter} for {criterion} <= {result.target_error:g}")
+    words = label(result.parameter)
+    ax.set_title(title or f"Inverse design: {words} for {criterion} ≤ {result.target_error:g}")
     return ax
 
 
@@ -59,7 +60,7 @@ def frontier(table: pd.DataFrame, over: str, ax=None):
     """The answer for each value of ``over`` with its 90% interval (``table`` from
     :func:`~kinetrack.design.inverse.frontier_table`); a value with no answer is marked
     at the bottom."""
-    ax = _axes(ax)
+    ax = axes(ax)
     found = table.dropna(subset=["answer"])
     below = (found["answer"] - found["low"]).clip(lower=0)
     above = (found["high"] - found["answer"]).clip(lower=0)
@@ -83,8 +84,10 @@ def frontier(table: pd.DataFrame, over: str, ax=None):
     target = table["target_error"].iloc[0]
     quantile = table["quantile"].iloc[0]
     criterion = "mean error" if pd.isna(quantile) else f"{quantile:.0%} of runs"
-    ax.set_xlabel(over)
-    ax.set_ylabel(f"{parameter} needed")
-    ax.set_title(f"frontier: {parameter} for {criterion} <= {target:g}, by {over}")
-    ax.legend(fontsize=7)
+    ax.set_xlabel(label(over))
+    ax.set_ylabel(f"{label(parameter)} needed")
+    ax.set_title(f"Design frontier: {label(parameter)} for {criterion} ≤ {target:g}")
+    if len(table) <= 8:
+        value_ticks(ax.xaxis, table[over])
+    ax.legend(fontsize=7, title=BARS_90, title_fontsize=7)
     return ax

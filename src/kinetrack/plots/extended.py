@@ -3,22 +3,37 @@ data and an optional ``ax`` and computes nothing."""
 
 from __future__ import annotations
 
-import matplotlib.ticker
 import numpy as np
 import pandas as pd
 
-from kinetrack.plots import CMAP, OKABE_ITO, _axes
+from kinetrack.plots.style import (
+    BARS_BOOTSTRAP_95,
+    BARS_SE,
+    CMAP,
+    OKABE_ITO,
+    axes,
+    bars_legend,
+    label,
+    plain_log_ticks,
+    ticks_for,
+    value_label,
+)
 
 
-def _finish(ax, xlabel: str, ylabel: str, title: str, logx: bool = False, logy: bool = False):
-    """Scales, labels, legend and title: the common end of these figures."""
+def _finish(
+    ax, xlabel: str, ylabel: str, title: str, logx: bool = False, logy: bool = False, bars=None
+):
+    """Scales, labels, legend (titled with what its bars are) and title: the common end
+    of these figures."""
     if logx:
         ax.set_xscale("log")
+        plain_log_ticks(ax.xaxis)
     if logy:
         ax.set_yscale("log")
+        plain_log_ticks(ax.yaxis)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
-    ax.legend(fontsize=7)
+    bars_legend(ax, bars)
     ax.set_title(title)
     return ax
 
@@ -34,11 +49,13 @@ def lines_by(
     xlabel: str | None = None,
     ylabel: str | None = None,
     title: str = "",
-    hue_label: str | None = None,
     logy: bool = False,
+    bars: str = BARS_SE,
 ):
-    """One line of ``y`` against ``x`` per value of ``hue`` (error bars from ``yerr``)."""
-    ax = _axes(ax)
+    """One line of ``y`` against ``x`` per value of ``hue`` (error bars from ``yerr``,
+    described by ``bars``: a standard error unless said otherwise). Legend entries name
+    the value in words and symbols (``N = 20``)."""
+    ax = axes(ax)
     for colour, (value, part) in zip(OKABE_ITO * 4, table.groupby(hue, sort=True), strict=False):
         part = part.sort_values(x)
         ax.errorbar(
@@ -50,9 +67,11 @@ def lines_by(
             lw=1.3,
             capsize=2,
             color=colour,
-            label=f"{hue_label or hue} = {value}",
+            label=value_label(hue, value),
         )
-    return _finish(ax, xlabel or x, ylabel or y, title, logx, logy)
+    _finish(ax, xlabel or label(x), ylabel or label(y), title, logx, logy, bars if yerr else None)
+    ticks_for(ax.xaxis, table[x].unique(), logx)
+    return ax
 
 
 def prediction_scatter(
@@ -67,7 +86,7 @@ def prediction_scatter(
     title: str = "",
 ):
     """Measured against predicted, with the line measured = predicted."""
-    ax = _axes(ax, (4.8, 4.2))
+    ax = axes(ax, (4.8, 4.2))
     points = ax.scatter(
         table[predicted],
         table[measured],
@@ -77,7 +96,7 @@ def prediction_scatter(
         edgecolor="none",
     )
     if colour:
-        ax.figure.colorbar(points, ax=ax, label=colour)
+        ax.figure.colorbar(points, ax=ax, label=label(colour))
     values = np.concatenate([table[predicted].to_numpy(float), table[measured].to_numpy(float)])
     values = values[np.isfinite(values) & (values > 0 if log else True)]
     lo, hi = float(values.min()), float(values.max())
@@ -86,8 +105,8 @@ def prediction_scatter(
         ax.set_xscale("log")
         ax.set_yscale("log")
         for axis in (ax.xaxis, ax.yaxis):
-            axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-    return _finish(ax, xlabel or predicted, ylabel or measured, title)
+            plain_log_ticks(axis)
+    return _finish(ax, xlabel or label(predicted), ylabel or label(measured), title)
 
 
 def paired_effects(
@@ -100,9 +119,9 @@ def paired_effects(
     ylabel: str = "difference in error (treatment - control)",
     title: str = "",
 ):
-    """Paired differences with their bootstrap intervals against ``x``, one line per
+    """Paired differences with their 95% bootstrap intervals against ``x``, one line per
     ``hue``; the zero line marks no effect."""
-    ax = _axes(ax)
+    ax = axes(ax)
     for colour, (value, part) in zip(OKABE_ITO * 4, effects.groupby(hue, sort=True), strict=False):
         part = part.sort_values(x)
         err = np.vstack([part["difference"] - part["lower"], part["upper"] - part["difference"]])
@@ -114,10 +133,12 @@ def paired_effects(
             ms=3.5,
             capsize=3,
             color=colour,
-            label=f"{hue} = {value}",
+            label=value_label(hue, value),
         )
     ax.axhline(0, color="k", lw=0.8)
-    return _finish(ax, xlabel or x, ylabel, title, logx)
+    _finish(ax, xlabel or label(x), ylabel, title, logx, bars=BARS_BOOTSTRAP_95)
+    ticks_for(ax.xaxis, effects[x].unique(), logx)
+    return ax
 
 
 def holds_grid(table: pd.DataFrame, ax=None, title: str = "Paper's conclusions by reading"):
@@ -125,7 +146,7 @@ def holds_grid(table: pd.DataFrame, ax=None, title: str = "Paper's conclusions b
     grid = table.pivot(index="conclusion", columns="reading", values="holds")
     grid = grid.reindex(index=list(dict.fromkeys(table["conclusion"])))
     grid = grid[list(dict.fromkeys(table["reading"]))]
-    ax = _axes(ax, (1.6 + 1.2 * grid.shape[1], 0.9 + 0.45 * grid.shape[0]))
+    ax = axes(ax, (1.6 + 1.2 * grid.shape[1], 0.9 + 0.45 * grid.shape[0]))
     ax.imshow(grid.to_numpy(float), cmap="cividis", vmin=0, vmax=1, aspect="auto")
     for (row, col), value in np.ndenumerate(grid.to_numpy()):
         ax.text(

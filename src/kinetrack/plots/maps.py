@@ -6,14 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from kinetrack.plots import _axes
+from kinetrack.plots.style import axes
 
 WALL_COLOUR = "#4d4d4d"
 
 
 def floor_plan(occupied: np.ndarray, resolution: float, ax=None, title: str | None = None):
     """Occupied cells in dark grey, free space white, in metres (0 to the map's extent)."""
-    ax = _axes(ax, (4.0, 4.0))
+    ax = axes(ax, (4.0, 4.0))
     rows, cols = occupied.shape
     image = np.where(occupied[..., None], _rgb(WALL_COLOUR), 1.0)
     ax.imshow(

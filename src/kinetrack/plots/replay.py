@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from kinetrack.plots import OKABE_ITO
+from kinetrack.plots.style import OKABE_ITO, label
 
 
 def replay_series(series: pd.DataFrame, window_start: float, axes=None):
@@ -20,7 +20,7 @@ def replay_series(series: pd.DataFrame, window_start: float, axes=None):
     t = series["t"]
     ax_aoi.plot(t, series["aoi"], color=OKABE_ITO[0], lw=1.0)
     ax_aoi.set_ylabel("team AoI [s]")
-    ax_share.plot(t, series["error"], color=OKABE_ITO[3], lw=1.0, label="error [d_max]")
+    ax_share.plot(t, series["error"], color=OKABE_ITO[3], lw=1.0, label=label("error"))
     ax_share.plot(t, series["informed_fraction"], color=OKABE_ITO[2], lw=1.0, label="informed")
     ax_share.set_ylim(0, 1.02)
     ax_share.set_ylabel("share")

@@ -68,6 +68,7 @@ def build_report(
     notes: list[str] | None = None,
     partial: dict[str, str] | None = None,
     contacts: dict[str, pd.DataFrame] | None = None,
+    mark: str | None = None,
 ) -> Report:
     """Run every analysis the available studies allow and write the report under ``out``.
 
@@ -76,6 +77,7 @@ def build_report(
     maps the name of an incomplete study to a description (``"120 of 2560 runs"``); every
     section, table and figure built from it is marked. ``started`` is a
     ``time.monotonic()`` reading; the report's wall time runs from it to the writing.
+    ``mark`` (``"quick: 2 replicates, 100 s runs"``) goes on every figure.
     """
     from kinetrack import __version__
 
@@ -83,7 +85,7 @@ def build_report(
     partial = partial or {}
     if "factorial" in tables:  # before anything is written
         check_connected_threshold(tables["factorial"], opts.coverage_threshold)
-    report = Report(claim_report_dir(out))
+    report = Report(claim_report_dir(out), mark=mark)
     report.warnings += [f"study {name} is incomplete: {text}" for name, text in partial.items()]
 
     def mark(*names: str) -> str | None:
@@ -184,6 +186,7 @@ def analyze_stores(
     named like a bundled study that holds another definition. Incomplete stores are
     analysed and marked; unreadable part files are skipped and listed as warnings.
     """
+    from kinetrack.studies.catalog import QUICK_MARK, QUICK_PREFIX
     from kinetrack.studies.store import load_contacts, load_results, saved_study
     from kinetrack.studies.tasks import design_coverage
 
@@ -192,6 +195,7 @@ def analyze_stores(
     partial: dict[str, str] = {}
     where: dict[str, Path] = {}
     warnings: list[str] = []
+    quick = False
     for directory in map(Path, directories):
         study = saved_study(directory)
         if study.name in where:
@@ -209,6 +213,7 @@ def analyze_stores(
                 f"directory {str(directory)!r} holds no finished runs yet", param="directory"
             )
         where[study.name] = directory
+        quick |= study.description.startswith(QUICK_PREFIX)
         tables[study.name] = table
         if study.contacts:
             contacts[study.name] = load_contacts(directory)
@@ -217,8 +222,9 @@ def analyze_stores(
             text = f"{inside} of {study.n_runs} runs"
             partial[study.name] = text + (f", {outside} not of its design" if outside else "")
     report = build_report(
-        tables, out, started=started, options=options, partial=partial, contacts=contacts
-    )
+        tables, out, started=started, options=options, partial=partial, contacts=contacts,
+        mark=QUICK_MARK if quick else None,
+    )  # fmt: skip
     report.warnings += warnings
     return report
 

@@ -125,7 +125,6 @@ def multi_target_section(
         xlabel="targets K",
         ylabel=ERROR,
         title="Unlimited bandwidth",
-        hue_label="N",
     )
     paired_effects(
         coupling,
@@ -136,6 +135,7 @@ def multi_target_section(
         ylabel="error, bandwidth 1 minus unlimited",
         title="Cost of one estimate per step",
     )
+    fig.suptitle("Several targets: error against K, and the cost of a bandwidth of 1")
     save_figure(report, section, fig, "multi_target")
     report.sections.append(section)
 
@@ -191,8 +191,8 @@ def link_loss_section(
         xlabel="link success p",
         ylabel=ERROR,
         title="Error falls as p rises",
-        hue_label="N",
     )
+    fig.suptitle("Lossy links: effective encounters and AoI, measured against predicted")
     save_figure(report, section, fig, "link_loss")
     report.sections.append(section)
 
@@ -304,7 +304,6 @@ def contacts_section(
         logy=True,
         xlabel="inter-contact gap t [s]",
         ylabel="P(gap > t)",
-        hue_label="N",
         title="Inter-contact gaps (exponential: straight line)",
     )
     save_figure(report, section, fig, "contact_gaps")
@@ -339,9 +338,9 @@ def lineage_section(report: Report, factorial: pd.DataFrame, partial: str | None
         "gamma_measured",
         "log10_coverage",
         ax,
-        xlabel="Gamma from paths",
-        ylabel="Gamma measured",
-        title="Gamma over the factorial",
+        xlabel=r"$\Gamma$ from path statistics",
+        ylabel=r"$\Gamma$ measured (AoI over the ideal AoI)",
+        title=r"Propagation inefficiency $\Gamma$ over the factorial",
     )
     save_figure(report, section, fig, "gamma_paths")
     report.sections.append(section)

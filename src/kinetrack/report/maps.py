@@ -101,6 +101,7 @@ def obstacles_section(
         effects, "coverage", "map_name", axes[1], xlabel=FREE_COVERAGE,
         ylabel="error, sight minus no sight", title="Cost of line of sight (95% bootstrap)",
     )  # fmt: skip
+    fig.suptitle("Caves and buildings: error against free-area coverage, cost of line of sight")
     save_figure(report, section, fig, "obstacles")
     grids = map_grids(labelled)
     fig, axes = plt.subplots(
@@ -109,7 +110,14 @@ def obstacles_section(
     )  # fmt: skip
     for ax, (name, (occupied, resolution)) in zip(axes, grids.items(), strict=False):
         floor_plan(occupied, resolution, ax=ax, title=name)
-    regime_map(means, ax=axes[-1], title="Map runs on the regime map (free-area coverage)")
-    axes[-1].set_xlabel(FREE_COVERAGE)
+    regime_map(
+        means,
+        reference,
+        ax=axes[-1],
+        title="Map runs (free-area coverage)",
+        band_label="empty arena's access band (95%)",
+        xlabel=FREE_COVERAGE,
+    )
+    fig.suptitle("The bundled maps, and their runs on the regime map")
     save_figure(report, section, fig, "obstacles_regime_map")
     report.sections.append(section)

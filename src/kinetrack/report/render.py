@@ -17,6 +17,7 @@ from kinetrack.analysis import paper
 from kinetrack.config import FIELD_NAMES, PARAMETER_UNITS
 from kinetrack.metrics import METRIC_UNITS
 from kinetrack.outputs import write_csv, write_text
+from kinetrack.plots.style import stamp
 
 FIGURES = "figures"
 TABLES = "tables"
@@ -44,6 +45,8 @@ class Report:
     differences: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     compared: int = 0  # numbers set beside a value of the paper
+    mark: str | None = None  # on every figure: "quick: 2 replicates, 100 s runs"
+    access_interval: tuple[float, float] | None = None  # the factorial's, once fitted
 
 
 def save_table(report: Report, section: Section, name: str, table: pd.DataFrame) -> None:
@@ -59,9 +62,10 @@ def save_table(report: Report, section: Section, name: str, table: pd.DataFrame)
 
 
 def save_figure(report: Report, section: Section, fig, name: str) -> None:
-    """Write ``figures/NAME.png`` and ``.svg``; a partial section's figures say so."""
-    if section.partial:  # a figure title, so the layout makes room for it
-        fig.suptitle(f"PARTIAL DATA: {section.partial}", color="#D55E00", fontsize=9)
+    """Write ``figures/NAME.png`` and ``.svg``; a quick report's or a partial section's
+    figures say so on every panel."""
+    partial = f"PARTIAL DATA: {section.partial}" if section.partial else None
+    stamp(fig, [report.mark, partial])
     paths = plots.save(fig, report.out / FIGURES / name)
     report.files += paths
     section.figures.append(paths[0])

@@ -130,6 +130,7 @@ def access_section(
     save_figure(report, access, fig, "access_transition_band")
     fig, ax = plt.subplots(figsize=(5.8, 4.2), constrained_layout=True)
     plots.regime_map(means, band.interval, ax=ax)
+    report.access_interval = band.interval
     save_figure(report, access, fig, "regime_map")
     report.sections.append(access)
 
@@ -165,6 +166,10 @@ def predictive_section(
     plots.predictive_bars(t2, "", axes=axes[1])
     axes[0][0].set_ylabel("5-fold CV")
     axes[1][0].set_ylabel("held-out levels")
+    fig.suptitle(
+        "Predictive validation (Tables 1 and 2): 5-fold CV (top) and held-out levels "
+        "(bottom), ours beside the paper's"
+    )
     save_figure(report, predictive, fig, "predictive_comparison")
     report.sections.append(predictive)
 
@@ -206,7 +211,7 @@ def staleness_section(
     for ax, (subset, params) in zip(axes, fits.curves.items(), strict=True):
         connected = runs["coverage"] > opts.coverage_threshold
         points = runs if subset_kind(subset) == "all" else runs[connected]
-        xs = np.linspace(0, points["staleness"].quantile(0.995), 200)
+        xs = np.linspace(points["staleness"].min(), points["staleness"].max(), 200)
         curves = pd.concat(
             [
                 pd.DataFrame(
@@ -219,6 +224,7 @@ def staleness_section(
         plots.staleness_response(
             points, curves, scores.to_dict(), ax=ax, title=f"Staleness response ({subset})"
         )
+    fig.suptitle("Staleness limit (Table 3): response families fitted to run-level error")
     save_figure(report, stale, fig, "staleness_response")
     report.sections.append(stale)
 
@@ -311,7 +317,11 @@ def motion_section(
     plots.error_vs_coverage(means, ax=axes[0])
     vmax = max(float(m["error"].max()) for m in means.values())
     for ax, (label, m), tag in zip(axes[1:], means.items(), "BC", strict=True):
-        plots.regime_map(m, ax=ax, title=f"({tag}) {label}", vmax=vmax)
+        plots.regime_map(
+            m, report.access_interval, ax=ax, title=f"({tag}) {label}", vmax=vmax,
+            band_label="factorial's access band (95%)",
+        )  # fmt: skip
+    fig.suptitle("Robustness to structured search motion: the factorial under two motions")
     save_figure(report, section, fig, "motion_robustness")
     report.sections.append(section)
 
@@ -349,10 +359,10 @@ def sweep_section(
     table = means[list(SUMMARY_COLUMNS)]
     save_table(report, section, name, table)
     groups = [g for g in dict.fromkeys(means["group"]) if g.startswith("sweep:")]
-    fig, axes = plt.subplots(
-        1, len(groups), figsize=(3.6 * len(groups), 3.4), constrained_layout=True, squeeze=False
-    )
+    size = (max(5.5, 3.6 * len(groups)), 3.8)
+    fig, axes = plt.subplots(1, len(groups), figsize=size, constrained_layout=True, squeeze=False)
     plots.sweep_panels(means, axes=axes[0])
+    fig.suptitle(f"{title}: error of none, pairwise and oracle")
     save_figure(report, section, fig, name)
     section.text.append("none / pairwise / oracle on the same trajectories (common seeds).")
     report.sections.append(section)
@@ -374,6 +384,9 @@ def generic_section(
         )
     )
     fig, ax = plt.subplots(figsize=(5.8, 4.2), constrained_layout=True)
-    plots.regime_map(means, ax=ax, title=f"{name}: regime map")
+    plots.regime_map(
+        means, report.access_interval, ax=ax, title=f"Study {name}: regime map",
+        band_label="factorial's access band (95%)",
+    )  # fmt: skip
     save_figure(report, section, fig, f"{name}_regime_map")
     report.sections.append(section)

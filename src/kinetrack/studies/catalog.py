@@ -68,6 +68,10 @@ def factorial_levels() -> Iterator[dict[str, float]]:
 
 QUICK_REPLICATES = 2
 QUICK_DURATION = 100.0
+QUICK_PREFIX = "(quick) "
+"""How a quick variant's description starts: how a store says it holds one."""
+QUICK_MARK = f"quick: {QUICK_REPLICATES} replicates, {QUICK_DURATION:g} s runs (not the full study)"
+"""The mark on every figure of a report built from quick variants."""
 
 
 def quick_variant(study: Study) -> Study:
@@ -77,7 +81,7 @@ def quick_variant(study: Study) -> Study:
     data["replicates"] = QUICK_REPLICATES
     data["base"] = {**data["base"], "duration": QUICK_DURATION}
     data["sweeps"] = {k: (v[::2] if len(v) > 3 else v) for k, v in data["sweeps"].items()}
-    data["description"] = "(quick) " + data["description"]
+    data["description"] = QUICK_PREFIX + data["description"]
     return make_study(data, where=f"quick {study.name}: ")
 
 
