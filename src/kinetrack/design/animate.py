@@ -78,7 +78,8 @@ def animate(
     record: Callable[[Scenario, int, int], dict[str, np.ndarray]] | None = None,
     title: str | None = None,
 ) -> Path:
-    """Write an animation of one run to ``out`` (``.gif`` or ``.mp4``). ``record(scenario,
+    """Write an animation of one run to ``out`` (``.gif`` or ``.mp4``; ``.png`` writes its
+    last frame as a still). ``record(scenario,
     seed, every)`` gives the frames (default :func:`record_frames`, a simulation; a
     replay's come from :func:`kinetrack.design.animate_replay.replay_frames`, absent
     robots hidden), and ``title`` heads the figure.
@@ -103,7 +104,7 @@ def animate(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out = check_output_file(Path(out), (".gif", ".mp4"), "out")
+    out = check_output_file(Path(out), ANIMATION_SUFFIXES, "out")
     suffix = out.suffix.lower()
     frames_kept = -(-scenario.n_steps // max(every, 1))
     require_memory(
@@ -116,11 +117,14 @@ def animate(
     if fps < 1:
         raise ConfigError(f"fps must be >= 1 (got {fps})")
     frames = (record or record_frames)(scenario, seed, every)
-    fig, artists, draw = _figure(scenario, frames, dpi, title)
+    replay = record is not None  # a replay's robots come and go: count who is present
+    fig, artists, draw = _figure(scenario, frames, dpi, title, replay)
     try:
+        count = len(frames["t"])
+        shown = [count - 1] if suffix == ".png" else range(count)
         with atomic_path(out) as tmp:
-            writer = _Mp4Writer(tmp, fig, fps) if suffix == ".mp4" else _GifWriter(tmp, fps)
-            for image in _render(fig, artists, draw, len(frames["t"])):
+            writer = WRITERS[suffix](tmp, fig, fps)
+            for image in _render(fig, artists, draw, shown):
                 writer.add(image)
             writer.close()
     finally:
@@ -128,15 +132,16 @@ def animate(
     return out
 
 
-def _render(fig, artists, draw, count: int):
-    """Frames as (height, width, 3) uint8 arrays: the static figure is drawn once, then
-    each frame restores it and redraws only the artists that move (blitting)."""
+def _render(fig, artists, draw, shown):
+    """Frames ``shown`` (indices) as (height, width, 3) uint8 arrays: the static figure is
+    drawn once, then each frame restores it and redraws only the artists that move
+    (blitting)."""
     for artist in artists:
         artist.set_animated(True)
     canvas = fig.canvas
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
-    for i in range(count):
+    for i in shown:
         canvas.restore_region(background)
         draw(i)
         for artist in artists:
@@ -144,10 +149,32 @@ def _render(fig, artists, draw, count: int):
         yield np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
+class _StillWriter:
+    """One frame as a PNG through Pillow (a still for documents and slides)."""
+
+    def __init__(self, path: Path, fig, fps: int) -> None:
+        self.path, self.image = path, None
+
+    def add(self, image: np.ndarray) -> None:
+        self.image = image
+
+    def close(self) -> None:
+        import matplotlib
+        import PIL
+        from PIL import Image
+        from PIL.PngImagePlugin import PngInfo
+
+        drawn_by = PngInfo()  # what drew it: the same versions draw the same pixels
+        drawn_by.add_text(
+            "Software", f"matplotlib {matplotlib.__version__}, Pillow {PIL.__version__}"
+        )
+        Image.fromarray(self.image).save(self.path, format="PNG", optimize=True, pnginfo=drawn_by)
+
+
 class _GifWriter:
     """GIF through Pillow, on one adaptive palette of 64 colours (small files)."""
 
-    def __init__(self, path: Path, fps: int) -> None:
+    def __init__(self, path: Path, fig, fps: int) -> None:
         self.path, self.fps, self.images = path, fps, []
 
     def add(self, image: np.ndarray) -> None:
@@ -196,9 +223,24 @@ class _Mp4Writer:
         self.frames.close()
 
 
-def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int, title: str | None = None):
+def run_title(scenario: Scenario) -> str:
+    """The heading of a simulated run's animation: its team, arena, radio and target."""
+    return (
+        f"Simulated run: N = {scenario.n_robots} robots, L = {scenario.arena_side:g} m, "
+        f"r_c = {scenario.comm_radius:g} m, v_t = {scenario.target_speed:g} m/s, "
+        f"{scenario.protocol} exchange"
+    )
+
+
+def _figure(
+    scenario: Scenario,
+    frames: dict[str, np.ndarray],
+    dpi: int,
+    title: str | None = None,
+    replay: bool = False,
+):
     """The figure, the artists that move, and the function that updates them to frame i;
-    a replay (``title``) shows how many robots are present, absent ones hidden."""
+    a replay (``replay``) shows how many robots are present, absent ones hidden."""
     import matplotlib.pyplot as plt
     from matplotlib.collections import EllipseCollection, LineCollection
     from matplotlib.lines import Line2D
@@ -314,7 +356,7 @@ def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int, title: 
         target.set_data([frames["target"][i, 0]], [frames["target"][i, 1]])
         sensing.center = tuple(frames["target"][i])
         present = ""
-        if title is not None:
+        if replay:
             present = f"   present {int(np.isfinite(p[:, 0]).sum())}/{scenario.n_robots}"
         clock.set_text(
             f"t = {frames['t'][i]:.1f} s   AoI = {frames['aoi'][i]:.1f} s   "
@@ -324,8 +366,12 @@ def _figure(scenario: Scenario, frames: dict[str, np.ndarray], dpi: int, title: 
         err_line.set_data(frames["t"][: i + 1], frames["error"][: i + 1])
         return robots, links, target, sensing, sensing_disks, clock, aoi_line, err_line
 
-    if title is not None:
-        fig.suptitle(title, fontsize=10)
+    fig.suptitle(title or run_title(scenario), fontsize=10)
     fig.tight_layout()  # once, before the background is drawn
     moving = [comm, sensing_disks, links, robots, target, sensing, clock, aoi_line, err_line]
     return fig, moving, draw
+
+
+WRITERS = {".gif": _GifWriter, ".mp4": _Mp4Writer, ".png": _StillWriter}
+ANIMATION_SUFFIXES = tuple(WRITERS)
+"""What ``animate`` writes: a GIF, an MP4, or the last frame as a PNG still."""

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from kinetrack.config import REPLAY_MAX_GAP, ConfigError, Scenario
-from kinetrack.design.animate import _links, animate
+from kinetrack.design.animate import ANIMATION_SUFFIXES, _links, animate
 from kinetrack.outputs import check_output_file
 
 
@@ -67,7 +67,7 @@ def animate_log(
     from kinetrack.design.tracks import load_tracks
 
     settings = dict(settings or {})
-    check_output_file(Path(out), (".gif", ".mp4"), "out")
+    check_output_file(Path(out), ANIMATION_SUFFIXES, "out")
     if tracks_path is None:
         used = [
             flag
