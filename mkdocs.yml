@@ -8,6 +8,7 @@ theme:
     - navigation.sections
 nav:
   - Getting started: index.md
+  - Reading the output: reading-output.md
   - The model: model.md
   - How-to:
       - Design a team for a target error: howto/design-a-team.md

@@ -13,6 +13,7 @@ import click
 from kinetrack.cli.options import (
     COUNT,
     FINITE,
+    READING_GUIDE,
     clean_json,
     friendly_errors,
     given_flags,
@@ -105,6 +106,7 @@ def diagnose_command(
             click.echo(line)
     if plot_path is not None:
         click.echo(f"regime map written to {plot_path}")
+    click.echo(READING_GUIDE)
 
 
 def _over_values(text: str | None) -> list[float] | None:
@@ -205,7 +207,9 @@ def _progress(show: bool):
 
 @click.command("animate")
 @scenario_options
-@out_file_option("--out", "out", "run.gif or run.mp4", required=True)
+@out_file_option(
+    "--out", "out", "run.gif or run.mp4; run.png writes the last frame as a still", required=True
+)
 @seed_option
 @click.option("--every", type=COUNT, default=None, help="steps per frame (default ~120 frames)")
 @click.option("--fps", type=COUNT, default=20, show_default=True, help="frames per second")
@@ -234,7 +238,8 @@ def animate_command(
         out, seed=seed, every=every, fps=fps, tracks_path=tracks_path, target_id=target_id,
         settings=settings, config=config, **reading,
     )  # fmt: skip
-    click.echo(f"animation written to {path}")
+    what = "still (the last frame)" if path.suffix.lower() == ".png" else "animation"
+    click.echo(f"{what} written to {path}")
 
 
 @click.command("surrogate")

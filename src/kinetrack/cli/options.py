@@ -78,6 +78,11 @@ class CountType(click.ParamType):
 
 FINITE = FiniteFloat()
 COUNT = CountType(1)
+READING_GUIDE = (
+    "see 'Reading the output' in the docs (docs/reading-output.md): what each number "
+    "means and what to change"
+)
+"""The line ``run`` and ``diagnose`` end with."""
 
 seed_option = click.option(
     "--seed", type=SeedType(), default=2026, show_default=True, help="study seed, in [0, 2**63)"

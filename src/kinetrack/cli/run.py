@@ -14,6 +14,7 @@ import click
 from kinetrack.cli.options import (
     COUNT,
     FINITE,
+    READING_GUIDE,
     clean_json,
     fmt,
     friendly_errors,
@@ -81,6 +82,7 @@ def print_run_table(
     )
     if regime is not None:
         console.print(f"regime: {regime}-limited (see 'kinetrack diagnose')")
+        console.print(READING_GUIDE, soft_wrap=True)
 
 
 def _regime(summary: dict) -> str | None:
@@ -316,6 +318,7 @@ def print_replay(path: Path, scenario: Scenario, result: Any, tracks: Any, given
     regime = _regime_of(metrics)
     if regime is not None:
         console.print(f"regime: {regime}-limited (see 'kinetrack diagnose')")
+        console.print(READING_GUIDE, soft_wrap=True)
 
 
 @click.command("tracks")
