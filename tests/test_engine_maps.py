@@ -264,15 +264,21 @@ def test_rendezvous_on_a_map_goes_round_walls(seed):
 def test_onsets_on_a_map_follow_the_measured_box_factor(seed):
     """In the cave, pair onsets follow the lemma on the free area times the factor
     measured on the map, not the empty square's (which is 0.88 against the cave's ~0.6)."""
-    from kinetrack import theory
+    # Tolerance: 4 standard errors of the mean over replicates. One 3200 s run's ratio
+    # spreads by 6% to 10% (seeds differ), so 96 runs give a standard error of 0.6% to 1%
+    # and 4 of them stay under 5% of the factor (asserted): a real 5% bias fails.
+    from kinetrack import simulate, theory
 
-    sc = make_scenario(map_name="cave", n_robots=20, duration=800.0)
-    rates = [simulate_run(sc, seed + r).metrics["pair_encounter_rate"] for r in range(8)]
+    sc = make_scenario(map_name="cave", n_robots=20, duration=3200.0)
+    replicates = 96
+    rates = simulate(sc, replicates=replicates, seed=seed, workers=2)["pair_encounter_rate"]
     lemma = 8 * sc.robot_speed * sc.comm_radius / (np.pi * sc.occupancy.free_area)
     measured = sc.occupancy.box_factor(sc.comm_radius)
     square = float(theory.finite_box_factor(sc.comm_radius, sc.arena_side))
-    ratio = np.mean(rates) / lemma
-    assert ratio == pytest.approx(measured, rel=0.15)
+    ratio = rates.mean() / lemma
+    se = rates.std(ddof=1) / np.sqrt(replicates) / lemma
+    assert 4 * se < 0.05 * measured
+    assert abs(ratio - measured) < 4 * se
     assert abs(ratio - measured) < abs(ratio - square)
 
 

@@ -144,11 +144,22 @@ def test_each_of_three_targets_tracks_like_one(seed):
     np.testing.assert_allclose(three["error"], mean_of_targets, rtol=1e-12)
 
 
-def test_a_bandwidth_limit_couples_targets(seed):
+def test_a_bandwidth_limit_only_ever_ages_news(seed):
+    """Exchange copies the freshest stamp on offer, so with the same trajectories (a limit
+    draws nothing) a robot under a limit never holds a newer stamp than without one:
+    by induction over steps, limited stamps <= unlimited stamps, robot by robot and
+    target by target. So the team AoI with a limit is at least the unlimited one at every
+    step of every run (an exact check, no tolerance), and larger in most runs: the
+    differences are skewed (a run where targets crowd one robot pays much more), so a
+    sign count, not a mean over a few runs, says the limit bites."""
     sc = make_scenario(duration=60.0, n_targets=4)
-    free = simulate(sc, replicates=4, seed=seed, workers=1)["aoi"].mean()
-    tight = simulate(sc.replace(bandwidth=1), replicates=4, seed=seed, workers=1)["aoi"].mean()
-    assert tight > free
+    differences = []
+    for replicate in range(8):
+        free = simulate_run(sc, seed, 0, replicate, series=True).series[:, 0]
+        tight = simulate_run(sc.replace(bandwidth=1), seed, 0, replicate, series=True).series
+        assert (tight[:, 0] >= free - 1e-9).all(), replicate
+        differences.append(tight[:, 0].mean() - free.mean())
+    assert sum(d > 0 for d in differences) >= 7  # 8 of 8 here; 7 or more: p < 0.04 by chance
 
 
 # ----------------------------------------------------------------------------- lineage
@@ -191,10 +202,29 @@ def test_hop_histogram_counts_informed_robot_steps(seed):
     assert mean == pytest.approx(result.metrics["hops_mean"])
 
 
+def test_gamma_from_paths_is_the_documented_formula_on_the_twins_metrics(seed):
+    """Gamma from paths, (1 + hops_mean) / (encounter_rate x pi^2 r_c / (8 v_r Lambda)),
+    and the measured Gamma, AoI over the ideal AoI, written here from docs/model.md and
+    evaluated on the plain-numpy twin's metrics: they equal kinetrack's to rounding, so a
+    bias of any size in the lineage, the encounter count or the formula fails."""
+    sc = make_scenario(duration=40.0)
+    table = theory.compare_gamma(simulate(sc, replicates=1, seed=seed, workers=1))
+    twin, _ = naive.run(sc, seed, 0, 0)
+    ideal = math.pi**2 * sc.comm_radius / (8 * sc.robot_speed * twin["coverage"])
+    paths = (1 + twin["hops_mean"]) / (twin["encounter_rate"] * ideal)
+    assert table["gamma_paths"].iloc[0] == pytest.approx(paths, rel=1e-9)
+    assert table["gamma_measured"].iloc[0] == pytest.approx(twin["aoi"] / ideal, rel=1e-9)
+
+
 def test_gamma_from_paths_is_of_the_measured_order(seed):
-    runs = simulate(make_scenario(duration=100.0), replicates=4, seed=seed, workers=1)
-    table = theory.compare_gamma(runs)
-    assert table["gamma_ratio"].between(0.4, 1.6).all()
+    """The path estimate is an approximation (one inter-encounter wait per handover),
+    not an identity: over the factorial its ratio to the measured Gamma runs from about
+    0.5 to 2 (the report's lineage section gives its spread). So this is an order check
+    only, on the base condition, where 16 runs of 200 s give a mean ratio of 0.79 with a
+    standard error of 0.05; the exact check is the test above."""
+    runs = simulate(make_scenario(duration=200.0), replicates=8, seed=seed, workers=1)
+    ratio = theory.compare_gamma(runs)["gamma_ratio"]
+    assert 0.5 < ratio.mean() < 1.25 and ratio.between(0.25, 2.0).all()
 
 
 # ----------------------------------------------------------------------------- contacts
@@ -230,19 +260,31 @@ def test_two_speed_team_meets_at_the_summed_lemma_rate():
     ]
     sc = make_scenario(arena_side=100.0, duration=15000.0, groups=groups, steady_fraction=1.0)
     assert sc.coverage < 0.11
-    runs = simulate(sc, replicates=4, seed=7, workers=2)
+    # Tolerance: 4 standard errors of the replicate mean, and the replicates are enough
+    # that 4 standard errors are under 5% of the prediction (asserted), so a real 5% bias
+    # fails. Measured: 12 runs give a relative standard error of 0.3% (team), and 0.3%
+    # to 1.1% per pair kind (slow-slow pairs meet least).
+    replicates = 12
+    runs = simulate(sc, replicates=replicates, seed=7, workers=2)
     measured = runs["onsets"] / sc.duration
     predicted = theory.team_onset_rate([fast, slow], sc.arena_side)
-    se = measured.std(ddof=1) / 2
-    assert abs(measured.mean() - predicted) < max(4 * se, 0.05 * predicted)
-    log = simulate_run(sc, 7, contacts=True).contacts
-    log["kind"] = (log.i >= 10).astype(int) + (log.j >= 10).astype(int)  # 0 fast-fast ...
-    gaps = log.sort_values("start").groupby(["i", "j"])["start"].diff()
+    se = measured.std(ddof=1) / math.sqrt(replicates)
+    assert 4 * se < 0.05 * predicted
+    assert abs(measured.mean() - predicted) < 4 * se
+    pairs = (45, 100, 45)  # fast-fast, fast-slow, slow-slow pairs of 10 + 10 robots
+    per_kind = np.zeros((replicates, 3))
+    for replicate in range(replicates):
+        log = simulate_run(sc, 7, 0, replicate, contacts=True).contacts
+        kind = (log.i >= 10).astype(int) + (log.j >= 10).astype(int)
+        per_kind[replicate] = np.bincount(kind, minlength=3) / pairs / sc.duration
+    # A pair's onsets per second is the inverse of its mean inter-contact time, without
+    # the censoring that biases the mean of the gaps inside one run (a pair's first and
+    # last gaps are cut by the run's ends: about 1 / (rate T) low, 5% for slow pairs).
     for kind, (va, vb) in enumerate([(6.0, 6.0), (6.0, 1.5), (1.5, 1.5)]):
         rate = float(theory.mixed_pair_rate(va, vb, 4.0, sc.arena_side))
-        assert sc.duration * rate > 10  # many contacts per pair: little censoring
-        mean_gap = gaps[log.kind == kind].mean()
-        assert mean_gap == pytest.approx(1 / rate, rel=0.15), kind
+        se = per_kind[:, kind].std(ddof=1) / math.sqrt(replicates)
+        assert 4 * se < 0.05 * rate, kind
+        assert abs(per_kind[:, kind].mean() - rate) < 4 * se, kind
 
 
 def test_mean_relative_speed_reduces_to_the_lemma():
