@@ -37,8 +37,9 @@ def crw(pos, heading, xi, speed, sc: Scenario):
     pos = pos + vel * sc.dt
     reflect(pos, vel, sc.arena_side)
     heading = np.arctan2(vel[:, 1], vel[:, 0])
-    for i in range(pos.shape[0]) if sc.occupancy is not None else ():  # off obstacles
-        pos[i], heading[i] = walls.bounce(sc.occupancy, sc.arena_side, start[i], pos[i], heading[i])
+    grid = walls.grid_of(sc)
+    for i in range(pos.shape[0]) if grid is not None else ():  # off obstacles
+        pos[i], heading[i] = walls.bounce(grid, sc.arena_side, start[i], pos[i], heading[i])
     return pos, heading
 
 
@@ -71,7 +72,7 @@ def lawnmower_at(vertices, phase, arc):
 
 
 def target_path(sc: Scenario, rng: np.random.Generator, steps: int):
-    side, step, grid = sc.arena_side, sc.target_speed * sc.dt, sc.occupancy
+    side, step, grid = sc.arena_side, sc.target_speed * sc.dt, walls.grid_of(sc)
     start = rng.uniform(0, side, 2) if grid is None else walls.sample_free(grid, rng, 1)[0]
     h = rng.uniform(0, 2 * math.pi)
     turns = rng.standard_normal(steps)
@@ -139,7 +140,7 @@ def derived(sc: Scenario) -> dict[str, float]:
         "tau_fresh": tau,
         "d_max": math.hypot(sc.arena_side, sc.arena_side),
         "area": sc.arena_side * sc.arena_side,
-        **walls.free_space(sc.occupancy),  # on a map: d_max and area of its free space
+        **walls.free_space(walls.grid_of(sc)),  # on a map: d_max and area of its free space
     }
 
 
@@ -204,7 +205,7 @@ def simulate(sc: Scenario, seed=2026, condition=0, replicate=0) -> dict:
     mow = motion == "lawnmower"
     pos = np.zeros((n, 2))
     heading = np.zeros(n)
-    grid = sc.occupancy
+    grid = walls.grid_of(sc)
     sight = grid is not None and sc.line_of_sight
     if walk.any():
         pos = rng.uniform(0, side, (n, 2)) if grid is None else walls.sample_free(grid, rng, n)

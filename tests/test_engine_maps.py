@@ -327,3 +327,130 @@ def test_mower_routes_that_cannot_fit_are_refused(monkeypatch):
     sc = make_scenario(map_name="office", robot_motion="lawnmower", n_robots=400, duration=1.0)
     with pytest.raises(ConfigError, match="routing 400 lawnmower robots on this map needs"):
         simulate_run(sc)
+
+
+# ------------------------------------------------- the twin's own rules: raster and routes
+HOSTILE_RECTANGLES = [
+    [[49.0, 0.0, 51.0, 100.0]],  # a wall on cell edges
+    [[10.05, 10.05, 10.15, 90.0]],  # thinner than a cell: still blocks
+    [[0.0, 0.0, 25.0, 25.0], [25.0, 25.0, 50.0, 50.0]],  # two blocks touching at a corner
+    [[33.3, 12.7, 33.31, 12.71], [70.0, 70.0, 100.0, 100.0]],  # a speck; to the edge
+    [[20.0, 30.0, 20.001, 60.0]],  # a hairline wall inside one column of cells
+]
+
+
+@pytest.mark.parametrize("obstacles", HOSTILE_RECTANGLES)
+@pytest.mark.parametrize("resolution", [1.0, 0.8, 0.25])
+def test_obstacles_rasterise_as_clipping_every_cell_says(obstacles, resolution):
+    """The twin rasterises by clipping each rectangle to each cell (occupied when the
+    overlap has positive area); the engine's grid is the same cell for cell."""
+    import naive_maps
+
+    sc = make_scenario(obstacles=obstacles, map_resolution=resolution)
+    own = naive_maps.rasterise(obstacles, sc.arena_side, resolution)
+    np.testing.assert_array_equal(sc.occupancy.occupied, own)
+
+
+def _cycle_at(vertices: np.ndarray, phase: float) -> np.ndarray:
+    """The closed cycle through ``vertices`` rotated to begin and end at arc ``phase``."""
+    arcs = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(vertices, axis=0).T))])
+    at = phase % arcs[-1]
+    k = int(np.searchsorted(arcs, at, side="right")) - 1
+    here = vertices[k] + (at - arcs[k]) / (arcs[k + 1] - arcs[k]) * (vertices[k + 1] - vertices[k])
+    return np.concatenate([[here], vertices[k + 1 :], vertices[1 : k + 1], [here]])
+
+
+MOWER_MAPS = {  # coarse cells keep the twin's plain Dijkstra quick
+    "walls": {"obstacles": [[30, 20, 45, 80], [60, 0, 62, 70], [0, 88, 70, 90]]},
+    "rooms": {  # a corridor wall with two doors, and a wall in each half
+        "obstacles": [
+            [0, 49, 20, 51],
+            [24, 49, 70, 51],
+            [74, 49, 100, 51],
+            [33, 0, 35, 49],
+            [66, 51, 68, 100],
+        ]
+    },  # fmt: skip
+    "split": {"obstacles": [[48, 0, 52, 100]]},  # two regions: the far one is dropped
+}
+MOWER_RESOLUTION = {"walls": 1.0, "split": 1.0, "rooms": 1.0}
+
+
+@pytest.mark.parametrize("case", sorted(MOWER_MAPS))
+def test_mower_routes_follow_the_documented_rules(case, seed):
+    """The twin builds each mower's route from docs/model.md alone (its own cycle from
+    the draw plan, free stretches by clipping, its own regions and Dijkstra): the
+    engine's route holds the same stretch points in the same order, and has the same
+    length. Which of several shortest joins is taken is left open by the model, so the
+    joins are compared by length only."""
+    import naive
+    import naive_maps
+    from kinetrack.random import RunStreams
+
+    options = MOWER_MAPS[case] | (
+        {"map_resolution": MOWER_RESOLUTION[case]} if case in MOWER_RESOLUTION else {}
+    )
+    sc = make_scenario(
+        n_robots=12, robot_motion="lawnmower", sense_radius=6.0, duration=1.0, **options
+    )
+    run = Run(sc, seed, 0, 0, False, None, 0, False)
+    points, arc, first = run.work.route_points, run.work.route_arc, run.work.route_first
+    rng = RunStreams.for_run(seed, 0, 0).robot_init  # the draw plan, as in naive.simulate
+    n = sc.n_robots
+    axis = rng.integers(0, 2, n)
+    offset = rng.uniform(0, min(2 * sc.sense_radius, sc.arena_side), n)
+    forward = np.where(rng.integers(0, 2, n) == 1, 1, -1)
+    share = rng.random(n)
+    grid = sc.occupancy
+    dropped = 0
+    for i in range(n):
+        vertices = naive.lawnmower_vertices(axis[i], offset[i], forward[i], sc)
+        length = np.hypot(*np.diff(vertices, axis=0).T).sum()
+        corners = _cycle_at(vertices, share[i] * length)
+        stretch_points, route_length = naive_maps.mower_route(
+            grid.occupied, grid.resolution, corners
+        )
+        route = points[first[i] : first[i + 1]]
+        assert arc[first[i + 1] - 1] == pytest.approx(route_length, abs=1e-6), i
+        centres = np.all(np.isclose((route / grid.resolution) % 1.0, 0.5, atol=1e-9), axis=1)
+        ends = route[~centres][: len(stretch_points)]  # then the first point again: closed
+        np.testing.assert_allclose(ends, stretch_points, atol=1e-9)
+        every = naive_maps.free_stretches(grid.occupied, grid.resolution, corners)
+        dropped += sum(len(s) for s in every) - len(stretch_points)
+    if case == "split":
+        assert dropped > 0  # the case exercised the region rule
+
+
+def test_rendezvous_routes_on_a_map_are_shortest_by_the_twins_own_dijkstra(seed):
+    """Fresh rendezvous robots follow shortest routes to the point (docs: "Rendezvous" on
+    a map), checked against the twin's own Dijkstra without choosing among equal routes:
+    until a robot is within r_c/2 of the point, every cell it passes is nearer the point
+    by the twin's route length than the one before, each step moves at most v_r dt, and
+    it arrives no later than its shortest route allows (the route plus the legs inside
+    the first and last cells)."""
+    import naive_maps
+
+    blocks = [[30, 20, 45, 80], [60, 0, 62, 70], [0, 88, 70, 90]]
+    meet = (20.0, 50.0)
+    sc = make_scenario(
+        n_robots=12, duration=100.0, robot_motion="rendezvous", obstacles=blocks,
+        map_resolution=1.0, prior="briefed", tau_fresh=1e6, rendezvous_point=list(meet),
+    )  # fmt: skip
+    path, _ = positions_over_time(sc, seed, sc.n_steps)
+    grid, step = sc.occupancy, sc.robot_speed * sc.dt
+    goal = naive_maps.cell_of(meet, grid.resolution, grid.occupied.shape)
+    distance = naive_maps.route_distances(grid.occupied, goal)
+    assert grid.is_free(path[..., 0], path[..., 1]).all()
+    for i in range(sc.n_robots):
+        gap = np.hypot(path[:, i, 0] - meet[0], path[:, i, 1] - meet[1])
+        arrived = np.flatnonzero(gap <= sc.comm_radius / 2)
+        assert arrived.size, i  # 100 s is enough from anywhere on this map
+        way = path[: arrived[0] + 1, i]
+        moves = np.hypot(*np.diff(way, axis=0).T)
+        assert (moves <= step + 1e-9).all(), i
+        cells = [naive_maps.cell_of(p, grid.resolution, grid.occupied.shape) for p in way]
+        visited = [c for k, c in enumerate(cells) if k == 0 or c != cells[k - 1]]
+        lengths = np.array([distance[c] for c in visited])
+        assert np.isfinite(lengths).all() and (np.diff(lengths) < 0).all(), i
+        longest = (lengths[0] + 2 * np.sqrt(2)) * grid.resolution  # route and both legs
+        assert arrived[0] * step <= longest + step, i

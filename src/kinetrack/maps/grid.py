@@ -193,6 +193,19 @@ class OccupancyMap:
         )
 
 
+def _covered(low: float, high: float, resolution: float) -> tuple[int, int]:
+    """The cells ``first:end`` whose interior ``(i h, (i + 1) h)`` meets ``(low, high)``:
+    a rectangle's edge on a cell line covers nothing beyond it. Division rounds (20 /
+    0.8 is 24.999...), so the cell lines themselves decide."""
+    first = int(math.floor(low / resolution))
+    if (first + 1) * resolution <= low:
+        first += 1
+    end = int(math.ceil(high / resolution))
+    if (end - 1) * resolution >= high:
+        end -= 1
+    return first, end
+
+
 def from_rectangles(side: float, rectangles, resolution: float | None = None) -> OccupancyMap:
     """An arena of ``side`` metres with axis-aligned obstacles ``[x0, y0, x1, y1]`` [m].
 
@@ -214,9 +227,7 @@ def from_rectangles(side: float, rectangles, resolution: float | None = None) ->
                 f"obstacles[{index}] must satisfy 0 <= x0 < x1 <= {side:g} and "
                 f"0 <= y0 < y1 <= {side:g} (got {[x0, y0, x1, y1]})"
             )
-        c0 = int(math.floor(x0 / resolution))
-        c1 = int(math.ceil(x1 / resolution))
-        r0 = int(math.floor(y0 / resolution))
-        r1 = int(math.ceil(y1 / resolution))
+        c0, c1 = _covered(x0, x1, resolution)
+        r0, r1 = _covered(y0, y1, resolution)
         occupied[r0:r1, c0:c1] = True
     return OccupancyMap(occupied, resolution)
