@@ -351,6 +351,19 @@ def test_obstacles_rasterise_as_clipping_every_cell_says(obstacles, resolution):
     np.testing.assert_array_equal(sc.occupancy.occupied, own)
 
 
+def test_an_edge_on_a_cell_line_that_division_rounds_past_covers_nothing_beyond():
+    """4.3 / 0.1 is 42.99999999999999, but the line between cells 42 and 43 is at
+    43 x 0.1 = 4.3: a wall from x = 4.3 covers none of cell 42's interior."""
+    import naive_maps
+
+    obstacles = [[4.3, 4.3, 20.0, 30.0]]
+    sc = make_scenario(obstacles=obstacles, map_resolution=0.1)
+    assert not sc.occupancy.occupied[:, 42].any() and sc.occupancy.occupied[100, 43]
+    np.testing.assert_array_equal(
+        sc.occupancy.occupied, naive_maps.rasterise(obstacles, sc.arena_side, 0.1)
+    )
+
+
 def _cycle_at(vertices: np.ndarray, phase: float) -> np.ndarray:
     """The closed cycle through ``vertices`` rotated to begin and end at arc ``phase``."""
     arcs = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(vertices, axis=0).T))])

@@ -195,8 +195,8 @@ class OccupancyMap:
 
 def _covered(low: float, high: float, resolution: float) -> tuple[int, int]:
     """The cells ``first:end`` whose interior ``(i h, (i + 1) h)`` meets ``(low, high)``:
-    a rectangle's edge on a cell line covers nothing beyond it. Division rounds (20 /
-    0.8 is 24.999...), so the cell lines themselves decide."""
+    a rectangle's edge on a cell line covers nothing beyond it. Division rounds (4.3 /
+    0.1 is 42.99999999999999), so the cell lines themselves decide."""
     first = int(math.floor(low / resolution))
     if (first + 1) * resolution <= low:
         first += 1
