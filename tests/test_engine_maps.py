@@ -465,5 +465,7 @@ def test_rendezvous_routes_on_a_map_are_shortest_by_the_twins_own_dijkstra(seed)
         visited = [c for k, c in enumerate(cells) if k == 0 or c != cells[k - 1]]
         lengths = np.array([distance[c] for c in visited])
         assert np.isfinite(lengths).all() and (np.diff(lengths) < 0).all(), i
-        longest = (lengths[0] + 2 * np.sqrt(2)) * grid.resolution  # route and both legs
-        assert arrived[0] * step <= longest + step, i
+        # the way it went, up to where it arrived, is no longer than a shortest route
+        # between those cells plus the legs inside the first and the last cell
+        longest = (lengths[0] - lengths[-1] + 2 * np.sqrt(2)) * grid.resolution
+        assert moves.sum() <= longest + 1e-9, i
