@@ -29,7 +29,6 @@ PROTOCOL_COLOURS = dict(zip(PROTOCOLS, ("#0072B2", "#CC79A7", "#D55E00", "#009E7
 LAMBDA = label("coverage")
 STALENESS = r"staleness $\mathcal{X} = v_t\,\overline{\mathrm{AoI}}/d_{\max}$"
 ERROR = label("error")
-_axes = axes
 
 
 def shade_band(
