@@ -4,7 +4,8 @@ import duckdb
 import polars as pl
 
 import kinetrack
-from kinetrack.studies import condition_means, make_study, run_study
+from kinetrack.analysis.tables import condition_means
+from kinetrack.studies import make_study, run_study
 
 study = make_study(
     {

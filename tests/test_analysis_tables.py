@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from kinetrack.studies import condition_means
+from kinetrack.analysis.tables import condition_means
 
 
 def test_condition_means_known_answer():

@@ -126,7 +126,7 @@ def build_surrogate(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Run (or reuse, under ``store``) the factorial studies and write the surrogate JSON."""
-    from kinetrack import __version__
+    from kinetrack._version import __version__
     from kinetrack.analysis.access import access_band
     from kinetrack.analysis.tables import condition_means
     from kinetrack.design.surrogate import fit_error_model, fit_gamma

@@ -124,7 +124,8 @@ def access_band(
     Examples
     --------
     >>> from kinetrack.analysis.access import access_band
-    >>> from kinetrack.studies import condition_means, load_results
+    >>> from kinetrack.analysis.tables import condition_means
+    >>> from kinetrack.studies import load_results
     >>> means = condition_means(load_results("report/store/factorial-quick"))
     >>> band = access_band(means, n_boot=200)
     >>> bool(band.band[0] < band.inflection < band.band[1])  # 25-75% of the drop

@@ -31,7 +31,8 @@ def geometry_limit(means: pd.DataFrame) -> GeometryLimit:
     Examples
     --------
     >>> from kinetrack.analysis.limits import geometry_limit
-    >>> from kinetrack.studies import condition_means, load_results
+    >>> from kinetrack.analysis.tables import condition_means
+    >>> from kinetrack.studies import load_results
     >>> means = condition_means(load_results("report/store/geometry-quick"))
     >>> geometry_limit(means).to_frame().columns.tolist()
     ['protocol', 'target_speed', 'staleness', 'error', 'error_se', 'e_inf', 'gap']
@@ -82,7 +83,8 @@ def motion_robustness(
     Examples
     --------
     >>> from kinetrack.analysis.limits import motion_robustness
-    >>> from kinetrack.studies import condition_means, load_results
+    >>> from kinetrack.analysis.tables import condition_means
+    >>> from kinetrack.studies import load_results
     >>> means = condition_means(load_results("report/store/factorial-lawnmower-quick"))
     >>> result = motion_robustness(means, "lawnmower", n_boot=200)
     >>> result.lower <= result.rho <= result.upper < 0  # more coverage, less error
@@ -142,7 +144,8 @@ def encounter_check(means: pd.DataFrame) -> EncounterCheck:
     Examples
     --------
     >>> from kinetrack.analysis.limits import encounter_check
-    >>> from kinetrack.studies import condition_means, load_results
+    >>> from kinetrack.analysis.tables import condition_means
+    >>> from kinetrack.studies import load_results
     >>> means = condition_means(load_results("report/store/factorial-quick"))
     >>> check = encounter_check(means).to_frame()
     >>> len(check), bool((check["gamma"] > 0).all())

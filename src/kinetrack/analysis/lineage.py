@@ -53,7 +53,8 @@ def gamma_agreement(means: pd.DataFrame) -> GammaAgreement:
     Examples
     --------
     >>> from kinetrack.analysis.lineage import gamma_agreement
-    >>> from kinetrack.studies import condition_means, load_results
+    >>> from kinetrack.analysis.tables import condition_means
+    >>> from kinetrack.studies import load_results
     >>> means = condition_means(load_results("report/store/factorial-quick"))
     >>> agreement = gamma_agreement(means)
     >>> -1.0 <= agreement.pearson_r <= 1.0

@@ -89,7 +89,8 @@ def cross_validation(
     Examples
     --------
     >>> from kinetrack.analysis.predictive import cross_validation
-    >>> from kinetrack.studies import condition_means, load_results
+    >>> from kinetrack.analysis.tables import condition_means
+    >>> from kinetrack.studies import load_results
     >>> means = condition_means(load_results("report/store/factorial-quick"))
     >>> scores = cross_validation(means).to_frame()
     >>> scores["feature_set"].tolist(), scores.columns.tolist()[2:]
@@ -122,7 +123,8 @@ def held_out_levels(
     Examples
     --------
     >>> from kinetrack.analysis.predictive import held_out_levels
-    >>> from kinetrack.studies import condition_means, load_results
+    >>> from kinetrack.analysis.tables import condition_means
+    >>> from kinetrack.studies import load_results
     >>> means = condition_means(load_results("report/store/factorial-quick"))
     >>> held_out_levels(means).to_frame()["feature_set"].tolist()
     ['X', 'Lambda', 'Lambda, X']

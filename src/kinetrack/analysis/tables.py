@@ -24,7 +24,8 @@ def condition_means(
 
     Examples
     --------
-    >>> from kinetrack.studies import condition_means, load_results
+    >>> from kinetrack.analysis.tables import condition_means
+    >>> from kinetrack.studies import load_results
     >>> means = condition_means(load_results("report/store/coverage-sweep-quick"))
     >>> len(means), means["runs"].unique().tolist()  # 10 conditions x 3 protocols
     (30, [2])

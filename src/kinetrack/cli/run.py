@@ -30,7 +30,7 @@ from kinetrack.config import PARAMETER_UNITS, REPLAY_MAX_GAP, TRACK_SETTINGS, Sc
 
 
 def _payload(scenario: Scenario, summary: dict, **extra: Any) -> dict[str, Any]:
-    from kinetrack import __version__
+    from kinetrack._version import __version__
     from kinetrack.engine.simulate import scenario_record
 
     return {
@@ -219,7 +219,7 @@ def replay_payload(
     path: Path, scenario: Scenario, result: Any, tracks: Any, target_id: str | None
 ) -> dict[str, Any]:
     """What ``tracks --json`` says: only what applies to a replay."""
-    from kinetrack import __version__
+    from kinetrack._version import __version__
     from kinetrack.metrics import METRIC_UNITS
 
     metrics = result.metrics

@@ -79,7 +79,7 @@ def build_report(
     ``time.monotonic()`` reading; the report's wall time runs from it to the writing.
     ``mark`` (``"quick: 2 replicates, 100 s runs"``) goes on every figure.
     """
-    from kinetrack import __version__
+    from kinetrack._version import __version__
 
     opts = options or AnalysisOptions()
     partial = partial or {}

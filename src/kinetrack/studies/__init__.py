@@ -11,7 +11,6 @@ from typing import TYPE_CHECKING
 from kinetrack._lazy import lazy_names
 
 if TYPE_CHECKING:
-    from kinetrack.analysis.tables import condition_means
     from kinetrack.studies.catalog import get_study, list_studies, reading_variant
     from kinetrack.studies.runner import run_study
     from kinetrack.studies.spec import Study, load_study, make_study
@@ -22,7 +21,6 @@ _HOMES = {
     **dict.fromkeys(("get_study", "list_studies", "reading_variant"), "kinetrack.studies.catalog"),
     "run_study": "kinetrack.studies.runner",
     **dict.fromkeys(("load_results", "load_contacts"), "kinetrack.studies.store"),
-    "condition_means": "kinetrack.analysis.tables",
 }
 
 __all__ = list(_HOMES)

@@ -46,7 +46,7 @@ class Task:
 def run_task(task: Task) -> list[dict[str, Any]]:
     """Simulate a task's runs and return their records (executed on a worker); with
     ``contacts``, each record carries its contact log under ``"_contacts"`` for the store."""
-    from kinetrack import __version__
+    from kinetrack._version import __version__
 
     records = []
     for protocol, replicate in task.runs:
