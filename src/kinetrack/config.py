@@ -363,9 +363,9 @@ FILE_ONLY_FIELDS: tuple[str, ...] = ("groups", "rendezvous_point", "obstacles")
 FLAG_FIELDS: tuple[str, ...] = tuple(name for name in FIELD_NAMES if name not in FILE_ONLY_FIELDS)
 """Fields that have a command-line flag (``--map-name``, ``--line-of-sight`` ...)."""
 DESIGN_PARAMETERS = ("n_robots", "comm_radius", "arena_side", "sense_radius", "link_success")
+"""Fields that ``design`` can size."""
 DESIGN_MAX_RUNS = 3000
 """Runs one inverse design may spend by default (``design --max-runs``)."""
-"""Fields that ``design`` can size."""
 
 
 def _fill_groups(data: dict[str, Any]) -> dict[str, Any]:
