@@ -100,7 +100,7 @@ def test_the_docs_name_the_studies_that_study_list_lists(cli):
     for line in out.splitlines():
         assert "MODEL.md" not in line and "tools/" not in line, line
         assert re.search(r"docs/model\.md section \d+", line), line
-    from kinetrack.report import EXTENDED_STUDIES
+    from kinetrack.studies.catalog import EXTENDED_STUDIES
 
     page = (ROOT / "docs" / "howto" / "beyond-the-paper.md").read_text()
     count = re.search(r"^(\w+) bundled studies go past", page, re.M).group(1)

@@ -14,18 +14,18 @@ import pandas as pd
 
 from kinetrack.analysis.staleness import check_connected_threshold
 from kinetrack.report import (
-    EXTENDED_STUDIES,
-    PAPER_STUDIES,
-    READING_NAMES,
     AnalysisOptions,
     Report,
     build_report,
     claim_report_dir,
 )
 from kinetrack.studies.catalog import (
+    EXTENDED_STUDIES,
+    PAPER_STUDIES,
     QUICK_DURATION,
     QUICK_MARK,
     QUICK_REPLICATES,
+    READING_NAMES,
     READING_STUDIES,
     get_study,
     quick_variant,

@@ -40,18 +40,9 @@ from kinetrack.report.sections import (
     motion_section,
     sweep_section,
 )
+from kinetrack.studies.catalog import EXTENDED_STUDIES, PAPER_STUDIES, READING_NAMES
 
 MARKER = ".kinetrack-report"
-PAPER_STUDIES = ("factorial", "factorial-lawnmower", "geometry", "base-sweeps", "coverage-sweep")
-EXTENDED_STUDIES = (
-    "heterogeneous",
-    "multi-target",
-    "link-loss",
-    "rendezvous",
-    "contacts",
-    "obstacles",
-)
-READING_NAMES = ("briefed", "uniform", "flood")  # besides the paper's own, "uninformed"
 
 
 def claim_report_dir(out: str | Path) -> Path:
@@ -252,7 +243,6 @@ def _check_bundled(study, directory: Path) -> None:
 
 
 __all__ = [
-    "EXTENDED_STUDIES",
     "SUMMARY_COLUMNS",
     "AnalysisOptions",
     "Report",

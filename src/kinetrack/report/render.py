@@ -18,6 +18,7 @@ from kinetrack.config import FIELD_NAMES, PARAMETER_UNITS
 from kinetrack.metrics import METRIC_UNITS
 from kinetrack.outputs import write_csv, write_text
 from kinetrack.plots.style import stamp
+from kinetrack.studies.catalog import PAPER_STUDIES
 
 FIGURES = "figures"
 TABLES = "tables"
@@ -126,8 +127,7 @@ def write_documents(
     elif report.compared == 0:
         verdict = [
             "Nothing in this report has a value in the paper to compare with: the paper's "
-            "numbers come from its own studies (factorial, factorial-lawnmower, geometry, "
-            "base-sweeps, coverage-sweep)."
+            f"numbers come from its own studies ({', '.join(PAPER_STUDIES)})."
         ]
     else:
         verdict = [

@@ -96,6 +96,20 @@ robots that have not met the target, and flood against pairwise exchange. ``unin
 with pairwise exchange is the paper's reading (the bundled studies as they are)."""
 
 READING_STUDIES = ("factorial", "factorial-lawnmower")
+"""The bundled studies that ``reproduce --extended`` also runs under the other readings."""
+READING_NAMES = tuple(name for name in READINGS if name != "uninformed")
+"""The readings besides the paper's own."""
+PAPER_STUDIES = ("factorial", "factorial-lawnmower", "geometry", "base-sweeps", "coverage-sweep")
+"""The bundled studies the paper's tables and figures come from (``reproduce``)."""
+EXTENDED_STUDIES = (
+    "heterogeneous",
+    "multi-target",
+    "link-loss",
+    "rendezvous",
+    "contacts",
+    "obstacles",
+)
+"""The bundled studies beyond the paper (``reproduce --extended``)."""
 
 
 def reading_variant(study: Study, reading: str) -> Study:
