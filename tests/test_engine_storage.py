@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import kinetrack.engine.plan as engine_plan
 import kinetrack.engine.run as engine_run
 from kinetrack import make_scenario, simulate_run
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_OK
@@ -29,7 +30,7 @@ DENSE = {**TEAM, "arena_side": 120.0}  # Lambda = 4.4: many neighbours offer the
 @pytest.fixture
 def cell_order(monkeypatch):
     """Every team is kept in cell order, sorted every 3 steps, drawn 2 steps at a time."""
-    monkeypatch.setattr(engine_run, "SORT_THRESHOLD", 1)
+    monkeypatch.setattr(engine_plan, "SORT_THRESHOLD", 1)
     monkeypatch.setattr(engine_run, "SORT_EVERY", 3)
     monkeypatch.setattr("kinetrack.engine.simulate.DRAWS_PER_BLOCK", 400)
 
@@ -56,7 +57,7 @@ def test_cell_order_gives_the_same_run(cell_order, monkeypatch, seed, protocol):
     # sensing noise makes stamps tie between different values: ties must go by robot id
     sc = make_scenario(**DENSE, protocol=protocol, obs_noise=1.5)
     ordered = simulate_run(sc, seed)
-    monkeypatch.setattr(engine_run, "SORT_THRESHOLD", 1 << 40)
+    monkeypatch.setattr(engine_plan, "SORT_THRESHOLD", 1 << 40)
     plain = simulate_run(sc, seed)
     same_metrics(plain.metrics, ordered.metrics)
 
@@ -74,7 +75,7 @@ def test_fast_robots_get_fresh_cells_and_the_same_run(cell_order, monkeypatch, s
     counts = searches(sc, seed)
     assert counts[SEARCH_FRESH] == sc.n_steps
     ordered = simulate_run(sc, seed)
-    monkeypatch.setattr(engine_run, "SORT_THRESHOLD", 1 << 40)
+    monkeypatch.setattr(engine_plan, "SORT_THRESHOLD", 1 << 40)
     same_metrics(simulate_run(sc, seed).metrics, ordered.metrics)
 
 
@@ -89,14 +90,14 @@ def test_mixed_speeds_use_both_searches(cell_order, monkeypatch, seed):
     assert counts[SEARCH_IN_PLACE] > 0
     assert counts[SEARCH_FRESH] > 0
     ordered = simulate_run(sc, seed)
-    monkeypatch.setattr(engine_run, "SORT_THRESHOLD", 1 << 40)
+    monkeypatch.setattr(engine_plan, "SORT_THRESHOLD", 1 << 40)
     same_metrics(simulate_run(sc, seed).metrics, ordered.metrics)
 
 
 def test_cell_ordered_storage_of_options(cell_order, monkeypatch, seed):
     sc = make_scenario(**TEAM, n_targets=2)
     ordered = simulate_run(sc, seed, contacts=True)
-    monkeypatch.setattr(engine_run, "SORT_THRESHOLD", 1 << 40)
+    monkeypatch.setattr(engine_plan, "SORT_THRESHOLD", 1 << 40)
     plain = simulate_run(sc, seed, contacts=True)
     same_metrics(plain.metrics, ordered.metrics)
     assert ordered.contacts.equals(plain.contacts)
@@ -110,7 +111,7 @@ def test_cell_ordered_storage_of_a_mixed_noisy_team(cell_order, monkeypatch, see
     ]
     sc = make_scenario(duration=30.0, arena_side=220.0, groups=groups, obs_noise=1.5)
     ordered = simulate_run(sc, seed)
-    monkeypatch.setattr(engine_run, "SORT_THRESHOLD", 1 << 40)
+    monkeypatch.setattr(engine_plan, "SORT_THRESHOLD", 1 << 40)
     same_metrics(simulate_run(sc, seed).metrics, ordered.metrics)
 
 

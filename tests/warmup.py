@@ -33,14 +33,14 @@ PARTS = {
 
 def main(part: str) -> None:
     from kinetrack import make_scenario, simulate_run
-    from kinetrack.engine import run as engine_run
+    from kinetrack.engine import plan as engine_plan
 
     for fields in PARTS[part]:
         scenario = make_scenario({"n_robots": 8, "duration": 1.0, **fields})
         simulate_run(scenario, seed=1, series=True)
         simulate_run(scenario, seed=1, contacts=True, hop_counts=True)
     if part == "paper":  # large teams kept in cell order, at a small size
-        engine_run.SORT_THRESHOLD = 1
+        engine_plan.SORT_THRESHOLD = 1
         simulate_run(make_scenario({"n_robots": 8, "duration": 1.0}), seed=1)
 
 

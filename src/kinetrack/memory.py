@@ -1,16 +1,15 @@
 """Memory a run or a study needs, checked against what the machine has before anything is
 allocated.
 
-The estimates count the arrays the engine allocates (robot state and workspace, the
-target's path, noise blocks, the optional series) and what a study keeps per run (its id
+The estimates count the arrays the engine allocates (per robot, from the field list of
+:mod:`kinetrack.engine.fields`, in :func:`kinetrack.engine.plan.run_bytes`; the target's
+path, noise blocks, the optional series) and what a study keeps per run (its id
 while it runs, its record when the table is finalised). They are deliberately generous;
 a refusal names the estimate and the limit. ``KINETRACK_MEMORY_LIMIT`` (bytes, or with a
 ``K``/``M``/``G`` suffix) lowers the limit, for example on a shared machine.
 """
 
 from __future__ import annotations
-
-from typing import TYPE_CHECKING
 
 from kinetrack.resources import (  # noqa: F401  (the public home of these names is here too)
     FIXED_OVERHEAD,
@@ -20,11 +19,6 @@ from kinetrack.resources import (  # noqa: F401  (the public home of these names
     require_memory,
 )
 
-if TYPE_CHECKING:
-    from kinetrack.config import Scenario
-
-BYTES_PER_ROBOT = 480  # state, previous positions, cell-list workspace, estimates
-BYTES_PER_ESTIMATE = 120  # each further target: estimate, stamp, hops and exchange workspace
 BYTES_PER_CONTACT = 5 * 8  # one contact log entry (pair, start, end, open list)
 BYTES_PER_TARGET_STEP = 64  # target positions and velocities, its turn draws, waypoints
 BYTES_PER_SERIES_STEP = 3 * 8  # team AoI, error, informed fraction
@@ -33,37 +27,6 @@ BYTES_PER_RECORD = 2_000  # one run's record in a table, with its strings (two c
 BYTES_PER_RUN_ID = 200  # one done run's id in the resume set
 NOISE_DRAWS_PER_BLOCK = 1 << 19  # noise values the engine draws at a time: bounds memory for any N
 BYTES_PER_WORKER = 160 << 20  # one spawned worker: interpreter, numpy, numba, the kernels
-
-
-def run_bytes(scenario: Scenario, series: bool = False, contacts: int = 0) -> int:
-    """Estimated peak bytes of one run of ``scenario`` (with its series table and a
-    contact log of ``contacts`` entries, if asked)."""
-    n = scenario.n_robots
-    k = scenario.n_targets
-    steps = scenario.n_steps
-    block_rows = max(1, min(steps, NOISE_DRAWS_PER_BLOCK // n))
-    noise = 8 * block_rows * n * (1 + (2 * k if scenario.obs_noise > 0 else 0))
-    total = BYTES_PER_ROBOT * n + BYTES_PER_ESTIMATE * n * (k - 1)
-    total += k * BYTES_PER_TARGET_STEP * (steps + 1) + noise + BYTES_PER_CONTACT * contacts
-    if series:
-        total += (BYTES_PER_SERIES_STEP + BYTES_PER_SERIES_ROW) * steps
-    return total
-
-
-def check_simulation(
-    scenario: Scenario, replicates: int, workers: int, series: bool = False
-) -> None:
-    """Refuse a :func:`~kinetrack.engine.simulate.simulate` call that cannot fit."""
-    concurrent = run_bytes(scenario) * max(1, min(workers, replicates))
-    kept = replicates * BYTES_PER_RECORD
-    if series:
-        kept += replicates * (BYTES_PER_SERIES_STEP + BYTES_PER_SERIES_ROW) * scenario.n_steps
-    require_memory(
-        f"a simulation of {replicates} replicates of N = {scenario.n_robots} robots over "
-        f"{scenario.n_steps} steps",
-        concurrent + kept,
-        "use fewer robots, steps or replicates",
-    )
 
 
 def check_study(n_runs: int, largest_run: int, workers: int) -> None:

@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from kinetrack.config import ConfigError, Scenario, check_seed
+from kinetrack.engine.plan import run_bytes
 from kinetrack.engine.simulate import iterate_run
-from kinetrack.memory import require_memory, run_bytes
+from kinetrack.memory import require_memory
 from kinetrack.outputs import atomic_path, check_output_file
 
 

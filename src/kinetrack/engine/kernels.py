@@ -187,9 +187,11 @@ def _advance(
     slower, and the map's code in the options kernel another 5-10% (the compiler
     optimises a smaller body better).
 
-    The steps are handed the arrays they touch, unpacked here once per block: a
-    function that takes a container and calls another costs numba about 200 ns a call
+    The steps of the paper's model are handed the arrays they touch, unpacked here once
+    per block: a function that takes a container costs numba about 200 ns a call
     (reference counts of every array in it), which would double the cost of a small team.
+    The options' steps (pair search, contacts) take the containers: measured, the call
+    is under 1% of their step.
     """
     pos = team.pos
     prev_pos = team.prev_pos
@@ -198,7 +200,6 @@ def _advance(
     sense_radius = team.sense_radius
     comm_radius = team.comm_radius
     robot_id = team.robot_id
-    slot_of = team.slot_of
     group = team.group
     value = estimates.value
     stamp = estimates.stamp
@@ -232,21 +233,13 @@ def _advance(
     searches = work.searches
     sight = on_map and settings.line_of_sight  # constant False off the map kernel
     map_resolution = settings.map_resolution
-    contact_robots = contacts.robots
-    contact_start = contacts.start
-    contact_end = contacts.end
-    contact_open = contacts.open
-    contact_sizes = contacts.sizes
     n = pos.shape[0]
     motion = settings.team_motion
     need_series = series.shape[0] > 0
     protocol = settings.protocol
-    uniform_comm = settings.uniform_comm
     max_radius = settings.comm_radius
-    link_success = settings.link_success
-    link_key = settings.link_key
     cells_per_side = settings.cells_per_side
-    logging = contact_start.shape[0] > 0
+    logging = contacts.start.shape[0] > 0
     breakdown = by_group.shape[0] + hop_counts.shape[0] > 0
     stamp_0, source_0, best_0 = stamp[0], source[0], best[0]  # target 0's rows, for the lean loop
     status = STATUS_OK
@@ -305,10 +298,7 @@ def _advance(
         )  # fmt: skip
         # 3. exchange (and neighbour counts, onsets and contacts: the same pair search)
         if logging:
-            close_contacts(
-                k, uniform_comm, max_radius, pos, comm_radius, slot_of, contact_robots,
-                contact_end, contact_open, contact_sizes,
-            )  # fmt: skip
+            close_contacts(k, settings, team, contacts)
         if in_window or protocol == PAIRWISE or protocol == FLOOD or logging:
             in_place = cell_ordered and 2.0 * drift[0] <= settings.skin
             if not in_place:
@@ -326,12 +316,16 @@ def _advance(
                     parent[i] = i
             if general:
                 pairs, onsets, status = visit_pairs(
-                    k, cells_per_side, protocol, uniform_comm, max_radius, link_success,
-                    link_key, prev_pos, robot_id, stamp, cell_start, cell_robots, sorted_pos,
-                    sorted_cell, sorted_comm, source, best, parent, contact_robots,
-                    contact_start, contact_end, contact_open, contact_sizes, in_window, False,
-                    sight, occupied, clearance, map_resolution,
-                )  # fmt: skip
+                    step=k,
+                    settings=settings,
+                    team=team,
+                    estimates=estimates,
+                    work=work,
+                    contacts=contacts,
+                    count_onsets=in_window,
+                    initial=False,
+                    sight=sight,
+                )
             elif in_place:  # the sort's cells still hold every pair (engine/storage.py)
                 searches[SEARCH_IN_PLACE] += 1
                 pairs, onsets = visit_pairs_sorted(

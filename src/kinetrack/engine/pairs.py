@@ -210,30 +210,50 @@ def offer_by_id(receiver, giver, stamp, source, best, robot_id):
 
 
 @njit(cache=True, error_model="numpy")
-def visit_pairs(
-    step, cells_per_side, protocol, uniform, rc, link_success, link_key, prev_pos, robot_id,
-    stamp, cell_start, cell_robots, sorted_pos, sorted_cell, sorted_comm, source, best,
-    parent, contact_robots, contact_start, contact_end, contact_open, contact_sizes,
-    count_onsets, initial, sight, occupied, clearance, map_resolution,
-):  # fmt: skip
+def visit_pairs(step, settings, team, estimates, work, contacts, count_onsets, initial, sight):
     """Visit every pair within range once; log, act for the protocol, count.
 
-    Slot ``a`` (in cell order, cell ``(cx, cy)``) is paired with the later slots of its
-    own cell and of ``(cx+1, cy)``, one contiguous range, and with those of the three cells
-    ``(cx-1..cx+1, cy+1)``, another. A pair whose link succeeds (``link_success``), and
-    that sees each other when ``sight`` (no occupied cell of ``occupied`` on the segment
-    between them), exchanges: ``pairwise`` offers each robot its neighbour's estimates,
-    ``flood`` joins their components in ``parent``. A pair that was out of range at the
-    previous step is an onset; with a contact log it opens a contact (``initial``: every
-    pair opens one at step 0); both stay geometric, with or without sight. The line is
-    traced only for a pair whose exchange would change something (:func:`would_change`;
-    components not yet joined under ``flood``) and that ``clearance`` does not already
-    show clear: the same outcome, for a fraction of the traversals. Returns
-    ``(pairs, onsets, status)``. The paper's model (one target, one radius, no link loss,
-    no log) takes :func:`visit_pairs_lean` instead. The settings
-    come as scalars (``rc`` the largest radius; ``uniform`` when all are equal): a call
-    that passes a container costs numba far more than the loop saves at small N.
+    Containers as in :mod:`kinetrack.engine.state`. Slot ``a`` (in cell order, cell
+    ``(cx, cy)``) is paired with the later slots of its own cell and of ``(cx+1, cy)``,
+    one contiguous range, and with those of the three cells ``(cx-1..cx+1, cy+1)``,
+    another. A pair whose link succeeds (``link_success``), and that sees each other when
+    ``sight`` (no occupied cell of the map on the segment between them), exchanges:
+    ``pairwise`` offers each robot its neighbour's estimates, ``flood`` joins their
+    components in ``work.parent``. A pair that was out of range at the previous step is
+    an onset; with a contact log it opens a contact (``initial``: every pair opens one at
+    step 0); both stay geometric, with or without sight. The line is traced only for a
+    pair whose exchange would change something (:func:`would_change`; components not yet
+    joined under ``flood``) and that the map's clearance does not already show clear:
+    the same outcome, for a fraction of the traversals. Returns ``(pairs, onsets,
+    status)``. The paper's model (one target, one radius, no link loss, no log) takes
+    :func:`visit_pairs_lean` instead.
     """
+    # One unpacking per step: the loop below reads plain arrays.
+    cells_per_side = settings.cells_per_side
+    protocol = settings.protocol
+    uniform = settings.uniform_comm
+    rc = settings.comm_radius
+    link_success = settings.link_success
+    link_key = settings.link_key
+    map_resolution = settings.map_resolution
+    prev_pos = team.prev_pos
+    robot_id = team.robot_id
+    stamp = estimates.stamp
+    cell_start = work.cell_start
+    cell_robots = work.cell_robots
+    sorted_pos = work.sorted_pos
+    sorted_cell = work.sorted_cell
+    sorted_comm = work.sorted_comm
+    source = work.source
+    best = work.best
+    parent = work.parent
+    occupied = work.occupied
+    clearance = work.clearance
+    contact_robots = contacts.robots
+    contact_start = contacts.start
+    contact_end = contacts.end
+    contact_open = contacts.open
+    contact_sizes = contacts.sizes
     m = cells_per_side
     rc2 = rc * rc
     lossy = link_success < 1.0
@@ -272,9 +292,9 @@ def visit_pairs(
                     pair_rc2 = r * r
                     if distance2 > pair_rc2:
                         continue
-                pairs += 1
                 i = cell_robots[a]
                 j = cell_robots[b]
+                pairs += 1
                 if count_onsets:
                     px = prev_pos[i, 0] - prev_pos[j, 0]
                     py = prev_pos[i, 1] - prev_pos[j, 1]
@@ -359,16 +379,24 @@ def open_contact(robots, start, end, open_list, sizes, id_i, id_j, step):
 
 
 @njit(cache=True, error_model="numpy")
-def close_contacts(step, uniform, rc, pos, comm_radius, slot_of, robots, end, open_list, sizes):
-    """End the open contacts whose pair is out of range at ``step`` (end = ``step``);
-    ``rc`` is the radius when ``uniform``, else each pair's is the smaller of theirs."""
+def close_contacts(step, settings, team, contacts):
+    """End the open contacts whose pair is out of range at ``step`` (end = ``step``); a
+    pair's range is ``settings.comm_radius`` when
+    ``settings.uniform_comm``, else the smaller of their radii."""
+    pos = team.pos
+    comm_radius = team.comm_radius
+    slot_of = team.slot_of
+    robots = contacts.robots
+    end = contacts.end
+    open_list = contacts.open
+    sizes = contacts.sizes
     kept = 0
     for u in range(sizes[1]):
         c = open_list[u]
         i = slot_of[robots[c, 0]]
         j = slot_of[robots[c, 1]]
-        r = rc
-        if not uniform:
+        r = settings.comm_radius
+        if not settings.uniform_comm:
             r = min(comm_radius[i], comm_radius[j])
         dx = pos[i, 0] - pos[j, 0]
         dy = pos[i, 1] - pos[j, 1]

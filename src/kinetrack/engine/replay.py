@@ -18,7 +18,8 @@ import numpy as np
 
 from kinetrack import theory
 from kinetrack.config import Scenario
-from kinetrack.engine.run import Replay, Run, grid_shape
+from kinetrack.engine.plan import plan_run
+from kinetrack.engine.run import Replay, Run
 from kinetrack.engine.state import Draws, Estimates, workspace
 from kinetrack.metrics import (
     ACC_AGE,
@@ -224,7 +225,7 @@ def replay_present(
                 pos=start, prev_pos=start.copy(), slot_of=np.arange(ids.size)
             )
             held = Estimates(*(np.ascontiguousarray(a[:, ids]) for a in estimates))
-            per_side, cell_size = grid_shape(scenario, n_robots=ids.size)
+            plan = plan_run(scenario, k, replay=True, n_robots=ids.size)
             acc = Accumulators(
                 total=np.zeros(ACC_SIZE),
                 by_target=np.zeros((k if k > 1 else 0, 3)),
@@ -237,11 +238,12 @@ def replay_present(
                 if noise is None
                 else np.ascontiguousarray(noise[rows][:, ids])
             )
-            status = run.kernel(
-                first, last, first, settings._replace(cells_per_side=per_side, cell_size=cell_size),
+            status = plan.kernel.function(
+                first, last, first,
+                settings._replace(cells_per_side=plan.cells_per_side, cell_size=plan.cell_size),
                 team, run.targets, held, Draws(np.zeros((1, ids.size)), observation,
                 np.ascontiguousarray(positions[rows])),
-                workspace(scenario, k, per_side, None, False, n_robots=ids.size), acc,
+                workspace(scenario, k, plan.cells_per_side, None, False, n_robots=ids.size), acc,
                 run.contacts,
             )  # fmt: skip
             run._check(status, first, last)

@@ -8,14 +8,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from kinetrack.config import ROBOT_MOTIONS, TARGET_MOTIONS, Scenario
-from kinetrack.engine.kernels import (
-    run_steps,
-    run_steps_map,
-    run_steps_options,
-    run_steps_sorted,
-)
+from kinetrack.config import TARGET_MOTIONS, Scenario
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_LOG_FULL, build_cells, visit_pairs
+from kinetrack.engine.plan import plan_run
 from kinetrack.engine.state import (
     ContactLog,
     Draws,
@@ -25,17 +20,12 @@ from kinetrack.engine.state import (
     initial_team,
     workspace,
 )
-from kinetrack.engine.storage import (
-    SORT_EVERY,
-    SORT_THRESHOLD,
-    Reorder,
-    skin_width,
-)
+from kinetrack.engine.storage import SORT_EVERY, Reorder
 from kinetrack.errors import EngineError
 from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, Accumulators, fresh_steps, summarize
 from kinetrack.models.estimator import ESTIMATOR_CODES
 from kinetrack.models.exchange import PROTOCOL_CODES
-from kinetrack.models.motion import MIXED_MOTION, ROBOT_CRW, ROBOT_REPLAY, target_path
+from kinetrack.models.motion import target_path
 from kinetrack.random import RunStreams
 
 if TYPE_CHECKING:
@@ -81,33 +71,6 @@ class TeamView:
     stamp: np.ndarray
     stamps: np.ndarray
     hops: np.ndarray
-
-
-def uses_options(settings, n_targets: int, logging: bool) -> bool:
-    """Whether a run needs the options' kernel (any engine option on) rather than the
-    paper's model's: radii that differ, lossy links, a contact log, several targets, or
-    a map (:mod:`kinetrack.engine.kernels`)."""
-    return (
-        not settings.uniform_comm
-        or settings.link_success < 1.0
-        or logging
-        or n_targets > 1
-        or settings.has_map
-    )
-
-
-def grid_shape(
-    scenario: Scenario, skin: float = 0.0, n_robots: int | None = None
-) -> tuple[int, float]:
-    """Cells per side and cell side [m] of the neighbour grid: cells no smaller than the
-    largest r_c (plus ``skin`` [m], for robots kept in cell order), and no more than about
-    ``4 N`` of them (a sparse team needs few cells); ``n_robots``: for N other than the
-    scenario's (the robots present in a replay)."""
-    n = scenario.n_robots if n_robots is None else n_robots
-    by_radius = int(math.floor(scenario.arena_side / (scenario.max_comm_radius + skin)))
-    by_count = int(math.ceil(2.0 * math.sqrt(max(n, 1))))
-    per_side = max(1, min(by_radius, by_count))
-    return per_side, scenario.arena_side / per_side
 
 
 def target_trajectories(scenario: Scenario, streams: RunStreams) -> Targets:
@@ -189,26 +152,20 @@ class Run:
         self.team = initial_team(sc, self.streams)
         self.estimates = initial_estimates(sc, self.streams, self.targets)
         n, k = sc.n_robots, self.targets.pos.shape[0]
+        plan = self.plan = plan_run(sc, k, contacts, replay is not None)
         replay_pos = np.zeros((1, 1, 2))
-        motions = {g.robot_motion for g in sc.team_groups}
-        team_motion = ROBOT_MOTIONS.index(motions.pop()) if len(motions) == 1 else MIXED_MOTION
         if replay is not None:
-            team_motion = ROBOT_REPLAY
             replay_pos = replay.robot_pos
             self.team.pos[:] = replay.robot_pos[0]
             self.team.prev_pos[:] = replay.robot_pos[0]
-        walking = ("crw", "rendezvous")
-        self._turning = replay is None and any(g.robot_motion in walking for g in sc.team_groups)
-        self._sorting = replay is None and n >= SORT_THRESHOLD
         self._sorted_at = 0
         self._reorder = Reorder()
-        per_side, cell_size = grid_shape(sc)
         radii = {g.comm_radius for g in sc.team_groups}
         meet_x, meet_y = sc.meeting_point
         self.settings = Settings(
             protocol=PROTOCOL_CODES[sc.protocol],
             estimator=ESTIMATOR_CODES[sc.estimator],
-            team_motion=team_motion,
+            team_motion=plan.team_motion,
             side=sc.arena_side,
             d_max=sc.d_max,
             dt=sc.dt,
@@ -218,8 +175,8 @@ class Run:
             # Ages never exceed n_steps, so a longer threshold is the same (and fits int64).
             fresh_steps=min(fresh_steps(sc.fresh_threshold, sc.dt), sc.n_steps + 1),
             window_first=sc.n_steps - sc.window_steps + 1,
-            cell_size=cell_size,
-            cells_per_side=per_side,
+            cell_size=plan.cell_size,
+            cells_per_side=plan.cells_per_side,
             uniform_comm=len(radii) == 1,
             comm_radius=float(max(radii)),
             link_success=sc.link_success,
@@ -227,21 +184,13 @@ class Run:
             bandwidth=sc.bandwidth or 0,
             meet_x=float(meet_x),
             meet_y=float(meet_y),
-            sorted_storage=self._sorting,
+            sorted_storage=plan.sorting,
             has_map=sc.occupancy is not None,
             line_of_sight=sc.line_of_sight and sc.occupancy is not None,
             map_resolution=sc.occupancy.resolution if sc.occupancy is not None else 1.0,
+            skin=plan.skin,
         )
-        self._options = uses_options(self.settings, k, contacts > 0)
-        self._in_place = self._sorting and not self._options  # run_steps_sorted
-        self._turns_by_id = self._in_place and team_motion == ROBOT_CRW  # walk_in_cell_order
-        if self._in_place:
-            skin = skin_width(sc)
-            per_side, cell_size = grid_shape(sc, skin)
-            self.settings = self.settings._replace(  # 1% in hand against rounding
-                skin=0.99 * skin, cell_size=cell_size, cells_per_side=per_side
-            )
-        self.work = workspace(sc, k, per_side, self.team, self._sorting)
+        self.work = workspace(sc, k, plan.cells_per_side, self.team, plan.sorting)
         first = self.work.route_first
         if first.shape[0] > 1:  # mowers on a map start where their routes do
             mowing = np.flatnonzero(np.diff(first) > 0)
@@ -260,7 +209,7 @@ class Run:
         self.step = 0
         if contacts:
             self._open_initial_contacts()
-        if self._sorting:
+        if plan.sorting:
             self._sort()
 
     def _build_cells(self) -> int:
@@ -277,14 +226,10 @@ class Run:
         team, work, log = self.team, self.work, self.contacts
         status = self._build_cells()
         self._check(status, 0, 0)
-        st = self.settings
         _, _, status = visit_pairs(
-            0, st.cells_per_side, st.protocol, st.uniform_comm, st.comm_radius,
-            st.link_success, st.link_key, team.prev_pos, team.robot_id, self.estimates.stamp,
-            work.cell_start, work.cell_robots, work.sorted_pos, work.sorted_cell,
-            work.sorted_comm, work.source, work.best, work.parent, log.robots, log.start,
-            log.end, log.open, log.sizes, False, True, False, work.occupied, work.clearance,
-            1.0,
+            step=0, settings=self.settings, team=team,
+            estimates=self.estimates, work=work, contacts=log, count_onsets=False,
+            initial=True, sight=False,
         )  # fmt: skip
         self._check(status, 0, 0)
 
@@ -308,7 +253,7 @@ class Run:
     def state(self) -> TeamView:
         """The team now, by robot id (a copy when robots are kept in cell order)."""
         slots = self.team.slot_of
-        if not self._sorting:
+        if not self.plan.sorting:
             slots = slice(None)
         stamps = self.estimates.stamp[:, slots].T
         hops = self.estimates.hops[:, slots].T
@@ -330,13 +275,14 @@ class Run:
         first = self.step + 1
         last = min(sc.n_steps, self.step + steps)
         rows = last - first + 1
+        plan = self.plan
         turns, observation, replay = self._draws
-        if self._turning:
+        if plan.turning:
             turns = self.streams.robot_turn.standard_normal((rows, n))
         if sc.obs_noise > 0.0:
             observation = self.streams.observation.standard_normal((rows, n, k, 2))
-        if self._sorting:  # draws belong to robot ids; the kernel reads them by slot
-            if self._turning and not self._turns_by_id:
+        if plan.sorting:  # draws belong to robot ids; the kernel reads them by slot
+            if plan.turning and not plan.turns_by_id:
                 turns = turns[:, self.team.robot_id]
             if sc.obs_noise > 0.0:  # else a placeholder of zeros, never read
                 observation = observation[:, self.team.robot_id]
@@ -348,17 +294,13 @@ class Run:
         )  # fmt: skip
         self._check(status, first, last)
         self.step = last
-        if self._sorting and self._sort_due(rows):
+        if plan.sorting and self._sort_due(rows):
             self._sort()
 
     @property
     def kernel(self):
-        """The compiled kernel this run's settings take (:mod:`kinetrack.engine.kernels`)."""
-        if self.settings.has_map:
-            return run_steps_map
-        if self._in_place:
-            return run_steps_sorted
-        return run_steps_options if self._options else run_steps
+        """The compiled kernel of this run's plan (:mod:`kinetrack.engine.kernels`)."""
+        return self.plan.kernel.function
 
     def _sort_due(self, rows: int) -> bool:
         """Whether to sort now: every :data:`SORT_EVERY` steps, and before a block of
@@ -368,7 +310,7 @@ class Run:
             return True
         settings = self.settings
         reach = max(g.robot_speed for g in self.scenario.team_groups) * settings.dt * rows
-        return self._in_place and 2.0 * (self.work.drift[0] + reach) > settings.skin
+        return self.plan.in_place and 2.0 * (self.work.drift[0] + reach) > settings.skin
 
     def _sort(self) -> None:
         """Renumber the slots in cell order, so that neighbours sit nearby in memory."""

@@ -21,16 +21,20 @@ from kinetrack.config import (
     make_scenario,
     require_count,
 )
-from kinetrack.engine.kernels import run_steps, run_steps_options
-from kinetrack.engine.run import (  # noqa: F401  (EngineError, grid_shape: public here too)
+from kinetrack.engine.plan import (  # noqa: F401  (grid_shape: public here too)
+    check_simulation,
+    grid_shape,
+    plan_run,
+    run_bytes,
+)
+from kinetrack.engine.run import (  # noqa: F401  (EngineError: public here too)
     ContactLogFull,
     EngineError,
     Replay,
     Run,
     contact_capacity,
-    grid_shape,
 )
-from kinetrack.memory import NOISE_DRAWS_PER_BLOCK, check_simulation, require_memory, run_bytes
+from kinetrack.memory import NOISE_DRAWS_PER_BLOCK, require_memory
 from kinetrack.metrics import SERIES_NAMES
 from kinetrack.random import seed_key
 
@@ -279,7 +283,7 @@ def simulate(
         results = [one(r) for r in range(replicates)]
     else:
         # The first run compiles (or loads the cache) once, not in every thread.
-        compiled = run_steps.signatures and run_steps_options.signatures
+        compiled = plan_run(scenario).kernel.function.signatures
         results = [] if compiled else [one(0)]
         with ThreadPoolExecutor(max_workers=workers) as pool:
             results += list(pool.map(one, range(len(results), replicates)))

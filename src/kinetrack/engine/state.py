@@ -18,7 +18,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from kinetrack.config import ROBOT_MOTIONS, Scenario
+from kinetrack.config import Scenario
+from kinetrack.engine.fields import (
+    ESTIMATE_FIELDS,
+    TEAM_FIELDS,
+    WORKSPACE_FIELDS,
+    group_values,
+    needed,
+)
 from kinetrack.models.motion import (
     ROBOT_CRW,
     ROBOT_LAWNMOWER,
@@ -76,33 +83,20 @@ class Settings(NamedTuple):
     skin: float = 0.0
 
 
-class Team(NamedTuple):
-    """Per-robot arrays, (N,) or (N, 2), in slot order.
+def _container(name: str, fields, doc: str):
+    """A ``NamedTuple`` class of one array per field (numba compiles it as a struct)."""
+    cls = NamedTuple(name, [(field.name, np.ndarray) for field in fields])
+    cls.__module__ = __name__
+    cls.__doc__ = doc + "\n\n" + "\n".join(f"{f.name} : {f.doc}" for f in fields)
+    return cls
 
-    pos, prev_pos : positions [m] now and one step earlier, in ``[0, L]^2``
-    heading : CRW heading [rad]; speed [m/s]; sense_radius, comm_radius [m]
-    motion : motion code (models/motion.py); group : group index
-    robot_id : the robot in each slot; slot_of : (N,) the slot of each robot id
-    lane_axis, lane_forward, lane_count : int64 lawnmower lanes (0 along x / 1 along y;
-        +1/-1 direction of lane 0; number of lanes)
-    lane_offset, lane_phase : lawnmower first-lane coordinate and starting arc [m]
-    """
 
-    pos: np.ndarray
-    prev_pos: np.ndarray
-    heading: np.ndarray
-    speed: np.ndarray
-    sense_radius: np.ndarray
-    comm_radius: np.ndarray
-    motion: np.ndarray
-    group: np.ndarray
-    robot_id: np.ndarray
-    slot_of: np.ndarray
-    lane_axis: np.ndarray
-    lane_forward: np.ndarray
-    lane_count: np.ndarray
-    lane_offset: np.ndarray
-    lane_phase: np.ndarray
+Team = _container(
+    "Team",
+    TEAM_FIELDS,
+    "Per-robot arrays, (N,) or (N, 2), in slot order (declared in "
+    ":data:`kinetrack.engine.fields.TEAM_FIELDS`).",
+)
 
 
 class Targets(NamedTuple):
@@ -112,19 +106,13 @@ class Targets(NamedTuple):
     vel: np.ndarray
 
 
-class Estimates(NamedTuple):
-    """What each robot holds of each target, in slot order.
-
-    value : (K, N, 4) held position x, y [m] and observed velocity vx, vy [m/s]
-    stamp : (K, N) int64 step at which it was sensed; 0 for a prior, -1 for none
-    hops : (K, N) int64 handovers since it was sensed (0 for the sensing robot)
-
-    Target-major, so that each target's pass over the robots reads contiguous memory.
-    """
-
-    value: np.ndarray
-    stamp: np.ndarray
-    hops: np.ndarray
+Estimates = _container(
+    "Estimates",
+    ESTIMATE_FIELDS,
+    "What each robot holds of each target, in slot order: value (K, N, 4), stamp and "
+    "hops (K, N) int64, target-major so that each target's pass over the robots reads "
+    "contiguous memory (declared in :data:`kinetrack.engine.fields.ESTIMATE_FIELDS`).",
+)
 
 
 class Draws(NamedTuple):
@@ -216,26 +204,23 @@ NO_CONTACTS = ContactLog(*(np.zeros(shape, dtype=np.int64) for shape in ((0, 2),
 
 
 def _group_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
-    """Per-robot speed, radii, motion and group index, robots numbered group by group."""
-    if scenario.groups is None:  # one homogeneous team: the fast way to the same arrays
-        n = scenario.n_robots
-        return {
-            "speed": np.full(n, scenario.robot_speed),
-            "sense_radius": np.full(n, scenario.sense_radius),
-            "comm_radius": np.full(n, scenario.comm_radius),
-            "motion": np.full(n, ROBOT_MOTIONS.index(scenario.robot_motion), dtype=np.int64),
-            "group": np.zeros(n, dtype=np.int64),
-        }
+    """The team's arrays at their defaults, those a group sets (speed, radii, motion)
+    group by group and the group index, robots numbered group by group."""
+    n = scenario.n_robots
+    arrays = {field.name: field.allocate(n) for field in TEAM_FIELDS}
     groups = scenario.team_groups
     counts = [g.count for g in groups]
-    repeat = lambda values, dtype=np.float64: np.repeat(np.asarray(values, dtype), counts)  # noqa: E731
-    return {
-        "speed": repeat([g.robot_speed for g in groups]),
-        "sense_radius": repeat([g.sense_radius for g in groups]),
-        "comm_radius": repeat([g.comm_radius for g in groups]),
-        "motion": repeat([ROBOT_MOTIONS.index(g.robot_motion) for g in groups], np.int64),
-        "group": repeat(list(range(len(groups))), np.int64),
-    }
+    for field in TEAM_FIELDS:
+        if field.group is None:
+            continue
+        if len(groups) == 1:  # one homogeneous team: the fast way to the same array
+            encode = field.encode or (lambda value: value)
+            arrays[field.name][:] = encode(getattr(groups[0], field.group))
+        else:
+            arrays[field.name] = group_values(field, groups, counts)
+    if len(groups) > 1:
+        arrays["group"] = np.repeat(np.arange(len(groups), dtype=np.int64), counts)
+    return arrays
 
 
 def initial_team(scenario: Scenario, streams: RunStreams) -> Team:
@@ -248,57 +233,44 @@ def initial_team(scenario: Scenario, streams: RunStreams) -> Team:
     """
     n = scenario.n_robots
     side = scenario.arena_side
-    per_robot = _group_arrays(scenario)
-    motion = per_robot["motion"]
+    team = _group_arrays(scenario)
+    motion = team["motion"]
     rng = streams.robot_init
-    heading = np.zeros(n)
-    axis = np.zeros(n, dtype=np.int64)
-    forward = np.ones(n, dtype=np.int64)
-    count = np.ones(n, dtype=np.int64)
-    offset = np.zeros(n)
-    phase = np.zeros(n)
-    pos = np.empty((n, 2))
+    pos = team["pos"]
     walkers = (motion == ROBOT_CRW) | (motion == ROBOT_RENDEZVOUS)
     if walkers.any():
         grid = scenario.occupancy
         pos = rng.uniform(0.0, side, (n, 2)) if grid is None else grid.sample_free(rng, n)
-        heading = rng.uniform(0.0, 2.0 * math.pi, n)
+        team["heading"] = rng.uniform(0.0, 2.0 * math.pi, n)
     mowers = motion == ROBOT_LAWNMOWER
     if mowers.any():
-        spacing = 2.0 * per_robot["sense_radius"]
-        axis = rng.integers(0, 2, n).astype(np.int64)
-        offset = rng.uniform(0.0, np.minimum(spacing, side), n)
-        forward = np.where(rng.integers(0, 2, n) == 1, 1, -1).astype(np.int64)
+        spacing = 2.0 * team["sense_radius"]
+        axis = team["lane_axis"] = rng.integers(0, 2, n).astype(np.int64)
+        offset = team["lane_offset"] = rng.uniform(0.0, np.minimum(spacing, side), n)
+        forward = team["lane_forward"] = np.where(rng.integers(0, 2, n) == 1, 1, -1).astype(
+            np.int64
+        )
         fraction = rng.random(n)
-        count = (np.floor((side - offset) / spacing) + 1).astype(np.int64)
-        phase = fraction * lawnmower_cycle_length(count, side, spacing)
+        count = team["lane_count"] = (np.floor((side - offset) / spacing) + 1).astype(np.int64)
+        phase = team["lane_phase"] = fraction * lawnmower_cycle_length(count, side, spacing)
         mowed = np.empty((n, 2))
         lawnmower_positions(
-            mowed, 0.0, axis, offset, forward, count, phase, per_robot["speed"], side,
-            per_robot["sense_radius"],
+            mowed, 0.0, axis, offset, forward, count, phase, team["speed"], side,
+            team["sense_radius"],
         )  # fmt: skip
         pos[mowers] = mowed[mowers]  # on a map, the engine puts them on their routes
-    ids = np.arange(n, dtype=np.int64)
-    return Team(
-        pos=pos,
-        prev_pos=pos.copy(),
-        heading=heading,
-        robot_id=ids,
-        slot_of=ids.copy(),
-        lane_axis=axis,
-        lane_forward=forward,
-        lane_count=count,
-        lane_offset=offset,
-        lane_phase=phase,
-        **per_robot,
-    )
+    team["pos"] = pos
+    team["prev_pos"] = pos.copy()
+    team["robot_id"] = np.arange(n, dtype=np.int64)
+    team["slot_of"] = np.arange(n, dtype=np.int64)
+    return Team(**team)
 
 
 def initial_estimates(scenario: Scenario, streams: RunStreams, targets: Targets) -> Estimates:
     """Each robot's prior of each target (docs/model.md section 3, ``prior``)."""
     n, k = scenario.n_robots, targets.pos.shape[0]
-    value = np.zeros((k, n, 4))
-    stamp = np.full((k, n), -1, dtype=np.int64)
+    held = {field.name: field.allocate(n, k) for field in ESTIMATE_FIELDS}
+    value, stamp = held["value"], held["stamp"]
     if scenario.prior == "briefed":
         value[:, :, 0:2] = targets.pos[:, 0][:, None]
         value[:, :, 2:4] = targets.vel[:, 0][:, None]
@@ -307,7 +279,7 @@ def initial_estimates(scenario: Scenario, streams: RunStreams, targets: Targets)
         guesses = streams.prior.uniform(0.0, scenario.arena_side, (n, k, 2))
         value[:, :, 0:2] = guesses.transpose(1, 0, 2)
         stamp[:] = 0
-    return Estimates(value, stamp, np.zeros((k, n), dtype=np.int64))
+    return Estimates(**held)
 
 
 def workspace(
@@ -323,20 +295,17 @@ def workspace(
     ``sorting``: the robots are kept in cell order."""
     n, k = scenario.n_robots if n_robots is None else n_robots, n_targets
     ints = lambda *shape: np.zeros(shape, dtype=np.int64)  # noqa: E731
+    scratch = {}
+    for field in WORKSPACE_FIELDS:
+        if not needed(field, groups=scenario.groups is not None, sorting=sorting):
+            scratch[field.name] = np.empty(0, dtype=field.dtype)
+        elif field.per_target and field.width > 1:  # gather lists: (N K, width)
+            scratch[field.name] = field.allocate(n, k).reshape(n * k, field.width)
+        else:
+            scratch[field.name] = field.allocate(n, k)
     return Workspace(
         cell_start=ints(cells_per_side * cells_per_side + 1),
-        cell_robots=ints(n),
-        sorted_pos=np.empty((n, 2)),
-        sorted_cell=ints(n),
-        sorted_comm=np.empty(n if scenario.groups is not None else 0),
-        source=ints(k, n),
-        best=ints(k, n),
-        parent=ints(n),
-        group_stamp=ints(n),
-        group_robot=ints(n),
-        gathered=np.empty((n * k, 4)),
-        gathered_stamp=ints(n * k, 2),
-        changed=ints(n * k, 2),
+        **scratch,
         gains=ints(k),
         occupied=(
             np.zeros((0, 0), dtype=np.bool_)
@@ -350,7 +319,6 @@ def workspace(
         ),
         drift=np.zeros(1),
         searches=ints(2),
-        turn_row=np.empty(n if sorting else 0),
         **map_ways(scenario, team),
     )
 

@@ -18,10 +18,11 @@ import math
 import numpy as np
 from numba import njit
 
-from kinetrack.config import Scenario
+from kinetrack.config import ROBOT_MOTIONS, Scenario
+from kinetrack.engine.fields import TEAM_FIELDS
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_OK, lean_pairs
 from kinetrack.engine.state import Estimates, Team
-from kinetrack.models.motion import ROBOT_LAWNMOWER, crw_move
+from kinetrack.models.motion import crw_move
 
 SORT_THRESHOLD = 1 << 18  # robots from which the engine keeps them in cell order
 SORT_EVERY = 8  # steps between sorts, at most
@@ -117,16 +118,21 @@ def visit_pairs_fresh(
 
 
 def unmoved_fields(team: Team) -> frozenset[str]:
-    """Team arrays that a permutation may leave in place: ``prev_pos`` (overwritten at
-    the start of every step), per-robot arrays holding one value for every robot, and
-    the lane arrays of a team with no mowers (never read)."""
-    keep = {"prev_pos"}
-    for name in ("speed", "sense_radius", "comm_radius", "motion", "group"):
-        array = getattr(team, name)
-        if array.size and np.all(array == array[0]):
-            keep.add(name)
-    if not np.any(team.motion == ROBOT_LAWNMOWER):
-        keep |= {name for name in Team._fields if name.startswith("lane_")}
+    """Team arrays that a permutation may leave in place (from
+    :data:`~kinetrack.engine.fields.TEAM_FIELDS`): those not sorted with the robots
+    (``prev_pos``, rewritten every step; ``slot_of``, by id), constant arrays holding one
+    value for every robot, and arrays only robot motions absent from the team read (the
+    lanes of a team with no mowers)."""
+    motions = {ROBOT_MOTIONS[code] for code in np.unique(team.motion)}
+    keep = set()
+    for field in TEAM_FIELDS:
+        array = getattr(team, field.name)
+        if not field.sorted:
+            keep.add(field.name)
+        elif field.readers and not motions.intersection(field.readers):
+            keep.add(field.name)
+        elif field.constant and array.size and np.all(array == array.flat[0]):
+            keep.add(field.name)
     return frozenset(keep)
 
 
@@ -188,7 +194,7 @@ class Reorder:
             if name in self.unmoved
             else self._move("team", name, getattr(team, name), order, 0)
             for name in Team._fields
-            if name != "slot_of"
+            if name != "slot_of"  # renumbered below
         }
         slot_of = team.slot_of
         _number_slots(fields["robot_id"], slot_of)

@@ -21,8 +21,9 @@ from typing import Any
 import pandas as pd
 
 from kinetrack.config import require_count
+from kinetrack.engine.plan import run_bytes
 from kinetrack.errors import StudyStopped
-from kinetrack.memory import check_study, run_bytes
+from kinetrack.memory import check_study
 from kinetrack.studies.catalog import get_study
 from kinetrack.studies.executors import DaskExecutor, LocalExecutor, make_executor
 from kinetrack.studies.spec import Study

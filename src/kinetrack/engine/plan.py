@@ -1,0 +1,184 @@
+"""The kernel plan: one frozen decision of how a run is stepped.
+
+:func:`plan_run` reads a scenario once and decides which compiled kernel runs it, whether
+the robots are kept in cell order, whether they draw turn noise, and the neighbour grid
+(cells and skin). :class:`~kinetrack.engine.run.Run`, its ``advance``, the warm-up of
+:func:`~kinetrack.engine.simulate.simulate`, the replay of robots that come and go and the
+memory estimate (:func:`run_bytes`) all read the plan; nothing else decides.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+from kinetrack.config import Scenario
+from kinetrack.engine import kernels
+from kinetrack.engine.fields import robot_bytes
+from kinetrack.engine.storage import SORT_THRESHOLD, skin_width
+from kinetrack.memory import (
+    BYTES_PER_CONTACT,
+    BYTES_PER_RECORD,
+    BYTES_PER_SERIES_ROW,
+    BYTES_PER_SERIES_STEP,
+    BYTES_PER_TARGET_STEP,
+    NOISE_DRAWS_PER_BLOCK,
+    require_memory,
+)
+from kinetrack.models.motion import MIXED_MOTION, ROBOT_CRW, ROBOT_REPLAY
+
+WALKING_MOTIONS = ("crw", "rendezvous")
+"""Robot motions that draw heading noise (the rest follow lanes, routes or logs)."""
+
+SKIN_IN_HAND = 0.99
+"""Share of the skin the kernel may use: 1% in hand against rounding."""
+
+
+class Kernel(enum.Enum):
+    """The compiled kernels of :mod:`kinetrack.engine.kernels`, by what they run."""
+
+    LEAN = "run_steps"  # the paper's model, robots by id
+    SORTED = "run_steps_sorted"  # the paper's model, robots kept in cell order
+    OPTIONS = "run_steps_options"  # any engine option, no map
+    MAP = "run_steps_map"  # a map (any options)
+
+    @property
+    def function(self):
+        """The compiled kernel."""
+        return getattr(kernels, self.value)
+
+
+@dataclass(frozen=True)
+class KernelPlan:
+    """How one run is stepped.
+
+    kernel : which compiled kernel
+    team_motion : the motion code every robot shares, ``MIXED_MOTION`` or ``ROBOT_REPLAY``
+    turning : robots draw heading noise (docs/model.md section 8, stream 1)
+    sorting : robots are kept in cell order (``N >= SORT_THRESHOLD``, simulated motion)
+    turns_by_id : a team of walkers stepped by ``walk_in_cell_order`` reads its turn draws
+        by robot id, not by slot
+    cells_per_side, cell_size : the neighbour grid (cell side [m])
+    skin : extra cell width [m] the kernel may use for robots kept in cell order (0 else)
+    """
+
+    kernel: Kernel
+    team_motion: int
+    turning: bool
+    sorting: bool
+    turns_by_id: bool
+    cells_per_side: int
+    cell_size: float
+    skin: float
+
+    @property
+    def in_place(self) -> bool:
+        """The pair search reads the sort's cells in place (:mod:`.storage`)."""
+        return self.kernel is Kernel.SORTED
+
+    @property
+    def general(self) -> bool:
+        """The general pair loop runs (an option or a map is on)."""
+        return self.kernel in (Kernel.OPTIONS, Kernel.MAP)
+
+
+def grid_shape(
+    scenario: Scenario, skin: float = 0.0, n_robots: int | None = None
+) -> tuple[int, float]:
+    """Cells per side and cell side [m] of the neighbour grid: cells no smaller than the
+    largest r_c (plus ``skin`` [m], for robots kept in cell order), and no more than about
+    ``4 N`` of them (a sparse team needs few cells); ``n_robots``: for N other than the
+    scenario's (the robots present in a replay)."""
+    n = scenario.n_robots if n_robots is None else n_robots
+    by_radius = int(math.floor(scenario.arena_side / (scenario.max_comm_radius + skin)))
+    by_count = int(math.ceil(2.0 * math.sqrt(max(n, 1))))
+    per_side = max(1, min(by_radius, by_count))
+    return per_side, scenario.arena_side / per_side
+
+
+def team_motion_code(scenario: Scenario) -> int:
+    """The motion code all robots share, or ``MIXED_MOTION``."""
+    from kinetrack.config import ROBOT_MOTIONS
+
+    motions = {g.robot_motion for g in scenario.team_groups}
+    return ROBOT_MOTIONS.index(motions.pop()) if len(motions) == 1 else MIXED_MOTION
+
+
+def plan_run(
+    scenario: Scenario,
+    n_targets: int | None = None,
+    contacts: int = 0,
+    replay: bool = False,
+    n_robots: int | None = None,
+) -> KernelPlan:
+    """The plan of a run of ``scenario`` (with ``n_targets`` targets, a contact log of
+    ``contacts`` entries, over logged motion when ``replay``, of ``n_robots`` robots when
+    other than the scenario's: a replay's robots present).
+
+    The options' kernel runs when radii differ, links are lossy, contacts are logged,
+    there are several targets; the map's kernel when there is a map. Only the paper's
+    model keeps large teams in cell order in place.
+    """
+    k = scenario.n_targets if n_targets is None else n_targets
+    n = scenario.n_robots if n_robots is None else n_robots
+    groups = scenario.team_groups
+    options = (
+        len({g.comm_radius for g in groups}) > 1
+        or scenario.link_success < 1.0
+        or contacts > 0
+        or k > 1
+    )
+    sorting = not replay and n >= SORT_THRESHOLD
+    if scenario.occupancy is not None:
+        kernel = Kernel.MAP
+    elif options:
+        kernel = Kernel.OPTIONS
+    else:
+        kernel = Kernel.SORTED if sorting else Kernel.LEAN
+    motion = ROBOT_REPLAY if replay else team_motion_code(scenario)
+    skin = skin_width(scenario) if kernel is Kernel.SORTED else 0.0
+    per_side, cell_size = grid_shape(scenario, skin, n)
+    return KernelPlan(
+        kernel=kernel,
+        team_motion=motion,
+        turning=not replay and any(g.robot_motion in WALKING_MOTIONS for g in groups),
+        sorting=sorting,
+        turns_by_id=kernel is Kernel.SORTED and motion == ROBOT_CRW,
+        cells_per_side=per_side,
+        cell_size=cell_size,
+        skin=SKIN_IN_HAND * skin,
+    )
+
+
+def run_bytes(scenario: Scenario, series: bool = False, contacts: int = 0) -> int:
+    """Estimated peak bytes of one run of ``scenario`` (with its series table and a
+    contact log of ``contacts`` entries, if asked): the per-robot arrays its plan
+    allocates (:func:`kinetrack.engine.fields.robot_bytes`), the targets' paths, a
+    block of noise draws, the log and the series."""
+    plan = plan_run(scenario, contacts=contacts)
+    n, k, steps = scenario.n_robots, scenario.n_targets, scenario.n_steps
+    block_rows = max(1, min(steps, NOISE_DRAWS_PER_BLOCK // n))
+    noise = 8 * block_rows * n * (1 + (2 * k if scenario.obs_noise > 0 else 0))
+    per_robot = robot_bytes(k, groups=scenario.groups is not None, sorting=plan.sorting)
+    total = per_robot * n + k * BYTES_PER_TARGET_STEP * (steps + 1) + noise
+    total += BYTES_PER_CONTACT * contacts
+    if series:
+        total += (BYTES_PER_SERIES_STEP + BYTES_PER_SERIES_ROW) * steps
+    return total
+
+
+def check_simulation(
+    scenario: Scenario, replicates: int, workers: int, series: bool = False
+) -> None:
+    """Refuse a :func:`~kinetrack.engine.simulate.simulate` call that cannot fit."""
+    concurrent = run_bytes(scenario) * max(1, min(workers, replicates))
+    kept = replicates * BYTES_PER_RECORD
+    if series:
+        kept += replicates * (BYTES_PER_SERIES_STEP + BYTES_PER_SERIES_ROW) * scenario.n_steps
+    require_memory(
+        f"a simulation of {replicates} replicates of N = {scenario.n_robots} robots over "
+        f"{scenario.n_steps} steps",
+        concurrent + kept,
+        "use fewer robots, steps or replicates",
+    )

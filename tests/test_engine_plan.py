@@ -1,0 +1,112 @@
+"""The kernel plan decides how a run is stepped, and the field list sizes its memory."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import kinetrack.engine.plan as engine_plan
+from kinetrack import make_scenario
+from kinetrack.engine.fields import ESTIMATE_FIELDS, TEAM_FIELDS, robot_bytes
+from kinetrack.engine.plan import Kernel, plan_run, run_bytes
+from kinetrack.engine.run import Run
+
+GROUPS = [
+    {"name": "a", "count": 30, "comm_radius": 8.0},
+    {"name": "b", "count": 10, "comm_radius": 14.0, "robot_motion": "lawnmower"},
+]
+CASES = [
+    ({}, Kernel.LEAN),
+    ({"protocol": "flood", "robot_motion": "lawnmower"}, Kernel.LEAN),
+    ({"n_targets": 3}, Kernel.OPTIONS),
+    ({"link_success": 0.5}, Kernel.OPTIONS),
+    ({"groups": GROUPS}, Kernel.OPTIONS),
+    ({"groups": [{"name": "a", "count": 4}, {"name": "b", "count": 4}]}, Kernel.LEAN),
+    ({"map_name": "cave"}, Kernel.MAP),
+    ({"map_name": "cave", "n_targets": 2}, Kernel.MAP),
+]
+
+
+@pytest.mark.parametrize(("fields", "kernel"), CASES, ids=[str(c[0])[:40] for c in CASES])
+def test_the_plan_picks_the_kernel_and_the_run_follows_it(fields, kernel):
+    sc = make_scenario({"duration": 2.0, **fields})
+    plan = plan_run(sc)
+    assert plan.kernel is kernel
+    run = Run(sc, 1, 0, 0, False)
+    assert run.plan == plan
+    assert run.kernel is kernel.function
+    assert (run.settings.cells_per_side, run.settings.cell_size) == (
+        plan.cells_per_side,
+        plan.cell_size,
+    )
+    assert run.plan.turning == any(g.robot_motion != "lawnmower" for g in sc.team_groups)
+
+
+def test_a_contact_log_takes_the_options_kernel():
+    sc = make_scenario(duration=2.0)
+    assert plan_run(sc, contacts=100).kernel is Kernel.OPTIONS
+    assert Run(sc, 1, 0, 0, False, contacts=100).kernel is Kernel.OPTIONS.function
+
+
+def test_large_teams_are_kept_in_cell_order_by_the_plan(monkeypatch):
+    monkeypatch.setattr(engine_plan, "SORT_THRESHOLD", 10)
+    sc = make_scenario(duration=2.0, n_robots=40)
+    plan = plan_run(sc)
+    assert plan.kernel is Kernel.SORTED and plan.sorting and plan.turns_by_id
+    assert plan.skin > 0 and plan.cell_size >= sc.comm_radius + plan.skin
+    options = plan_run(sc.replace(n_targets=2))
+    assert options.kernel is Kernel.OPTIONS and options.sorting and options.skin == 0.0
+    assert not plan_run(sc, replay=True).sorting
+
+
+def _allocated(run: Run) -> int:
+    """Bytes of the run's per-robot arrays: team, estimates, scratch and the cell grid
+    (not the map's arrays, which do not grow with N), with the reorder's spares."""
+    arrays = list(run.team) + list(run.estimates)
+    work = run.work._asdict()
+    for name in ("occupied", "clearance", "route_points", "route_arc", "route_first", "guide"):
+        work.pop(name)
+    arrays += list(work.values())
+    arrays += list(run._reorder.spare.values())
+    return sum(a.nbytes for a in arrays)
+
+
+BIG_GROUPS = [{**GROUPS[0], "count": 3000}, {**GROUPS[1], "count": 1000}]
+
+
+@pytest.mark.parametrize(
+    "fields",
+    [
+        {"n_robots": 4000},
+        {"n_robots": 4000, "n_targets": 4},
+        {"groups": BIG_GROUPS},
+        {"groups": BIG_GROUPS, "n_targets": 2},
+    ],
+    ids=["base", "K=4", "groups", "groups,K=2"],
+)
+@pytest.mark.parametrize("sorting", [False, True], ids=["by-id", "cell-order"])
+def test_memory_estimate_counts_what_the_run_allocates(fields, sorting, monkeypatch):
+    if sorting:
+        monkeypatch.setattr(engine_plan, "SORT_THRESHOLD", 1)
+    sc = make_scenario({"duration": 1.0, "arena_side": 1000.0, **fields})
+    run = Run(sc, 1, 0, 0, False)
+    run.advance(sc.n_steps)
+    if sorting:
+        run._sort()  # the second sort fills the reorder's spares
+    actual = _allocated(run)
+    estimate = (
+        robot_bytes(sc.n_targets, groups=sc.groups is not None, sorting=run.plan.sorting)
+        * sc.n_robots
+    )
+    assert actual <= estimate <= 1.35 * actual, (actual, estimate)
+    assert run_bytes(sc) >= estimate
+
+
+def test_the_field_list_is_the_containers():
+    assert [f.name for f in TEAM_FIELDS] == list(
+        Run(make_scenario(duration=1.0), 1, 0, 0, False).team._fields
+    )
+    assert [f.name for f in ESTIMATE_FIELDS] == ["value", "stamp", "hops"]
+    sorted_fields = {f.name for f in TEAM_FIELDS if f.sorted}
+    assert "pos" in sorted_fields and "prev_pos" not in sorted_fields
+    assert np.dtype(next(f for f in TEAM_FIELDS if f.name == "robot_id").dtype) == np.int64
