@@ -21,6 +21,7 @@ nav:
       - Read results with pandas, polars or DuckDB: howto/read-results.md
       - Reproduce the paper: howto/reproduce.md
   - Bad input and interrupted work: promises.md
+  - Developing kinetrack: develop.md
   - Command line: cli.md
   - Python API: api.md
 markdown_extensions:

@@ -170,6 +170,7 @@ def team_of(sc: Scenario) -> list[dict]:
             dict(
                 count=sc.n_robots, robot_speed=sc.robot_speed, sense_radius=sc.sense_radius,
                 comm_radius=sc.comm_radius, robot_motion=sc.robot_motion,
+                failure_rate=sc.failure_rate,
             )
         ]  # fmt: skip
     else:
@@ -247,10 +248,14 @@ def simulate(sc: Scenario, seed=2026, condition=0, replicate=0) -> dict:
         open_at[(i, j)] = len(contacts)
         contacts.append([i, j, 0, -1])
     hop_counts = np.zeros(steps + 1)
+    fails_at = failure_times(sc, robots, seed, condition, replicate)
     for k in range(1, steps + 1):
-        # 1. move, robot by robot
+        alive = k * sc.dt < fails_at  # a robot works while its failure time is ahead
+        # 1. move, robot by robot (a failed one stays put)
         new = pos.copy()
         for i in range(n):
+            if not alive[i]:
+                continue
             if motion[i] == "lawnmower":
                 new[i] = lawnmower_at(verts[i], phase[i], speed[i] * k * sc.dt)
                 continue
@@ -273,7 +278,7 @@ def simulate(sc: Scenario, seed=2026, condition=0, replicate=0) -> dict:
         # 2. sense
         for t in range(n_targets):
             target = tpos[t, k]
-            seen = np.linalg.norm(pos - target, axis=1) <= r_s
+            seen = (np.linalg.norm(pos - target, axis=1) <= r_s) & alive
             for i in np.flatnonzero(seen) if sight else ():
                 seen[i] = walls.clear(grid.occupied, grid.resolution, pos[i], target)
             fix = np.broadcast_to(target, (n, 2)).copy()
@@ -283,7 +288,7 @@ def simulate(sc: Scenario, seed=2026, condition=0, replicate=0) -> dict:
             stamp[seen, t], hops[seen, t] = k, 0
         # 3. exchange
         d2 = ((pos[:, None, :] - pos[None, :, :]) ** 2).sum(-1)
-        close = (d2 <= reach2) & ~eye
+        close = (d2 <= reach2) & ~eye & alive[:, None] & alive[None, :]
         for pair, index in list(open_at.items()):
             if not close[pair]:
                 contacts[index][3] = k
@@ -306,7 +311,7 @@ def simulate(sc: Scenario, seed=2026, condition=0, replicate=0) -> dict:
                 _, label = connected_components(csr_matrix(links), directed=False)
                 allowed = label[:, None] == label[None, :]
             else:
-                allowed = np.ones((n, n), dtype=bool)
+                allowed = (alive[:, None] & alive[None, :]) | eye
             for t in range(n_targets):
                 src[:, t] = freshest(stamp[:, t], allowed)
         if sc.bandwidth is not None:
@@ -333,32 +338,52 @@ def simulate(sc: Scenario, seed=2026, condition=0, replicate=0) -> dict:
         dist = np.linalg.norm(guess - tpos[None, :, k], axis=2) / d_max
         e = np.where(held, dist, sc.uninformed_error)
         onsets = int(np.triu(close & ~prev_close).sum())
-        informed = stamp > 0
+        # only working robots are measured: drop the others' rows
+        e, age, held, stamp_now, hops_now = (
+            e[alive],
+            age[alive],
+            held[alive],
+            stamp[alive],
+            hops[alive],
+        )
+        informed = stamp_now > 0
+        working = int(alive.sum())
+        nobody = math.nan  # a step's mean over no working robot
         if k >= first:
-            for h in hops[informed]:
+            for h in hops_now[informed]:
                 hop_counts[h] += 1
-            row = dict(
-                error=e.mean(),
+            row = dict(  # the step's team means over the working robots ...
+                error=e.mean() if working else sc.uninformed_error,
+                age=age.mean() if working else nobody,
+                informed_share=informed.mean() if working else 0.0,
+                fresh_share=(age * sc.dt <= tau * (1 + 1e-12)).mean() if working else 0.0,
+                neighbors=2 * np.triu(close).sum() / working if working else nobody,
+                onset_share=2 * onsets / working if working else nobody,
+                # ... and pooled counts
+                working=working,
+                working_pairs=working * (working - 1) // 2,
                 err_held=e[held].sum(),
                 held=held.sum(),
-                age=age.sum(),
                 age_held=age[held].sum(),
                 informed=informed.sum(),
-                fresh=(age * sc.dt <= tau * (1 + 1e-12)).sum(),
-                pairs=np.triu(close).sum(),
                 onsets=onsets,
-                hops=hops[informed].sum(),
-                relayed=(informed & (hops > 0)).sum(),
+                hops=hops_now[informed].sum(),
+                relayed=(informed & (hops_now > 0)).sum(),
             )
             for t in range(n_targets):
-                row[f"error_target_{t}"] = e[:, t].mean()
-                row[f"age_target_{t}"] = age[:, t].mean()
+                row[f"error_target_{t}"] = e[:, t].mean() if working else sc.uninformed_error
+                row[f"age_target_{t}"] = age[:, t].mean() if working else nobody
+            in_group = group[alive]
             for g in range(group.max() + 1):
-                row[f"error_g{g}"] = e[group == g].mean()
-                row[f"age_g{g}"] = age[group == g].mean()
-                row[f"informed_g{g}"] = informed[group == g].mean()
+                row[f"error_g{g}"] = e[in_group == g].sum()
+                row[f"age_g{g}"] = age[in_group == g].sum()
+                row[f"informed_g{g}"] = informed[in_group == g].sum()
+                row[f"working_g{g}"] = (in_group == g).sum() * n_targets
             rows.append(row)
-        out.append((age.mean() * sc.dt, e.mean(), informed.mean()))
+        if working:
+            out.append((age.mean() * sc.dt, e.mean(), informed.mean()))
+        else:
+            out.append((math.nan, sc.uninformed_error, 0.0))
         prev_close = close
     return {
         "metrics": _summary(sc, rows, facts, n),
@@ -368,32 +393,53 @@ def simulate(sc: Scenario, seed=2026, condition=0, replicate=0) -> dict:
     }
 
 
+def failure_times(sc: Scenario, robots, seed, condition, replicate) -> np.ndarray:
+    """Each robot's failure time [s] (docs/model.md, "Robot failures"): unit exponentials
+    for all N from the run's seed sequence's spawn child 6, over the robot's rate (never,
+    for rate 0)."""
+    rates = np.array([r.get("failure_rate", 0.0) for r in robots])
+    if not (rates > 0).any():
+        return np.full(len(robots), math.inf)
+    child = np.random.SeedSequence(seed, spawn_key=(condition, replicate, 6))
+    unit = np.random.default_rng(child).standard_exponential(len(robots))
+    return np.array([u / r if r > 0 else math.inf for u, r in zip(unit, rates, strict=True)])
+
+
 def _summary(sc: Scenario, rows, facts, n):
+    """Window averages of the steps' team means (those over no working robot left out,
+    but for the error and the informed and fresh shares, which count such a step as
+    uninformed), and pooled ratios of the counts."""
     m = len(rows)
     tot = {key: sum(r[key] for r in rows) for key in rows[0]}
-    secs = m * sc.dt
-    aoi = tot["age"] * sc.dt / (m * n * sc.n_targets)
+    mean = lambda key: float(np.nanmean([r[key] for r in rows]))  # noqa: E731
+    with_robots = [r for r in rows if r["working"]]
+    per = lambda a, b: a / b if b else math.nan  # noqa: E731
+    aoi = mean("age") * sc.dt if with_robots else math.nan
     metrics = {
         "error": tot["error"] / m,
-        "error_informed": tot["err_held"] / tot["held"] if tot["held"] else math.nan,
+        "error_informed": per(tot["err_held"], tot["held"]),
         "aoi": aoi,
-        "aoi_informed": tot["age_held"] * sc.dt / tot["held"] if tot["held"] else math.nan,
-        "informed_fraction": tot["informed"] / (m * n * sc.n_targets),
-        "fresh_fraction": tot["fresh"] / (m * n * sc.n_targets),
-        "neighbors": 2 * tot["pairs"] / (m * n),
-        "encounter_rate": 2 * tot["onsets"] / (n * secs),
-        "pair_encounter_rate": tot["onsets"] / (n * (n - 1) / 2 * secs) if n > 1 else math.nan,
+        "aoi_informed": per(tot["age_held"] * sc.dt, tot["held"]),
+        "informed_fraction": tot["informed_share"] / m,
+        "fresh_fraction": tot["fresh_share"] / m,
+        "neighbors": mean("neighbors") if with_robots else math.nan,
+        "encounter_rate": mean("onset_share") / sc.dt if with_robots else math.nan,
+        "pair_encounter_rate": per(tot["onsets"], tot["working_pairs"] * sc.dt),
         "coverage": sum(math.pi * r["comm_radius"] ** 2 for r in team_of(sc)) / facts["area"],
         "staleness": sc.target_speed * aoi / facts["d_max"],
-        "hops_mean": tot["hops"] / tot["informed"] if tot["informed"] else math.nan,
-        "relayed_fraction": tot["relayed"] / tot["informed"] if tot["informed"] else math.nan,
+        "hops_mean": per(tot["hops"], tot["informed"]),
+        "relayed_fraction": per(tot["relayed"], tot["informed"]),
+        "alive_fraction": tot["working"] / (m * n),
     }
     if sc.n_targets > 1:
         for t in range(sc.n_targets):
             metrics[f"error_target_{t}"] = tot[f"error_target_{t}"] / m
-            metrics[f"aoi_target_{t}"] = tot[f"age_target_{t}"] * sc.dt / m
+            metrics[f"aoi_target_{t}"] = (
+                mean(f"age_target_{t}") * sc.dt if with_robots else math.nan
+            )
     for g, spec in enumerate(sc.groups or ()):
-        metrics[f"error_{spec.name}"] = tot[f"error_g{g}"] / m
-        metrics[f"aoi_{spec.name}"] = tot[f"age_g{g}"] * sc.dt / m
-        metrics[f"informed_fraction_{spec.name}"] = tot[f"informed_g{g}"] / m
+        entries = tot[f"working_g{g}"]
+        metrics[f"error_{spec.name}"] = per(tot[f"error_g{g}"], entries)
+        metrics[f"aoi_{spec.name}"] = per(tot[f"age_g{g}"] * sc.dt, entries)
+        metrics[f"informed_fraction_{spec.name}"] = per(tot[f"informed_g{g}"], entries)
     return metrics

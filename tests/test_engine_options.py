@@ -76,6 +76,12 @@ OPTION_CASES = [
     {"robot_motion": "rendezvous", "tau_fresh": 8.0},
     {"groups": [{**SCOUTS, "robot_motion": "rendezvous"}, RELAYS], "rendezvous_point": [20, 70]},
     {"n_targets": 2, "protocol": "oracle", "estimator": "constant_velocity", "prior": "briefed"},
+    # robot failures: a failed robot stops, senses and exchanges nothing and is not measured
+    {"failure_rate": 0.04},
+    {"failure_rate": 0.04, "protocol": "flood", "link_success": 0.5},
+    {"failure_rate": 0.06, "protocol": "oracle", "n_targets": 2, "bandwidth": 1},
+    {"groups": [{**SCOUTS, "failure_rate": 0.08}, {**RELAYS, "robot_motion": "lawnmower"}]},
+    {"failure_rate": 0.03, "robot_motion": "rendezvous", "tau_fresh": 8.0},
 ]
 
 

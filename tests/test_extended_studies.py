@@ -13,7 +13,7 @@ from PIL import Image
 
 from kinetrack.cli import main
 from kinetrack.config import ConfigError, make_scenario
-from kinetrack.studies.catalog import EXTENDED, get_study, reading_variant
+from kinetrack.studies.catalog import EXTENDED_STUDIES, get_study, reading_variant
 from kinetrack.studies.executors import LocalExecutor
 from kinetrack.studies.runner import run_study
 from kinetrack.studies.spec import make_study
@@ -52,7 +52,7 @@ def test_common_seeds_keep_old_fingerprints_and_name_unknown_fields(seed):
 
 
 def test_extended_studies_are_bundled_and_valid():
-    for name in EXTENDED:
+    for name in EXTENDED_STUDIES:
         study = get_study(name)
         assert study.name == name and study.n_runs > 0
     assert get_study("link-loss").contacts and get_study("contacts").contacts
@@ -241,7 +241,7 @@ def test_partial_extended_stores_say_what_they_lack(extended_report, tmp_path):
     from kinetrack.studies.store import load_contacts
 
     stores = extended_report / "store"
-    tables = {n: kinetrack.load_results(stores / f"{n}-quick").iloc[:2] for n in EXTENDED}
+    tables = {n: kinetrack.load_results(stores / f"{n}-quick").iloc[:2] for n in EXTENDED_STUDIES}
     logs = {n: load_contacts(stores / f"{n}-quick") for n in ("link-loss", "contacts")}
     partial = {n: f"{len(t)} runs" for n, t in tables.items()}
     options = AnalysisOptions(n_boot=20)

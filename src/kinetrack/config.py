@@ -45,9 +45,17 @@ Protocol = Literal[PROTOCOLS]
 Prior = Literal[PRIORS]
 Estimator = Literal[ESTIMATORS]
 
+FAILURE_RATE_LIMIT = 1e6
+"""Largest ``failure_rate`` [1/s] (a robot then fails within about a microsecond)."""
 GROUP_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,39}")
 RESERVED_GROUP_NAMES = ("informed",)  # error_informed and aoi_informed are team metrics
-GROUP_FIELDS: tuple[str, ...] = ("robot_speed", "sense_radius", "comm_radius", "robot_motion")
+GROUP_FIELDS: tuple[str, ...] = (
+    "robot_speed",
+    "sense_radius",
+    "comm_radius",
+    "robot_motion",
+    "failure_rate",
+)
 """Per-robot fields a group may set; a group that omits one takes the scenario's value."""
 
 
@@ -77,6 +85,9 @@ class RobotGroup(BaseModel):
     sense_radius: float = Field(gt=0, le=LENGTH_LIMIT, description="sensing radius [m]")
     comm_radius: float = Field(gt=0, le=LENGTH_LIMIT, description="communication radius [m]")
     robot_motion: RobotMotion = Field(description="motion model of the group")
+    failure_rate: float = Field(
+        0.0, ge=0, le=FAILURE_RATE_LIMIT, description="failures per robot per second [1/s]"
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -173,6 +184,12 @@ class Scenario(BaseModel):
         None, gt=0, le=LENGTH_LIMIT, description="map cell side [m]; side / 512 for obstacles"
     )
     line_of_sight: StrictBool = Field(False, description="links and sensing need clear sight")
+    failure_rate: float = Field(
+        0.0,
+        ge=0,
+        le=FAILURE_RATE_LIMIT,
+        description="failures per robot per second [1/s]; a failed robot stops for good",
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -354,6 +371,7 @@ PARAMETER_UNITS: dict[str, str] = {
     "n_targets": "targets",
     "bandwidth": "estimates/step",
     "link_success": "1",
+    "failure_rate": "1/s",
     "map_seed": "seed",
     "map_resolution": "m",
 }

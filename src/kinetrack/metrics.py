@@ -27,8 +27,21 @@ ACC_ONSETS = 8  # encounter onsets counted at window steps
 ACC_STEPS = 9  # window steps measured
 ACC_HOPS = 10  # sum of hop counts over informed robot-target-steps
 ACC_RELAYED = 11  # informed robot-target-steps whose estimate came by >= 1 hop
-ACC_SIZE = 12
-BY_ERROR, BY_AGE, BY_INFORMED = 0, 1, 2  # columns of the per-target and per-group sums
+# Robot failures only (docs/model.md, "Robot failures"): the team's means at each step,
+# over its working robots, summed over window steps; a step with none counts as uninformed.
+ACC_MEAN_ERROR = 12  # error [d_max] (uninformed_error at a step with no working robot)
+ACC_MEAN_AGE = 13  # age [steps] (steps with working robots only)
+ACC_MEAN_INFORMED = 14  # informed share (0 at a step with no working robot)
+ACC_MEAN_FRESH = 15  # fresh share (0 at a step with no working robot)
+ACC_MEAN_NEIGHBORS = 16  # 2 pairs / working robots (steps with working robots only)
+ACC_MEAN_ONSETS = 17  # 2 onsets / working robots (steps with working robots only)
+ACC_WORKING_STEPS = 18  # window steps with at least one working robot
+ACC_WORKING = 19  # window robot-steps of working robots
+ACC_WORKING_PAIRS = 20  # sum over window steps of the pairs of working robots
+ACC_SIZE = 21
+BY_ERROR, BY_AGE, BY_INFORMED, BY_WORKING = 0, 1, 2, 3  # columns of the per-target and
+# per-group sums (BY_WORKING: robot-target-steps of working robots, per group only; with
+# failures, a target's columns hold its per-step means, as ACC_MEAN_*)
 
 METRIC_UNITS: dict[str, str] = {
     "error": "d_max",
@@ -44,6 +57,7 @@ METRIC_UNITS: dict[str, str] = {
     "staleness": "1",
     "hops_mean": "hops",
     "relayed_fraction": "1",
+    "alive_fraction": "1",
     "onsets": "onsets",
 }
 """Every metric of a run and its unit ("1": dimensionless; d_max: fractions of the arena
@@ -91,7 +105,8 @@ class Accumulators(NamedTuple):
     total : (ACC_SIZE,) float64, team sums laid out by the ``ACC_*`` indices
     by_target : (K, 3) or (0, 3) float64, per-target error [d_max], age [steps] and
         informed sums (only when K > 1)
-    by_group : (G, 3) or (0, 3) float64, the same per robot group (only with groups)
+    by_group : (G, 4) or (0, 4) float64, the same per robot group (only with groups), and
+        the group's working robot-target-steps
     hop_counts : (steps + 1,) or (0,) float64, informed robot-target-steps by hop count
     series : (steps, 3) or (0, 3) float64, team AoI [s], error [d_max], informed fraction
     """
@@ -131,6 +146,8 @@ def measure_step(
     by_target,
     series,
     in_window,
+    failing,
+    fail_step,
 ):
     """Measure the team at the end of step ``step`` (time ``step * dt``).
 
@@ -139,9 +156,18 @@ def measure_step(
     ``in_window``; writes ``series[step - 1]`` (team AoI [s], error [d_max], informed
     fraction, means over robots and targets) when it has rows, and each target's error,
     age and informed sums to ``by_target`` (K, 3) when it has rows. The per-group and
-    hop-count sums are :func:`measure_breakdown`'s.
+    hop-count sums are :func:`measure_breakdown`'s. When ``failing``, robots whose
+    ``fail_step`` (N,) is ``step`` or earlier have failed and are not measured: the
+    pooled sums are over working robots, the step's team means go to ``ACC_MEAN_*`` (and
+    each target's to ``by_target``), and the series holds those means (AoI NaN, error
+    ``uninformed_error`` and informed fraction 0 at a step with no working robot).
     """
     k, n = stamp.shape
+    working = n
+    if failing:
+        working = 0
+        for i in range(n):
+            working += fail_step[i] > step
     inv_d_max = 1.0 / d_max
     per_target = by_target.shape[0] > 0 and in_window
     err_sum = 0.0
@@ -160,6 +186,8 @@ def measure_step(
         target_age = 0
         target_informed = 0
         for i in range(n):
+            if failing and fail_step[i] <= step:
+                continue
             s = stamp[t, i]
             age = step - (s if s > 0 else 0)
             target_age += age
@@ -183,7 +211,14 @@ def measure_step(
         err_sum += target_err
         age_sum += target_age
         informed += target_informed
-        if per_target:
+        if per_target and failing:  # this step's means over the working robots
+            if working > 0:
+                by_target[t, BY_ERROR] += target_err / working
+                by_target[t, BY_AGE] += target_age / working
+                by_target[t, BY_INFORMED] += target_informed / working
+            else:
+                by_target[t, BY_ERROR] += uninformed_error
+        elif per_target:
             by_target[t, BY_ERROR] += target_err
             by_target[t, BY_AGE] += target_age
             by_target[t, BY_INFORMED] += target_informed
@@ -198,8 +233,24 @@ def measure_step(
         total[ACC_STEPS] += 1
         total[ACC_HOPS] += hop_sum
         total[ACC_RELAYED] += relayed
-    if series.shape[0] > 0:
-        entries = n * k
+    if failing and in_window:
+        total[ACC_WORKING] += working
+        total[ACC_WORKING_PAIRS] += working * (working - 1) // 2
+        if working > 0:
+            entries = working * k
+            total[ACC_MEAN_ERROR] += err_sum / entries
+            total[ACC_MEAN_AGE] += age_sum / entries
+            total[ACC_MEAN_INFORMED] += informed / entries
+            total[ACC_MEAN_FRESH] += fresh / entries
+            total[ACC_WORKING_STEPS] += 1
+        else:
+            total[ACC_MEAN_ERROR] += uninformed_error
+    if failing and series.shape[0] > 0 and working == 0:
+        series[step - 1, 0] = math.nan
+        series[step - 1, 1] = uninformed_error
+        series[step - 1, 2] = 0.0
+    elif series.shape[0] > 0:
+        entries = working * k
         series[step - 1, 0] = age_sum * dt / entries
         series[step - 1, 1] = err_sum / entries
         series[step - 1, 2] = informed / entries
@@ -220,10 +271,13 @@ def measure_breakdown(
     dt,
     by_group,
     hop_counts,
+    failing,
+    fail_step,
 ):
-    """Window sums by robot group (``by_group`` (G, 3), ``robot_group`` (N,): error
-    [d_max], age [steps], informed robot-steps) and by hop count (``hop_counts``), for a
-    window step."""
+    """Window sums by robot group (``by_group`` (G, 4), ``robot_group`` (N,): error
+    [d_max], age [steps], informed and working robot-target-steps) and by hop count
+    (``hop_counts``), for a window step; over working robots only when ``failing``
+    (:func:`measure_step`)."""
     k, n = stamp.shape
     inv_d_max = 1.0 / d_max
     per_group = by_group.shape[0] > 0
@@ -232,6 +286,8 @@ def measure_breakdown(
         target_x = targets_pos[t, step, 0]
         target_y = targets_pos[t, step, 1]
         for i in range(n):
+            if failing and fail_step[i] <= step:
+                continue
             s = stamp[t, i]
             age = step - (s if s > 0 else 0)
             e = uninformed_error
@@ -247,6 +303,7 @@ def measure_breakdown(
                 by_group[g, BY_ERROR] += e
                 by_group[g, BY_AGE] += age
                 by_group[g, BY_INFORMED] += informed
+                by_group[g, BY_WORKING] += 1
 
 
 def fresh_steps(tau_fresh: float, dt: float) -> int:
@@ -271,6 +328,7 @@ def summarize(
     n_targets: int = 1,
     groups: tuple[tuple[str, int], ...] = (),
     d_max: float | None = None,
+    failures: bool = False,
 ) -> dict[str, float]:
     """Run metrics from the window sums ``acc`` (docs/model.md section 6 names).
 
@@ -280,10 +338,15 @@ def summarize(
     ``staleness`` are means over targets, ``error_informed``, ``aoi_informed``, ``hops_mean``
     and ``relayed_fraction`` pool all robot-target pairs, and ``error_target_<k>`` and
     ``aoi_target_<k>`` are added when K > 1. ``groups`` (name, count) adds ``error_<name>``,
-    ``aoi_<name>`` and ``informed_fraction_<name>``. Quantities over an empty set are NaN.
+    ``aoi_<name>`` and ``informed_fraction_<name>``. ``failures`` (robots may fail): see
+    :func:`_summarize_failures`; ``alive_fraction`` is the window's mean share of working
+    robots (1 without failures). Quantities over an empty set are NaN.
     """
     total = acc.total
     steps = total[ACC_STEPS]
+    if failures:
+        return _summarize_failures(acc, n_robots, dt, target_speed, arena_side, coverage,
+                                   groups, d_max)  # fmt: skip
     robot_steps = steps * n_robots * n_targets
     window_seconds = steps * dt
     holding = total[ACC_HOLDING]
@@ -306,6 +369,7 @@ def summarize(
         "staleness": float(theory.staleness(target_speed, aoi, arena_side, d_max)),
         "hops_mean": total[ACC_HOPS] / informed if informed else math.nan,
         "relayed_fraction": total[ACC_RELAYED] / informed if informed else math.nan,
+        "alive_fraction": 1.0,
         "onsets": total[ACC_ONSETS],
     }
     if acc.by_target.shape[0] > 0:
@@ -318,3 +382,58 @@ def summarize(
         metrics[f"aoi_{name}"] = acc.by_group[g, BY_AGE] * dt / entries
         metrics[f"informed_fraction_{name}"] = acc.by_group[g, BY_INFORMED] / entries
     return metrics
+
+
+def _summarize_failures(
+    acc: Accumulators,
+    n_robots: int,
+    dt: float,
+    target_speed: float,
+    arena_side: float,
+    coverage: float,
+    groups: tuple[tuple[str, int], ...],
+    d_max: float | None,
+) -> dict[str, float]:
+    """:func:`summarize` of a run whose robots may fail (docs/model.md, "Robot
+    failures"): the team's means at each step over its working robots, averaged over the
+    window (a step with no working robot counts as uninformed for ``error``,
+    ``informed_fraction`` and ``fresh_fraction`` and is left out of the others); the
+    ``*_informed``, hop and group columns pool the working robots' steps."""
+    total = acc.total
+    per = _ratio
+    steps = total[ACC_STEPS]
+    alive_steps = total[ACC_WORKING_STEPS]
+    holding = total[ACC_HOLDING]
+    informed = total[ACC_INFORMED]
+    aoi = per(total[ACC_MEAN_AGE] * dt, alive_steps)
+    metrics = {
+        "error": total[ACC_MEAN_ERROR] / steps,
+        "error_informed": per(total[ACC_ERROR_INFORMED], holding),
+        "aoi": aoi,
+        "aoi_informed": per(total[ACC_AGE_HOLDING] * dt, holding),
+        "informed_fraction": total[ACC_MEAN_INFORMED] / steps,
+        "fresh_fraction": total[ACC_MEAN_FRESH] / steps,
+        "neighbors": per(total[ACC_MEAN_NEIGHBORS], alive_steps),
+        "encounter_rate": per(total[ACC_MEAN_ONSETS], alive_steps * dt),
+        "pair_encounter_rate": per(total[ACC_ONSETS], total[ACC_WORKING_PAIRS] * dt),
+        "coverage": coverage,
+        "staleness": float(theory.staleness(target_speed, aoi, arena_side, d_max)),
+        "hops_mean": per(total[ACC_HOPS], informed),
+        "relayed_fraction": per(total[ACC_RELAYED], informed),
+        "alive_fraction": float(total[ACC_WORKING] / (steps * n_robots)),
+        "onsets": total[ACC_ONSETS],
+    }
+    for t in range(acc.by_target.shape[0]):
+        metrics[f"error_target_{t}"] = acc.by_target[t, BY_ERROR] / steps
+        metrics[f"aoi_target_{t}"] = per(acc.by_target[t, BY_AGE] * dt, alive_steps)
+    for g, (name, _) in enumerate(groups):
+        entries = acc.by_group[g, BY_WORKING]
+        metrics[f"error_{name}"] = per(acc.by_group[g, BY_ERROR], entries)
+        metrics[f"aoi_{name}"] = per(acc.by_group[g, BY_AGE] * dt, entries)
+        metrics[f"informed_fraction_{name}"] = per(acc.by_group[g, BY_INFORMED], entries)
+    return metrics
+
+
+def _ratio(numerator: float, denominator: float) -> float:
+    """``numerator / denominator``, NaN when the denominator is 0 (an empty set)."""
+    return numerator / denominator if denominator else math.nan

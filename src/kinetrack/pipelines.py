@@ -49,10 +49,10 @@ def reproduce(
 ) -> Report:
     """Run (or reuse) every study the paper needs under ``out/store`` and build the report.
 
-    ``extended`` adds the studies beyond the paper (``heterogeneous``, ``multi-target``,
-    ``link-loss``, ``rendezvous``, ``contacts``, ``obstacles``) and the factorial and its
-    lawnmower twin under the ``briefed``, ``uniform`` and ``flood`` readings, with a
-    section each.
+    ``extended`` adds the studies beyond the paper
+    (:data:`~kinetrack.studies.catalog.EXTENDED_STUDIES`) and the factorial and its
+    lawnmower twin under the other readings
+    (:data:`~kinetrack.studies.catalog.READING_NAMES`), with a section each.
     Every check (options, executor, scheduler, the report directory, memory) is made
     before the first study starts.
     """

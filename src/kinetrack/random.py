@@ -19,6 +19,8 @@ so that changing one sub-model (say the robots' motion) never shifts the draws o
  3    prior         ``uniform`` prior guesses ``uniform(0, L, (N, 2))``
  4    observation   sensing noise ``standard_normal((steps, N, K, 2))`` when ``obs_noise > 0``
  5    link          one 64-bit key, ``generate_state(1, uint64)``, for the link hash
+ 6    failure       failure times ``standard_exponential(N)`` (only when some robot's
+                    ``failure_rate > 0``), divided by each robot's rate
 ====  ============  =====================================================================
 
 With K targets, the target stream draws target 0 as above, then target 1 the same way,
@@ -40,6 +42,7 @@ import numpy as np
 
 N_STREAMS = 5
 LINK_STREAM = 5  # spawn index of the link key's sequence (no generator is made for it)
+FAILURE_STREAM = 6  # spawn index of the failure times' sequence (made only when needed)
 
 
 def seed_key(seed: int, condition: int, replicate: int) -> str:
@@ -70,6 +73,19 @@ class RunStreams:
         the sequence's child number ``LINK_STREAM`` (what ``spawn`` would give it)."""
         condition, replicate = self.sequence.spawn_key
         return link_key(self.sequence.entropy, condition, replicate)
+
+    def failure_times(self, rates: np.ndarray) -> np.ndarray:
+        """Each robot's failure time [s], (N,): ``standard_exponential(N)`` of the
+        sequence's child number ``FAILURE_STREAM``, divided by ``rates`` [1/s] (inf
+        where a rate is 0). A new child, so the five streams above draw as without
+        failures."""
+        condition, replicate = self.sequence.spawn_key
+        child = np.random.SeedSequence(
+            self.sequence.entropy, spawn_key=(condition, replicate, FAILURE_STREAM)
+        )
+        unit = np.random.default_rng(child).standard_exponential(len(rates))
+        with np.errstate(divide="ignore"):
+            return unit / np.asarray(rates, dtype=np.float64)
 
 
 def link_key(seed: int, condition: int, replicate: int) -> np.uint64:

@@ -232,3 +232,12 @@ def compare_gamma(records):
     out["gamma_paths"] = gamma_paths(out["hops_mean"], out["encounter_rate"], *args)
     out["gamma_ratio"] = out["gamma_paths"] / out["gamma_measured"]
     return out
+
+
+def expected_alive_fraction(failure_rate, dt, n_steps, window_steps):
+    """Expected ``alive_fraction`` of robots failing at ``failure_rate`` [1/s]: the mean of
+    the survival ``exp(-lambda k dt)`` over the window's steps ``k`` (docs/model.md,
+    "Robot failures"); an array of rates gives an array."""
+    rate = np.asarray(failure_rate, dtype=float)
+    k = np.arange(n_steps - window_steps + 1, n_steps + 1) * dt
+    return np.exp(-rate[..., None] * k).mean(axis=-1)

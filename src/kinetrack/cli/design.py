@@ -154,17 +154,26 @@ def _over_values(text: str | None) -> list[float] | None:
     show_default=True,
     help="runs one design may spend",
 )
+@click.option(
+    "--spares",
+    is_flag=True,
+    help="with --failure-rate: also size the team without failures, and say how many "
+    "spare robots the failures cost",
+)
 @replicates_option
 @seed_option
 @json_option
 @out_file_option("--plot", "plot_path", "draw the answer (or the frontier): PNG, PDF or SVG")
-@friendly_errors({"quantile": "--quantile", "over": "--over", "max_runs": "--max-runs"})
+@friendly_errors(
+    {"quantile": "--quantile", "over": "--over", "max_runs": "--max-runs", "spares": "--spares"}
+)
 def design_command(
     target_error: float,
     vary: str,
     quantile: float | None,
     over: tuple[str, str] | None,
     max_runs: int,
+    spares: bool,
     replicates: int,
     seed: int,
     as_json: bool,
@@ -181,7 +190,7 @@ def design_command(
         outcome = run_design(
             scenario, target_error, vary, over=over_field, over_values=over_values,
             plot_path=plot_path, progress=tell, replicates=replicates, seed=seed,
-            quantile=quantile, max_runs=max_runs,
+            quantile=quantile, max_runs=max_runs, spares=spares,
         )  # fmt: skip
     if as_json:
         click.echo(json.dumps(clean_json(outcome.to_dict()), indent=2))

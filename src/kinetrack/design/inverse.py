@@ -219,8 +219,23 @@ class DesignOutcome:
     result: DesignResult | None = None
     frontier: list[tuple[float, DesignResult]] | None = None
     over: str | None = None
+    without_failures: DesignResult | None = None
+
+    @property
+    def spares(self) -> int | None:
+        """Robots the failures cost: the answer with them minus the answer without."""
+        with_, without = self.result, self.without_failures
+        if without is None or with_.confirmed_value is None or without.confirmed_value is None:
+            return None
+        return int(with_.confirmed_value) - int(without.confirmed_value)
 
     def to_dict(self) -> dict[str, Any]:
+        if self.frontier is None and self.without_failures is not None:
+            return {
+                **self.result.to_dict(),
+                "without_failures": self.without_failures.to_dict(),
+                "spares": self.spares,
+            }
         if self.frontier is None:
             return self.result.to_dict()
         return {
@@ -232,7 +247,21 @@ class DesignOutcome:
         """The account for a person."""
         if self.frontier is not None:
             return _frontier_lines(self.frontier, self.over)
-        return _result_lines(self.result)
+        if self.without_failures is None:
+            return _result_lines(self.result)
+        lines = _result_lines(self.result)
+        lines.append("")
+        lines.append("the same team without failures (failure_rate = 0, same seeds):")
+        lines += ["  " + line for line in _result_lines(self.without_failures)]
+        spares = self.spares
+        lines.append(
+            "spares: failures cost more robots than the search could find"
+            if spares is None
+            else f"spares: {spares:+d} robots (n_robots {self.result.confirmed_value:g} with "
+            f"failures, {self.without_failures.confirmed_value:g} without; see each 90% "
+            "interval above)"
+        )
+        return lines
 
 
 def run_design(
@@ -244,12 +273,17 @@ def run_design(
     over_values: Sequence[float] | None = None,
     plot_path: str | Path | None = None,
     progress: Callable[[int, str], None] | None = None,
+    spares: bool = False,
     **options: Any,
 ) -> DesignOutcome:
     """The verb of ``kinetrack design``: :func:`design`, or with ``over``
-    :func:`design_frontier`, and its figure at ``plot_path`` (checked first)."""
+    :func:`design_frontier`, and its figure at ``plot_path`` (checked first). ``spares``
+    (a team whose robots fail, ``vary = "n_robots"``): also size the same team without
+    failures, on the same seeds, and say how many spare robots the failures cost."""
     from kinetrack.outputs import check_output_file
 
+    if spares:
+        _check_spares(scenario, vary, over)
     if plot_path is not None:
         plot_path = check_output_file(Path(plot_path), (".png", ".pdf", ".svg"), "plot")
     if over is not None:
@@ -262,7 +296,31 @@ def run_design(
     result = design(scenario, target_error, vary, progress=progress, **options)
     if plot_path is not None:
         plot_design_curve(result, plot_path)
-    return DesignOutcome(result=result)
+    without = None
+    if spares:
+        without = design(failure_free(scenario), target_error, vary, progress=progress, **options)
+    return DesignOutcome(result=result, without_failures=without)
+
+
+def failure_free(scenario: Scenario) -> Scenario:
+    """``scenario`` with no robot failing (every group's ``failure_rate`` 0)."""
+    groups = None
+    if scenario.groups is not None:
+        groups = [{**g.model_dump(), "failure_rate": 0.0} for g in scenario.groups]
+    return scenario.replace(failure_rate=0.0, groups=groups)
+
+
+def _check_spares(scenario: Scenario, vary: str, over: str | None) -> None:
+    if vary != "n_robots" or over is not None:
+        raise ConfigError(
+            f"spares needs vary = n_robots and no frontier (got vary = {vary}"
+            f"{', over = ' + over if over else ''})",
+            param="spares",
+        )
+    if not any(g.failure_rate > 0.0 for g in scenario.team_groups):
+        raise ConfigError(
+            "spares needs robots that fail: failure_rate must be > 0 (got 0)", param="spares"
+        )
 
 
 def _result_lines(result: DesignResult) -> list[str]:

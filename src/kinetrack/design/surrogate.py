@@ -137,18 +137,37 @@ class Surrogate:
 
         Groups enter through generalised coverage and the team's ideal AoI; lossy links
         divide the AoI by the share of contacts that exchange at least once; rendezvous
-        and mixed teams use the crw Gamma. ``n_targets`` and ``bandwidth`` are not
-        modelled (with unlimited bandwidth each target spreads as one does); ``--simulate``
-        measures them."""
-        lam = scenario.coverage
+        and mixed teams use the crw Gamma; robots that fail count as the window's mean
+        working team (:func:`working_share`: Lambda and the ideal AoI's encounters scale
+        by it, an approximation). ``n_targets`` and ``bandwidth`` are not modelled (with
+        unlimited bandwidth each target spreads as one does); ``--simulate`` measures
+        them."""
+        working = working_share(scenario)
+        lam = scenario.coverage * working
         gamma = self.gamma(lam, gamma_motion(scenario))
         if aoi is None:
-            aoi = gamma * ideal_aoi_of(scenario) / link_delivery(scenario)
+            aoi = gamma * ideal_aoi_of(scenario) / working / link_delivery(scenario)
             aoi = min(aoi, scenario.duration)
         d_max = scenario.d_max if scenario.occupancy is not None else None
         x = float(theory.staleness(scenario.target_speed, aoi, scenario.arena_side, d_max))
         err, low, high = self.error(lam, x, scenario.estimator)
         return Prediction(lam, aoi, x, err, low, high, gamma)
+
+
+def working_share(scenario: Scenario) -> float:
+    """The expected share of the team still working over the window: each group's
+    :func:`~kinetrack.theory.expected_alive_fraction`, weighted by its count (1 when no
+    robot can fail)."""
+    groups = scenario.team_groups
+    if not any(g.failure_rate > 0.0 for g in groups):
+        return 1.0
+    shares = [
+        g.count * float(theory.expected_alive_fraction(
+            g.failure_rate, scenario.dt, scenario.n_steps, scenario.window_steps
+        ))
+        for g in groups
+    ]  # fmt: skip
+    return max(sum(shares) / scenario.n_robots, 1e-12)
 
 
 def gamma_motion(scenario: Scenario) -> str:

@@ -20,6 +20,9 @@ import numpy as np
 
 from kinetrack.config import ROBOT_MOTIONS
 
+NEVER = np.iinfo(np.int64).max // 4
+"""``fail_step`` of a robot that never fails (beyond any run's steps)."""
+
 
 @dataclass(frozen=True)
 class RobotField:
@@ -40,7 +43,7 @@ class RobotField:
     readers : robot motions that read it (empty: every robot); a team with none of them
         never moves it
     when : ``"groups"`` or ``"sorting"``: allocated only for teams of radii that differ
-        or kept in cell order; else (0,)
+        (or that fail), or kept in cell order; else (0,)
     doc : what it holds, with units
     """
 
@@ -113,6 +116,13 @@ TEAM_FIELDS: tuple[RobotField, ...] = (
     RobotField(
         "lane_phase", _float, constant=True, readers=_mower, doc="starting arc on the cycle [m]"
     ),
+    RobotField(
+        "fail_step",
+        _int,
+        default=NEVER,
+        constant=True,
+        doc="first step at which the robot no longer works (NEVER: it does not fail)",
+    ),  # fmt: skip
 )
 """The team's arrays (:class:`~kinetrack.engine.state.Team`), (N,) or (N, width), in slot
 order."""

@@ -30,7 +30,14 @@ from kinetrack.engine.storage import (
     visit_pairs_sorted,
     walk_in_cell_order,
 )
-from kinetrack.metrics import ACC_ONSETS, ACC_PAIRS, measure_breakdown, measure_step
+from kinetrack.metrics import (
+    ACC_MEAN_NEIGHBORS,
+    ACC_MEAN_ONSETS,
+    ACC_ONSETS,
+    ACC_PAIRS,
+    measure_breakdown,
+    measure_step,
+)
 from kinetrack.models.exchange import (
     FLOOD,
     NONE,
@@ -42,6 +49,7 @@ from kinetrack.models.exchange import (
     reset_sources,
     sense,
 )
+from kinetrack.models.failures import oracle_groups, stop_failed
 from kinetrack.models.motion import (
     MIXED_MOTION,
     ROBOT_CRW,
@@ -232,6 +240,8 @@ def _advance(
     drift = work.drift
     searches = work.searches
     sight = on_map and settings.line_of_sight  # constant False off the map kernel
+    failing = general and settings.failures  # constant False in the paper's kernels
+    fail_step = team.fail_step
     map_resolution = settings.map_resolution
     n = pos.shape[0]
     motion = settings.team_motion
@@ -286,6 +296,9 @@ def _advance(
                 k, row, settings, team, stamp, turns, occupied, clearance, work.guide,
                 work.route_points, work.route_arc, work.route_first,
             )  # fmt: skip
+        working = n
+        if failing:
+            working = stop_failed(k, pos, prev_pos, fail_step)
         if cell_ordered and not walk_sorted:
             status = track_drift(pos, prev_pos, settings.side, drift)
             if status != STATUS_OK:
@@ -294,7 +307,8 @@ def _advance(
         obs_row = observation[row if settings.obs_noise > 0.0 else 0]
         sense(
             pos, sense_radius, targets_pos, targets_vel, k, value, stamp, hops, obs_row,
-            settings.obs_noise, settings.side, sight, occupied, map_resolution,
+            settings.obs_noise, settings.side, sight, occupied, map_resolution, failing,
+            fail_step,
         )  # fmt: skip
         # 3. exchange (and neighbour counts, onsets and contacts: the same pair search)
         if logging:
@@ -351,14 +365,16 @@ def _advance(
             if in_window:
                 total[ACC_PAIRS] += pairs
                 total[ACC_ONSETS] += onsets
+            if in_window and failing and working > 0:  # the step's means (metrics.py)
+                total[ACC_MEAN_NEIGHBORS] += 2.0 * pairs / working
+                total[ACC_MEAN_ONSETS] += 2.0 * onsets / working
         if protocol == FLOOD:
             for i in range(n):
                 group_robot[i] = _find(parent, i)
             for i in range(n):
                 parent[i] = group_robot[i]
         elif protocol == ORACLE:
-            for i in range(n):
-                parent[i] = 0
+            oracle_groups(k, parent, failing, fail_step)
         if protocol == FLOOD or protocol == ORACLE:
             choose_in_groups(parent, stamp, robot_id, source, group_stamp, group_robot)
         if protocol != NONE:
@@ -370,12 +386,12 @@ def _advance(
             measure_step(
                 k, value, stamp, hops, targets_pos, settings.estimator, settings.side,
                 settings.d_max, settings.uninformed_error, settings.dt, settings.fresh_steps,
-                total, by_target, series, in_window,
+                total, by_target, series, in_window, failing, fail_step,
             )  # fmt: skip
             if in_window and breakdown:
                 measure_breakdown(
                     k, value, stamp, hops, targets_pos, group, settings.estimator,
                     settings.side, settings.d_max, settings.uninformed_error, settings.dt,
-                    by_group, hop_counts,
+                    by_group, hop_counts, failing, fail_step,
                 )  # fmt: skip
     return STATUS_OK

@@ -216,7 +216,8 @@ def visit_pairs(step, settings, team, estimates, work, contacts, count_onsets, i
     Containers as in :mod:`kinetrack.engine.state`. Slot ``a`` (in cell order, cell
     ``(cx, cy)``) is paired with the later slots of its own cell and of ``(cx+1, cy)``,
     one contiguous range, and with those of the three cells ``(cx-1..cx+1, cy+1)``,
-    another. A pair whose link succeeds (``link_success``), and that sees each other when
+    another. A pair of working robots (``settings.failures``: both ``fail_step`` later
+    than ``step``) whose link succeeds (``link_success``), and that sees each other when
     ``sight`` (no occupied cell of the map on the segment between them), exchanges:
     ``pairwise`` offers each robot its neighbour's estimates, ``flood`` joins their
     components in ``work.parent``. A pair that was out of range at the previous step is
@@ -225,8 +226,8 @@ def visit_pairs(step, settings, team, estimates, work, contacts, count_onsets, i
     pair whose exchange would change something (:func:`would_change`; components not yet
     joined under ``flood``) and that the map's clearance does not already show clear:
     the same outcome, for a fraction of the traversals. Returns ``(pairs, onsets,
-    status)``. The paper's model (one target, one radius, no link loss, no log) takes
-    :func:`visit_pairs_lean` instead.
+    status)``. The paper's model (one target, one radius, no link loss, no log, no
+    failures) takes :func:`visit_pairs_lean` instead.
     """
     # One unpacking per step: the loop below reads plain arrays.
     cells_per_side = settings.cells_per_side
@@ -236,8 +237,10 @@ def visit_pairs(step, settings, team, estimates, work, contacts, count_onsets, i
     link_success = settings.link_success
     link_key = settings.link_key
     map_resolution = settings.map_resolution
+    failing = settings.failures
     prev_pos = team.prev_pos
     robot_id = team.robot_id
+    fail_step = team.fail_step
     stamp = estimates.stamp
     cell_start = work.cell_start
     cell_robots = work.cell_robots
@@ -294,6 +297,8 @@ def visit_pairs(step, settings, team, estimates, work, contacts, count_onsets, i
                         continue
                 i = cell_robots[a]
                 j = cell_robots[b]
+                if failing and (fail_step[i] <= step or fail_step[j] <= step):
+                    continue  # a failed robot gives and takes nothing
                 pairs += 1
                 if count_onsets:
                     px = prev_pos[i, 0] - prev_pos[j, 0]
@@ -380,12 +385,13 @@ def open_contact(robots, start, end, open_list, sizes, id_i, id_j, step):
 
 @njit(cache=True, error_model="numpy")
 def close_contacts(step, settings, team, contacts):
-    """End the open contacts whose pair is out of range at ``step`` (end = ``step``); a
-    pair's range is ``settings.comm_radius`` when
+    """End the open contacts whose pair is out of range at ``step`` (end = ``step``), or
+    one of whose robots has failed; a pair's range is ``settings.comm_radius`` when
     ``settings.uniform_comm``, else the smaller of their radii."""
     pos = team.pos
     comm_radius = team.comm_radius
     slot_of = team.slot_of
+    fail_step = team.fail_step
     robots = contacts.robots
     end = contacts.end
     open_list = contacts.open
@@ -400,7 +406,8 @@ def close_contacts(step, settings, team, contacts):
             r = min(comm_radius[i], comm_radius[j])
         dx = pos[i, 0] - pos[j, 0]
         dy = pos[i, 1] - pos[j, 1]
-        if dx * dx + dy * dy > r * r:
+        failed = settings.failures and (fail_step[i] <= step or fail_step[j] <= step)
+        if failed or dx * dx + dy * dy > r * r:
             end[c] = step
         else:
             open_list[kept] = c

@@ -59,6 +59,7 @@ class KernelPlan:
     sorting : robots are kept in cell order (``N >= SORT_THRESHOLD``, simulated motion)
     turns_by_id : a team of walkers stepped by ``walk_in_cell_order`` reads its turn draws
         by robot id, not by slot
+    failures : some robot may fail (``failure_rate > 0``)
     cells_per_side, cell_size : the neighbour grid (cell side [m])
     skin : extra cell width [m] the kernel may use for robots kept in cell order (0 else)
     """
@@ -68,6 +69,7 @@ class KernelPlan:
     turning: bool
     sorting: bool
     turns_by_id: bool
+    failures: bool
     cells_per_side: int
     cell_size: float
     skin: float
@@ -117,17 +119,19 @@ def plan_run(
     other than the scenario's: a replay's robots present).
 
     The options' kernel runs when radii differ, links are lossy, contacts are logged,
-    there are several targets; the map's kernel when there is a map. Only the paper's
-    model keeps large teams in cell order in place.
+    there are several targets or robots that fail; the map's kernel when there is a
+    map. Only the paper's model keeps large teams in cell order in place.
     """
     k = scenario.n_targets if n_targets is None else n_targets
     n = scenario.n_robots if n_robots is None else n_robots
     groups = scenario.team_groups
+    failures = not replay and any(g.failure_rate > 0.0 for g in groups)
     options = (
         len({g.comm_radius for g in groups}) > 1
         or scenario.link_success < 1.0
         or contacts > 0
         or k > 1
+        or failures
     )
     sorting = not replay and n >= SORT_THRESHOLD
     if scenario.occupancy is not None:
@@ -145,6 +149,7 @@ def plan_run(
         turning=not replay and any(g.robot_motion in WALKING_MOTIONS for g in groups),
         sorting=sorting,
         turns_by_id=kernel is Kernel.SORTED and motion == ROBOT_CRW,
+        failures=failures,
         cells_per_side=per_side,
         cell_size=cell_size,
         skin=SKIN_IN_HAND * skin,

@@ -229,7 +229,7 @@ def replay_present(
             acc = Accumulators(
                 total=np.zeros(ACC_SIZE),
                 by_target=np.zeros((k if k > 1 else 0, 3)),
-                by_group=np.zeros((0, 3)),
+                by_group=np.zeros((0, 4)),
                 hop_counts=np.zeros(0),
                 series=trace,
             )

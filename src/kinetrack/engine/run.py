@@ -189,6 +189,7 @@ class Run:
             line_of_sight=sc.line_of_sight and sc.occupancy is not None,
             map_resolution=sc.occupancy.resolution if sc.occupancy is not None else 1.0,
             skin=plan.skin,
+            failures=plan.failures,
         )
         self.work = workspace(sc, k, plan.cells_per_side, self.team, plan.sorting)
         first = self.work.route_first
@@ -200,7 +201,7 @@ class Run:
         self.acc = Accumulators(
             total=np.zeros(ACC_SIZE),
             by_target=np.zeros((k if k > 1 else 0, 3)),
-            by_group=np.zeros((groups, 3)),
+            by_group=np.zeros((groups, 4)),
             hop_counts=np.zeros(sc.n_steps + 1 if hop_counts else 0),
             series=np.zeros((sc.n_steps if series else 0, len(SERIES_NAMES))),
         )
@@ -328,6 +329,7 @@ class Run:
         return summarize(
             self.acc, sc.n_robots, sc.dt, sc.target_speed, sc.arena_side, sc.coverage,
             self.targets.pos.shape[0], groups, sc.d_max if sc.occupancy is not None else None,
+            failures=self.plan.failures,
         )  # fmt: skip
 
     def contact_table(self) -> pd.DataFrame:

@@ -186,6 +186,10 @@ def scenario_record(scenario: Scenario) -> dict[str, Any]:
     record["tau_fresh"] = scenario.fresh_threshold
     # Lists become JSON text, so that every column of a run table holds scalars.
     # Options left unset (no groups, unlimited bandwidth) are left out.
+    if record["groups"] is not None:  # a group's failure_rate only where it is set
+        for group in record["groups"]:
+            if group["failure_rate"] == 0.0:
+                del group["failure_rate"]
     for name in ("groups", "rendezvous_point", "bandwidth", "obstacles"):
         value = record.pop(name)
         if value is not None:

@@ -21,6 +21,7 @@ import numpy as np
 from kinetrack.config import Scenario
 from kinetrack.engine.fields import (
     ESTIMATE_FIELDS,
+    NEVER,
     TEAM_FIELDS,
     WORKSPACE_FIELDS,
     group_values,
@@ -54,6 +55,8 @@ class Settings(NamedTuple):
     has_map : there are obstacles (``Workspace.occupied``); line_of_sight : links and
     sensing need a clear line; map_resolution : the map's cell side [m]
     skin : extra cell width [m] for robots kept in cell order (0 otherwise)
+    failures : some robot may fail (``Team.fail_step``); a robot works at step ``k``
+    while ``k < fail_step``
     """
 
     protocol: int
@@ -81,6 +84,7 @@ class Settings(NamedTuple):
     line_of_sight: bool = False
     map_resolution: float = 1.0
     skin: float = 0.0
+    failures: bool = False
 
 
 def _container(name: str, fields, doc: str):
@@ -263,6 +267,7 @@ def initial_team(scenario: Scenario, streams: RunStreams) -> Team:
     team["prev_pos"] = pos.copy()
     team["robot_id"] = np.arange(n, dtype=np.int64)
     team["slot_of"] = np.arange(n, dtype=np.int64)
+    team["fail_step"] = failure_steps(scenario, streams)
     return Team(**team)
 
 
@@ -280,6 +285,25 @@ def initial_estimates(scenario: Scenario, streams: RunStreams, targets: Targets)
         value[:, :, 0:2] = guesses.transpose(1, 0, 2)
         stamp[:] = 0
     return Estimates(**held)
+
+
+def failure_steps(scenario: Scenario, streams: RunStreams) -> np.ndarray:
+    """Each robot's ``fail_step`` (N,) int64: the first step ``k`` with ``k dt >= T``,
+    for a failure time ``T`` exponential at its group's ``failure_rate`` [1/s], drawn
+    from the failure stream (:meth:`kinetrack.random.RunStreams.failure_times`); ``NEVER``
+    for a robot whose rate is 0. No draw at all when no rate is above 0, so such runs
+    see exactly the draws of a run without the option."""
+    n = scenario.n_robots
+    groups = scenario.team_groups
+    if not any(g.failure_rate > 0.0 for g in groups):
+        return np.full(n, NEVER, dtype=np.int64)
+    rates = np.repeat([g.failure_rate for g in groups], [g.count for g in groups])
+    times = streams.failure_times(rates)
+    fail_step = np.full(n, NEVER, dtype=np.int64)
+    failing = rates > 0.0
+    steps = np.ceil(np.minimum(times[failing] / scenario.dt, 2.0**60))  # 2**60 < NEVER
+    fail_step[failing] = steps.astype(np.int64)
+    return fail_step
 
 
 def workspace(

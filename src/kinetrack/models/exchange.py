@@ -84,18 +84,25 @@ def contacts_delivered(key, low, high, first_step, last_step, link_success: floa
 @njit(cache=True, error_model="numpy")
 def sense(
     pos, sense_radius, targets_pos, targets_vel, step, value, stamp, hops, noise, obs_noise, side,
-    sight, occupied, resolution,
+    sight, occupied, resolution, failing, fail_step,
 ):  # fmt: skip
     """Robots within their sensing radius of a target observe it now (stamp = ``step``).
 
     ``sense_radius`` (N,) [m]; ``targets_pos``/``targets_vel`` (K, steps + 1, 2);
     ``noise`` (N, K, 2) holds standard normals, used when ``obs_noise > 0`` [m]; a noisy
-    fix is clipped to the arena.
+    fix is clipped to the arena. When ``failing``, a robot whose ``fail_step`` (N,) is
+    ``step`` or earlier has failed and senses nothing.
+
+    The arrays come one by one, not in their containers, because the paper's lean kernel
+    calls this every step: a container argument costs numba about 200 ns a call in
+    reference counting, 5% of a step of a 40-robot team.
     """
     for t in range(targets_pos.shape[0]):
         target_x = targets_pos[t, step, 0]
         target_y = targets_pos[t, step, 1]
         for i in range(pos.shape[0]):
+            if failing and fail_step[i] <= step:
+                continue
             r2 = sense_radius[i] * sense_radius[i]
             dx = pos[i, 0] - target_x
             dy = pos[i, 1] - target_y

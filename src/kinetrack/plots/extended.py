@@ -162,3 +162,25 @@ def holds_grid(table: pd.DataFrame, ax=None, title: str = "Paper's conclusions b
     ax.set_yticks(range(grid.shape[0]), grid.index, fontsize=7)
     ax.set_title(title, fontsize=9)
     return ax
+
+
+def working_share(effect: pd.DataFrame, ax=None, title: str = ""):
+    """Measured working share (``alive_fraction`` ± SE, points, per team size) against
+    the failure rate, and its expectation (``alive_expected``, a line through the
+    rates measured): :func:`kinetrack.analysis.failures.failure_effect`'s table."""
+    ax = axes(ax)
+    theory = effect.drop_duplicates("failure_rate").sort_values("failure_rate")
+    ax.plot(
+        theory["failure_rate"], theory["alive_expected"], color="#000000", lw=1.0, ls="--",
+        label=r"expected: mean of $e^{-\lambda_f t}$ over the window", zorder=1,
+    )  # fmt: skip
+    for colour, (n, part) in zip(OKABE_ITO, effect.groupby("n_robots", sort=True), strict=False):
+        ax.errorbar(
+            part["failure_rate"], part["alive_fraction"], yerr=part["alive_fraction_se"],
+            ls="none", marker="o", ms=3.5, capsize=2, color=colour,
+            label=value_label("n_robots", n),
+        )  # fmt: skip
+    _finish(ax, label("failure_rate"), label("alive_fraction"), title, False, False, BARS_SE)
+    ticks_for(ax.xaxis, effect["failure_rate"].unique(), False)
+    ax.set_ylim(0.0, 1.05)
+    return ax

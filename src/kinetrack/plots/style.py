@@ -61,6 +61,8 @@ QUANTITIES: dict[str, tuple[str, str]] = {
     "target_speed": ("target speed", "v_t"),
     "n_targets": ("targets", "K"),
     "link_success": ("link success", "p"),
+    "failure_rate": ("failure rate", r"\lambda_f"),
+    "alive_fraction": ("working share", ""),
     "bandwidth": ("bandwidth", ""),
     "coverage": ("coverage", r"\Lambda"),
     "log10_coverage": ("coverage", r"\log_{10}\Lambda"),

@@ -29,6 +29,7 @@ from kinetrack.report.extended import (
     readings_section,
     rendezvous_section,
 )
+from kinetrack.report.failures import failures_section
 from kinetrack.report.maps import obstacles_section
 from kinetrack.report.render import Report, Section, guarded, write_documents
 from kinetrack.report.sections import (
@@ -147,6 +148,11 @@ def _extended_sections(report, tables, contacts, opts, mark) -> None:
         guarded(
             report, "Caves and buildings", mark("obstacles"), obstacles_section,
             tables["obstacles"], opts, reference, mark("obstacles"),
+        )  # fmt: skip
+    if "failures" in tables:
+        guarded(
+            report, "Robot failures", mark("failures"), failures_section, tables["failures"],
+            mark("failures"),
         )  # fmt: skip
     if "factorial" in tables and any(f"factorial-{r}" in tables for r in READING_NAMES):
         lineage_section(report, tables["factorial"], mark("factorial"))

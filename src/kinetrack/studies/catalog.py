@@ -9,10 +9,22 @@ from pathlib import Path
 from kinetrack.config import ConfigError, _nearest
 from kinetrack.studies.spec import Study, load_study, make_study
 
-PAPER = ("base-sweeps", "coverage-sweep", "factorial", "factorial-lawnmower", "geometry")
-EXTENDED = ("heterogeneous", "multi-target", "link-loss", "rendezvous", "contacts", "obstacles")
-"""Studies beyond the paper (docs/model.md section 14), run by ``reproduce --extended``."""
-BUNDLED = PAPER + EXTENDED
+PAPER_STUDIES = ("factorial", "factorial-lawnmower", "geometry", "base-sweeps", "coverage-sweep")
+"""The bundled studies the paper's tables and figures come from (``reproduce``), in the
+order it runs them."""
+EXTENDED_STUDIES = (
+    "heterogeneous",
+    "multi-target",
+    "link-loss",
+    "rendezvous",
+    "contacts",
+    "obstacles",
+    "failures",
+)
+"""The bundled studies beyond the paper (docs/model.md sections 14 to 16), run by
+``reproduce --extended`` in this order."""
+BUNDLED = PAPER_STUDIES + EXTENDED_STUDIES
+"""Every bundled study (``bundled/NAME.toml``): the one list of their names."""
 
 
 def bundled_path(name: str) -> Path:
@@ -27,7 +39,7 @@ def list_studies() -> list[Study]:
     --------
     >>> from kinetrack.studies import list_studies
     >>> [study.name for study in list_studies()][:3]
-    ['base-sweeps', 'coverage-sweep', 'factorial']
+    ['factorial', 'factorial-lawnmower', 'geometry']
     """
     return [load_study(bundled_path(name)) for name in BUNDLED]
 
@@ -99,17 +111,6 @@ READING_STUDIES = ("factorial", "factorial-lawnmower")
 """The bundled studies that ``reproduce --extended`` also runs under the other readings."""
 READING_NAMES = tuple(name for name in READINGS if name != "uninformed")
 """The readings besides the paper's own."""
-PAPER_STUDIES = ("factorial", "factorial-lawnmower", "geometry", "base-sweeps", "coverage-sweep")
-"""The bundled studies the paper's tables and figures come from (``reproduce``)."""
-EXTENDED_STUDIES = (
-    "heterogeneous",
-    "multi-target",
-    "link-loss",
-    "rendezvous",
-    "contacts",
-    "obstacles",
-)
-"""The bundled studies beyond the paper (``reproduce --extended``)."""
 
 
 def reading_variant(study: Study, reading: str) -> Study:
