@@ -36,7 +36,7 @@ target trajectories.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
 
 import numpy as np
 
@@ -50,47 +50,71 @@ def seed_key(seed: int, condition: int, replicate: int) -> str:
     return f"{seed}/{condition}/{replicate}"
 
 
-@dataclass(frozen=True)
-class RunStreams:
-    """The five independent generators of one run, and its link key (module docstring)."""
+def _child(seed: int, condition: int, replicate: int, index: int) -> np.random.SeedSequence:
+    """Child ``index`` of the run's sequence, as ``SeedSequence.spawn`` makes it."""
+    return np.random.SeedSequence(seed, spawn_key=(condition, replicate, index))
 
-    robot_init: np.random.Generator
-    robot_turn: np.random.Generator
-    target: np.random.Generator
-    prior: np.random.Generator
-    observation: np.random.Generator
-    sequence: np.random.SeedSequence
+
+class RunStreams:
+    """The five independent generators of one run, and its link key (module docstring).
+
+    Each generator is made on first use (a run without sensing noise never makes the
+    observation stream): child ``i`` of ``SeedSequence(seed, spawn_key=(condition,
+    replicate))`` is exactly what ``spawn`` gives, so the draws are the same either way.
+    """
+
+    def __init__(self, seed: int, condition: int = 0, replicate: int = 0) -> None:
+        self.key = (int(seed), int(condition), int(replicate))
 
     @classmethod
     def for_run(cls, seed: int, condition: int = 0, replicate: int = 0) -> RunStreams:
         """Streams of run ``(condition, replicate)`` of a study with seed ``seed``."""
-        sequence = np.random.SeedSequence(int(seed), spawn_key=(int(condition), int(replicate)))
-        children = (np.random.default_rng(child) for child in sequence.spawn(N_STREAMS))
-        return cls(*children, sequence)
+        return cls(seed, condition, replicate)
+
+    def _stream(self, index: int) -> np.random.Generator:
+        return np.random.default_rng(_child(*self.key, index))
+
+    @functools.cached_property
+    def robot_init(self) -> np.random.Generator:
+        """Stream 0: the robots' start."""
+        return self._stream(0)
+
+    @functools.cached_property
+    def robot_turn(self) -> np.random.Generator:
+        """Stream 1: the robots' heading noise."""
+        return self._stream(1)
+
+    @functools.cached_property
+    def target(self) -> np.random.Generator:
+        """Stream 2: the targets' paths."""
+        return self._stream(2)
+
+    @functools.cached_property
+    def prior(self) -> np.random.Generator:
+        """Stream 3: uniform prior guesses."""
+        return self._stream(3)
+
+    @functools.cached_property
+    def observation(self) -> np.random.Generator:
+        """Stream 4: sensing noise."""
+        return self._stream(4)
 
     def link_key(self) -> np.uint64:
         """The run's 64-bit key for link-success draws: the first word of the state of
-        the sequence's child number ``LINK_STREAM`` (what ``spawn`` would give it)."""
-        condition, replicate = self.sequence.spawn_key
-        return link_key(self.sequence.entropy, condition, replicate)
+        the sequence's child number ``LINK_STREAM``."""
+        return link_key(*self.key)
 
     def failure_times(self, rates: np.ndarray) -> np.ndarray:
         """Each robot's failure time [s], (N,): ``standard_exponential(N)`` of the
         sequence's child number ``FAILURE_STREAM``, divided by ``rates`` [1/s] (inf
         where a rate is 0). A new child, so the five streams above draw as without
         failures."""
-        condition, replicate = self.sequence.spawn_key
-        child = np.random.SeedSequence(
-            self.sequence.entropy, spawn_key=(condition, replicate, FAILURE_STREAM)
-        )
-        unit = np.random.default_rng(child).standard_exponential(len(rates))
+        unit = self._stream(FAILURE_STREAM).standard_exponential(len(rates))
         with np.errstate(divide="ignore"):
             return unit / np.asarray(rates, dtype=np.float64)
 
 
 def link_key(seed: int, condition: int, replicate: int) -> np.uint64:
     """The link key of run ``(condition, replicate)`` (:meth:`RunStreams.link_key`)."""
-    child = np.random.SeedSequence(
-        int(seed), spawn_key=(int(condition), int(replicate), LINK_STREAM)
-    )
+    child = _child(int(seed), int(condition), int(replicate), LINK_STREAM)
     return child.generate_state(1, np.uint64)[0]

@@ -12,6 +12,7 @@ here: one entry, and every one of those follows.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -70,6 +71,8 @@ class RobotField:
         shape: tuple[int, ...] = (n_robots,) if self.width == 1 else (n_robots, self.width)
         if self.per_target:
             shape = (n_targets, *shape)
+        if self.default == 0:  # the common case, and several times faster than full
+            return np.zeros(shape, dtype=self.dtype)
         return np.full(shape, self.default, dtype=self.dtype)
 
 
@@ -183,6 +186,7 @@ def needed(field: RobotField, *, groups: bool, sorting: bool) -> bool:
     )
 
 
+@functools.lru_cache(maxsize=64)
 def robot_bytes(n_targets: int, *, groups: bool, sorting: bool) -> int:
     """Bytes each robot costs a run: its team arrays, its estimates of ``n_targets``
     targets, its scratch and its share of the neighbour grid; robots kept in cell order

@@ -9,8 +9,10 @@ memory estimate (:func:`run_bytes`) all read the plan; nothing else decides.
 
 from __future__ import annotations
 
+import collections
 import enum
 import math
+import threading
 from dataclasses import dataclass
 
 from kinetrack.config import Scenario
@@ -124,16 +126,40 @@ def plan_run(
     """
     k = scenario.n_targets if n_targets is None else n_targets
     n = scenario.n_robots if n_robots is None else n_robots
+    key = (id(scenario), k, contacts > 0, replay, n, SORT_THRESHOLD)
+    with _PLANS_LOCK:  # simulate's threads share the memo
+        known = _PLANS.get(key)
+        if known is not None and known[0] is scenario:  # a study's runs share their plan
+            _PLANS.move_to_end(key)
+            return known[1]
+    plan = _plan(scenario, k, contacts > 0, replay, n, SORT_THRESHOLD)
+    with _PLANS_LOCK:
+        _PLANS[key] = (scenario, plan)  # held, so that its id is not reused while cached
+        if len(_PLANS) > PLANS_KEPT:
+            _PLANS.popitem(last=False)
+    return plan
+
+
+PLANS_KEPT = 256
+"""Plans :func:`plan_run` remembers, by scenario object (the most recently used)."""
+_PLANS: collections.OrderedDict = collections.OrderedDict()
+_PLANS_LOCK = threading.Lock()
+
+
+def _plan(
+    scenario: Scenario, k: int, logging: bool, replay: bool, n: int, sort_threshold: int
+) -> KernelPlan:
+    """:func:`plan_run`'s decision."""
     groups = scenario.team_groups
     failures = not replay and any(g.failure_rate > 0.0 for g in groups)
     options = (
         len({g.comm_radius for g in groups}) > 1
         or scenario.link_success < 1.0
-        or contacts > 0
+        or logging
         or k > 1
         or failures
     )
-    sorting = not replay and n >= SORT_THRESHOLD
+    sorting = not replay and n >= sort_threshold
     if scenario.occupancy is not None:
         kernel = Kernel.MAP
     elif options:

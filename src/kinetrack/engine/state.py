@@ -211,7 +211,8 @@ def _group_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
     """The team's arrays at their defaults, those a group sets (speed, radii, motion)
     group by group and the group index, robots numbered group by group."""
     n = scenario.n_robots
-    arrays = {field.name: field.allocate(n) for field in TEAM_FIELDS}
+    drawn = ("pos", "prev_pos", "robot_id", "slot_of", "fail_step")  # initial_team's
+    arrays = {field.name: field.allocate(n) for field in TEAM_FIELDS if field.name not in drawn}
     groups = scenario.team_groups
     counts = [g.count for g in groups]
     for field in TEAM_FIELDS:
@@ -240,7 +241,7 @@ def initial_team(scenario: Scenario, streams: RunStreams) -> Team:
     team = _group_arrays(scenario)
     motion = team["motion"]
     rng = streams.robot_init
-    pos = team["pos"]
+    pos = np.zeros((n, 2))
     walkers = (motion == ROBOT_CRW) | (motion == ROBOT_RENDEZVOUS)
     if walkers.any():
         grid = scenario.occupancy
