@@ -78,3 +78,24 @@ def test_file_errors_name_the_file(tmp_path):
         load_scenario(path)
     with pytest.raises(ConfigError, match="does not exist"):
         load_scenario(tmp_path / "missing.toml")
+
+
+def test_option_codes_are_the_choices_and_count_from_zero():
+    """The kernels index by code and the config offers the names: one enum gives both."""
+    import typing
+
+    from kinetrack import codes
+    from kinetrack.config import Scenario
+
+    for family, field in [
+        (codes.ProtocolCode, "protocol"),
+        (codes.RobotMotionCode, "robot_motion"),
+        (codes.TargetMotionCode, "target_motion"),
+        (codes.PriorCode, "prior"),
+        (codes.EstimatorCode, "estimator"),
+    ]:
+        assert [int(member) for member in family] == list(range(len(family)))
+        choices = typing.get_args(Scenario.model_fields[field].annotation)
+        assert choices == codes.names(family)
+        for name in choices:
+            assert codes.code(family, name) == choices.index(name)

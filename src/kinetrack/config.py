@@ -17,6 +17,13 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, ValidationError, model_validator
 
 from kinetrack import theory
+from kinetrack.codes import (  # noqa: F401  (the option families' allowed values, re-exported)
+    ESTIMATORS,
+    PRIORS,
+    PROTOCOLS,
+    ROBOT_MOTIONS,
+    TARGET_MOTIONS,
+)
 from kinetrack.errors import (  # noqa: F401  (re-exported: the public home of these names)
     LENGTH_LIMIT,
     SEED_LIMIT,
@@ -31,13 +38,6 @@ from kinetrack.errors import (  # noqa: F401  (re-exported: the public home of t
 )
 from kinetrack.maps import scenario as map_rules
 from kinetrack.maps.names import MAP_NAMES
-
-# The option families: each name's position is its integer code in the kernels.
-PROTOCOLS: tuple[str, ...] = ("pairwise", "flood", "none", "oracle")
-ROBOT_MOTIONS: tuple[str, ...] = ("crw", "lawnmower", "rendezvous")
-TARGET_MOTIONS: tuple[str, ...] = ("crw", "billiard", "waypoint")
-PRIORS: tuple[str, ...] = ("uninformed", "briefed", "uniform")
-ESTIMATORS: tuple[str, ...] = ("last", "constant_velocity")
 
 RobotMotion = Literal[ROBOT_MOTIONS]
 TargetMotion = Literal[TARGET_MOTIONS]

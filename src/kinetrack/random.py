@@ -40,7 +40,7 @@ import functools
 
 import numpy as np
 
-N_STREAMS = 5
+N_STREAMS = 5  # streams 0-4 below; children 5 (link) and 6 (failures) have no stream object
 LINK_STREAM = 5  # spawn index of the link key's sequence (no generator is made for it)
 FAILURE_STREAM = 6  # spawn index of the failure times' sequence (made only when needed)
 

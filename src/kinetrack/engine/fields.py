@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from kinetrack.config import ROBOT_MOTIONS
+from kinetrack.codes import RobotMotionCode, code
 
 NEVER = np.iinfo(np.int64).max // 4
 """``fail_step`` of a robot that never fails (beyond any run's steps)."""
@@ -95,7 +95,7 @@ TEAM_FIELDS: tuple[RobotField, ...] = (
         _int,
         constant=True,
         group="robot_motion",
-        encode=ROBOT_MOTIONS.index,
+        encode=functools.partial(code, RobotMotionCode),
         doc="motion code (models/motion.py)",
     ),  # fmt: skip
     RobotField("group", _int, constant=True, doc="group index"),

@@ -150,7 +150,7 @@ def run_steps_options(
     contacts,
 ):  # fmt: skip
     """:func:`run_steps` for a run with engine options
-    (:func:`~kinetrack.engine.run.uses_options`) and no map, with the general pair loop."""
+    (:func:`~kinetrack.engine.plan.plan_run`) and no map, with the general pair loop."""
     return _advance(
         True, False, False, first_step, last_step, block_start, settings, team, targets,
         estimates, draws, work, acc, contacts,

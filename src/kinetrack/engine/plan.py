@@ -15,6 +15,7 @@ import math
 import threading
 from dataclasses import dataclass
 
+from kinetrack.codes import RobotMotionCode, code
 from kinetrack.config import Scenario
 from kinetrack.engine import kernels
 from kinetrack.engine.fields import robot_bytes
@@ -103,10 +104,8 @@ def grid_shape(
 
 def team_motion_code(scenario: Scenario) -> int:
     """The motion code all robots share, or ``MIXED_MOTION``."""
-    from kinetrack.config import ROBOT_MOTIONS
-
     motions = {g.robot_motion for g in scenario.team_groups}
-    return ROBOT_MOTIONS.index(motions.pop()) if len(motions) == 1 else MIXED_MOTION
+    return code(RobotMotionCode, motions.pop()) if len(motions) == 1 else MIXED_MOTION
 
 
 def plan_run(

@@ -8,7 +8,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from kinetrack.config import TARGET_MOTIONS, Scenario
+from kinetrack.codes import EstimatorCode, ProtocolCode, TargetMotionCode, code
+from kinetrack.config import Scenario
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_LOG_FULL, build_cells, visit_pairs
 from kinetrack.engine.plan import plan_run
 from kinetrack.engine.state import (
@@ -23,8 +24,6 @@ from kinetrack.engine.state import (
 from kinetrack.engine.storage import SORT_EVERY, Reorder
 from kinetrack.errors import EngineError
 from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, Accumulators, fresh_steps, summarize
-from kinetrack.models.estimator import ESTIMATOR_CODES
-from kinetrack.models.exchange import PROTOCOL_CODES
 from kinetrack.models.motion import target_path
 from kinetrack.random import RunStreams
 
@@ -94,7 +93,7 @@ def target_trajectories(scenario: Scenario, streams: RunStreams) -> Targets:
             waypoints = np.zeros((0, 2))
         paths.append(
             target_path(
-                TARGET_MOTIONS.index(scenario.target_motion),
+                code(TargetMotionCode, scenario.target_motion),
                 start,
                 heading,
                 turns,
@@ -163,8 +162,8 @@ class Run:
         radii = {g.comm_radius for g in sc.team_groups}
         meet_x, meet_y = sc.meeting_point
         self.settings = Settings(
-            protocol=PROTOCOL_CODES[sc.protocol],
-            estimator=ESTIMATOR_CODES[sc.estimator],
+            protocol=code(ProtocolCode, sc.protocol),
+            estimator=code(EstimatorCode, sc.estimator),
             team_motion=plan.team_motion,
             side=sc.arena_side,
             d_max=sc.d_max,

@@ -18,7 +18,8 @@ import math
 import numpy as np
 from numba import njit
 
-from kinetrack.config import ROBOT_MOTIONS, Scenario
+from kinetrack.codes import RobotMotionCode
+from kinetrack.config import Scenario
 from kinetrack.engine.fields import TEAM_FIELDS
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_OK, lean_pairs
 from kinetrack.engine.state import Estimates, Team
@@ -123,7 +124,7 @@ def unmoved_fields(team: Team) -> frozenset[str]:
     (``prev_pos``, rewritten every step; ``slot_of``, by id), constant arrays holding one
     value for every robot, and arrays only robot motions absent from the team read (the
     lanes of a team with no mowers)."""
-    motions = {ROBOT_MOTIONS[code] for code in np.unique(team.motion)}
+    motions = {RobotMotionCode(int(c)).name.lower() for c in np.unique(team.motion)}
     keep = set()
     for field in TEAM_FIELDS:
         array = getattr(team, field.name)

@@ -9,16 +9,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from kinetrack.codes import ROBOT_MOTIONS, TARGET_MOTIONS
+
 if TYPE_CHECKING:  # the grid modules load with the first map, not with the scenario model
     from kinetrack.maps.grid import OccupancyMap
 
 MAP_FIELDS = ("obstacles", "map_name", "map_file")
 MAP_KEYS = (*MAP_FIELDS, "map_seed", "map_resolution", "line_of_sight")
 """Every scenario field of the map (config files only; recorded only with a map)."""
-MAP_MOTIONS = {
-    "robot_motion": ("crw", "lawnmower", "rendezvous"),
-    "target_motion": ("crw", "billiard", "waypoint"),
-}
+MAP_MOTIONS = {"robot_motion": ROBOT_MOTIONS, "target_motion": TARGET_MOTIONS}
 """Motions that know about obstacles; the others are refused with a map."""
 
 

@@ -8,10 +8,9 @@ from __future__ import annotations
 
 from numba import njit
 
-from kinetrack.config import ESTIMATORS
+from kinetrack.codes import EstimatorCode
 
-ESTIMATOR_CODES = {name: code for code, name in enumerate(ESTIMATORS)}
-CONSTANT_VELOCITY = ESTIMATOR_CODES["constant_velocity"]
+CONSTANT_VELOCITY = int(EstimatorCode.CONSTANT_VELOCITY)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -17,11 +17,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from kinetrack.config import PROTOCOLS
+from kinetrack.codes import ProtocolCode
 from kinetrack.models.sight import segment_clear
 
-PROTOCOL_CODES = {name: code for code, name in enumerate(PROTOCOLS)}
-PAIRWISE, FLOOD, NONE, ORACLE = (PROTOCOL_CODES[p] for p in ("pairwise", "flood", "none", "oracle"))
+PAIRWISE, FLOOD, NONE, ORACLE = (int(member) for member in ProtocolCode)
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)

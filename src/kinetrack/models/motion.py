@@ -11,17 +11,13 @@ import math
 import numpy as np
 from numba import njit
 
-from kinetrack.config import ROBOT_MOTIONS, TARGET_MOTIONS
+from kinetrack.codes import RobotMotionCode, TargetMotionCode
 from kinetrack.models.routes import follow_guide
 from kinetrack.models.sight import _cell, bounce, segment_clear, surely_clear
 
-TARGET_CRW, TARGET_BILLIARD, TARGET_WAYPOINT = (
-    TARGET_MOTIONS.index(m) for m in ("crw", "billiard", "waypoint")
-)
-ROBOT_CRW, ROBOT_LAWNMOWER, ROBOT_RENDEZVOUS = (
-    ROBOT_MOTIONS.index(m) for m in ("crw", "lawnmower", "rendezvous")
-)
-ROBOT_REPLAY = len(ROBOT_MOTIONS)  # positions copied from logged tracks
+TARGET_CRW, TARGET_BILLIARD, TARGET_WAYPOINT = (int(member) for member in TargetMotionCode)
+ROBOT_CRW, ROBOT_LAWNMOWER, ROBOT_RENDEZVOUS = (int(member) for member in RobotMotionCode)
+ROBOT_REPLAY = len(RobotMotionCode)  # positions copied from logged tracks
 MIXED_MOTION = -1  # a team whose robots do not all share one motion model
 
 

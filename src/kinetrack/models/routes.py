@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-from kinetrack.config import ROBOT_MOTIONS
+from kinetrack.codes import RobotMotionCode
 from kinetrack.memory import require_memory
 from kinetrack.models.sight import _cell, traversal_start
 
@@ -255,7 +255,7 @@ def mower_routes(grid, team, side: float) -> tuple[np.ndarray, np.ndarray, np.nd
     [m], ``arc`` (M,) arc length from each route's start [m], and ``first`` (N + 1,)
     where robot ``i``'s route begins (``first[i]:first[i + 1]``; empty for a robot that
     does not mow)."""
-    mower = ROBOT_MOTIONS.index("lawnmower")
+    mower = int(RobotMotionCode.LAWNMOWER)
     labels, _ = grid.components()
     cost = np.full(grid.occupied.size, np.inf)
     parent = np.zeros(grid.occupied.size, dtype=np.int64)
