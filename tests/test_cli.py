@@ -169,3 +169,19 @@ def test_many_targets_keep_the_table_readable(cli):
     payload = json.loads(out)
     metrics = payload.get("metrics", payload)
     assert {f"aoi_target_{k}" for k in range(50)} <= set(metrics)
+
+
+def test_library_messages_name_arguments_and_the_cli_names_flags(tmp_path):
+    """A library error names the argument in backquotes; each command maps it to its flag
+    (its own table, else the argument as click spells it)."""
+    from kinetrack import ConfigError
+    from kinetrack.cli.options import as_flags
+    from kinetrack.design.animate_replay import animate_log
+
+    with pytest.raises(ConfigError) as info:
+        animate_log(tmp_path / "a.gif", target_id="3")
+    assert str(info.value) == "`target_id` applies only with `tracks_path` LOG"
+    assert as_flags(str(info.value), {"tracks_path": "--tracks"}) == (
+        "--target-id applies only with --tracks LOG"
+    )
+    assert as_flags("raise `max_runs`; `over`", {"over": "--over"}) == "raise --max-runs; --over"

@@ -14,6 +14,7 @@ from kinetrack.cli.options import (
     COUNT,
     FINITE,
     READING_GUIDE,
+    as_flags,
     clean_json,
     friendly_errors,
     given_flags,
@@ -73,7 +74,7 @@ def diagnose_command(
         f" to {result.error_high:.3f}, surrogate)"
     )
     if result.error_source != "surrogate":
-        click.echo(f"note: {result.error_source}")
+        click.echo(f"note: {as_flags(result.error_source)}")
     if result.simulated_error is not None:
         click.echo(
             f"simulated error = {result.simulated_error:.4f} +- "
@@ -196,7 +197,7 @@ def design_command(
         click.echo(json.dumps(clean_json(outcome.to_dict()), indent=2))
         return
     for result_line in outcome.lines():
-        click.echo(result_line)
+        click.echo(as_flags(result_line))
     if plot_path is not None:
         click.echo(f"figure written to {plot_path}")
 
@@ -230,7 +231,9 @@ def _progress(show: bool):
     help="animate the replay of this log (CSV, Parquet or a ROS bag) instead of a simulation",
 )
 @replay_options(grid=False)
-@friendly_errors({"out": "--out", "map_file": "--map", "max_gap": "--max-gap"})
+@friendly_errors(
+    {"out": "--out", "map_file": "--map", "max_gap": "--max-gap", "tracks_path": "--tracks"}
+)
 def animate_command(
     out: Path, seed: int, every: int | None, fps: int, tracks_path: Path | None, **options: Any
 ) -> None:

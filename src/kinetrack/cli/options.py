@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import math
+import re
 import sys
 import typing
 from collections.abc import Callable
@@ -181,11 +182,24 @@ FLAGS = {
 }
 
 
+ARGUMENT = re.compile(r"`([a-z][a-z0-9_]*)`")
+r"""How a library message names an argument: in backquotes, ``\`max_runs\```."""
+
+
+def as_flags(text: str, flags: dict[str, str] | None = None) -> str:
+    """``text`` with every argument a library message names (:data:`ARGUMENT`) written as
+    this command's flag: from ``flags``, then :data:`FLAGS`, else the argument's own name
+    as click spells it (``max_runs`` -> ``--max-runs``)."""
+    names = {**FLAGS, **(flags or {})}
+    return ARGUMENT.sub(lambda m: names.get(m.group(1), "--" + m.group(1).replace("_", "-")), text)
+
+
 def friendly_errors(flags: dict[str, str] | None = None) -> Callable:
     """Turn a :class:`ConfigError` into one line on stderr and exit status 2.
 
-    ``flags`` maps the argument a library message starts with to this command's flag
-    (``{"directory": "--out"}``), on top of :data:`FLAGS`.
+    ``flags`` maps the argument a library message starts with, or names in backquotes
+    (:func:`as_flags`), to this command's flag (``{"directory": "--out"}``), on top of
+    :data:`FLAGS`.
     """
     names = {**FLAGS, **(flags or {})}
 
@@ -201,6 +215,7 @@ def friendly_errors(flags: dict[str, str] | None = None) -> Callable:
                     param = message.split(" ", 1)[0]
                 if param in names and message.startswith(param):
                     message = names[param] + message[len(param) :]
+                message = as_flags(message, names)
                 click.echo(f"error: {message}", err=True)
                 sys.exit(2)
             except BrokenPipeError:

@@ -111,7 +111,7 @@ def animate(
     require_memory(
         "the animation",
         run_bytes(scenario, series=True) + frames_kept * scenario.n_robots * 24,
-        "use fewer robots or a larger --every",
+        "use fewer robots or a larger `every`",
     )
     if every < 1:
         raise ConfigError(f"every must be >= 1 (got {every})")

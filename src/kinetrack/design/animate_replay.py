@@ -71,22 +71,26 @@ def animate_log(
     if tracks_path is None:
         used = [
             flag
-            for flag, value in (("--target-id", target_id), ("--map", map_file))
+            for flag, value in (("`target_id`", target_id), ("`map_file`", map_file))
             if value is not None
         ]
-        used += ["--robots"] if reading.get("robots") else []
-        used += ["--target"] if reading.get("target") is not None else []
+        used += ["`robots`"] if reading.get("robots") else []
+        used += ["`target`"] if reading.get("target") is not None else []
         if used:
             verb = "applies" if len(used) == 1 else "apply"
-            raise ConfigError(f"{', '.join(used)} {verb} only with --tracks LOG")
+            raise ConfigError(f"{', '.join(used)} {verb} only with `tracks_path` LOG")
         scenario = load_scenario(config, **settings) if config else make_scenario(settings)
         return animate(scenario, out, seed=seed, every=every, fps=fps)
     if config is not None:
-        raise ConfigError("--config does not apply to a replay (--tracks): flags set it")
+        raise ConfigError(
+            "`config` does not apply to a replay (`tracks_path`): the settings set it"
+        )
     foreign = [k for k in settings if k not in TRACK_SETTINGS and k not in REPLAY_GRID_FIELDS]
     if foreign:
-        flags = ", ".join("--" + k.replace("_", "-") for k in foreign)
-        raise ConfigError(f"{flags} cannot be set for a replay (--tracks): taken from the data")
+        names = ", ".join(f"`{k}`" for k in foreign)
+        raise ConfigError(
+            f"{names} cannot be set for a replay (`tracks_path`): taken from the data"
+        )
     grid = {
         name: _number(name, settings.pop(name)) for name in REPLAY_GRID_FIELDS if name in settings
     }

@@ -91,7 +91,7 @@ def read_bag(
     if not path.exists():
         raise ConfigError(f"bag {str(path)!r} does not exist")
     if not robots:
-        raise ConfigError(f"{name}: give the robots' topics or frames (--robots PATTERN)")
+        raise ConfigError(f"{name}: give the robots' topics or frames (`robots`: a PATTERN)")
     patterns = [*robots, target]
     rows: list[tuple[int, str, float, float]] = []
     matched = {p: False for p in patterns}
@@ -143,17 +143,17 @@ def read_bag(
     shown = ", ".join(topics[:8]) + (" ..." if len(topics) > 8 else "")
     if not matched[target]:
         raise ConfigError(
-            f"{name}: the bag has no target: --target {target!r} matches no topic or TF "
+            f"{name}: the bag has no target: `target` {target!r} matches no topic or TF "
             f"frame (topics: {shown})"
         )
     for pattern in robots:
         if not matched[pattern]:
             raise ConfigError(
-                f"{name}: --robots {pattern!r} matches no topic or TF frame (topics: {shown})"
+                f"{name}: `robots` {pattern!r} matches no topic or TF frame (topics: {shown})"
             )
     for pattern in patterns:
         if not any(fnmatchcase(r[1], pattern) for r in rows):
-            flag = "--target" if pattern == target else "--robots"
+            flag = "`target`" if pattern == target else "`robots`"
             raise ConfigError(
                 f"{name}: {flag} {pattern!r} matches topics or frames that hold no messages; "
                 "a replay needs positions of the target and of every robot pattern"
@@ -173,7 +173,7 @@ def read_bag(
     target_ids = sorted({i for i in frame["id"] if fnmatchcase(i, target)})
     if len(target_ids) != 1:
         raise ConfigError(
-            f"{name}: --target {target!r} must match one topic or frame (got {target_ids})"
+            f"{name}: `target` {target!r} must match one topic or frame (got {target_ids})"
         )
     return frame.reset_index(drop=True), target_ids[0]
 

@@ -299,7 +299,7 @@ def regime_of(coverage: float, staleness: float) -> str:
 
 MAP_CAVEAT = (
     "surrogate, fitted on empty arenas: on a map it sees coverage over the free area and "
-    "d_max, not walls that block sight or paths (--simulate measures them)"
+    "d_max, not walls that block sight or paths (`simulate` measures them)"
 )
 
 

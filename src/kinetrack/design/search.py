@@ -290,7 +290,7 @@ class SequentialSearch:
                 message = (
                     f"{self.vary} = {best['value']:g} simulates to {criterion} "
                     f"{best['statistic']:.4f} <= {self.target:g}, but {self.spent} runs did "
-                    "not place the smallest value that does; raise --max-runs"
+                    "not place the smallest value that does; raise `max_runs`"
                 )
             if found is not None:
                 message = (
@@ -327,7 +327,7 @@ class SequentialSearch:
         if not self.decided:
             message += (
                 f"; the interval is wider than {INTERVAL_WIDTH:.0%} of the answer after "
-                f"{self.spent} runs (raise --max-runs to narrow it)"
+                f"{self.spent} runs (raise `max_runs` to narrow it)"
             )
         if never:
             message += f"; {never} of those runs never saw the target"

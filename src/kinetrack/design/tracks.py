@@ -157,7 +157,7 @@ def resample(
     require_memory(
         f"{name}: {len(robots) + 1} tracks on {steps + 1} samples of dt={dt:g} s",
         (steps + 1) * 16 * 4 + present_steps * 16 * 4,  # positions on the grid, clipped copies
-        "use a larger --dt or a shorter log",
+        "use a larger `dt` or a shorter log",
     )
     times = start + np.arange(steps + 1) * dt
     if arena_side is None:
@@ -172,7 +172,7 @@ def resample(
             where = "" if origin == (0.0, 0.0) else f" (after the map's origin {origin})"
             raise ConfigError(
                 f"{name}: positions span [{low:g}, {high:g}] m{where}, outside the arena "
-                f"[0, {arena_side:g}] m; omit --arena-side to use the bounding box"
+                f"[0, {arena_side:g}] m; omit `arena_side` to use the bounding box"
             )
     shift = np.array(origin)
 
@@ -327,12 +327,12 @@ def load_tracks(
     name = Path(path).name
     if is_bag(path):
         if target is None:
-            raise ConfigError(f"{name}: a bag needs --target PATTERN (the target's topic)")
+            raise ConfigError(f"{name}: a bag needs `target` (a PATTERN: the target's topic)")
         frame, target_id = read_bag(path, robots, target, receive_time)
         frame = check_tracks(frame, name)
     else:
         if target_id is None:
-            raise ConfigError(f"{name}: a track file needs --target-id (the target's id)")
+            raise ConfigError(f"{name}: a track file needs `target_id` (the target's id)")
         frame = read_tracks(path)
     settings = dict(settings or {})
     origin = (0.0, 0.0)
@@ -343,7 +343,8 @@ def load_tracks(
         width, height = grid.extent
         if arena_side is not None and abs(arena_side - width) > 1e-9 * width:
             raise ConfigError(
-                f"arena_side must equal the map's extent {width:g} m with --map (got {arena_side})"
+                f"arena_side must equal the map's extent {width:g} m with `map_file` "
+                f"(got {arena_side})"
             )
         arena_side, origin = max(width, height), grid.origin
         settings.update(map_file=str(map_file), line_of_sight=True)
@@ -367,7 +368,7 @@ def replay_tracks(scenario: Scenario, tracks: Tracks, seed: int, series: bool = 
         window = scenario.window_steps * scenario.dt
         raise ConfigError(
             f"no robot is present in the metric window (the last {window:g} s of the "
-            "replay); set --steady-fraction larger or replay a span the robots were logged"
+            "replay); set `steady_fraction` larger or replay a span the robots were logged"
         )
     metrics, trace, _ = replay_present(scenario, tracks.replay, seed, series)
     return RunResult(metrics, trace)
