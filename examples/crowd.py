@@ -71,7 +71,7 @@ def crowd_log(
 
 
 if __name__ == "__main__":
-    from kinetrack.design.tracks import analyze_tracks
+    from kinetrack.replay.tracks import analyze_tracks
 
     log = Path("crowd.parquet")
     crowd_log(log)

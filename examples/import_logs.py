@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 
 from kinetrack import iterate_run, make_scenario
-from kinetrack.design.bags import write_bag
-from kinetrack.design.tracks import analyze_tracks
+from kinetrack.replay.bags import write_bag
+from kinetrack.replay.tracks import analyze_tracks
 
 scenario = make_scenario(n_robots=8, duration=30.0)
 robots, target = [], []

@@ -46,10 +46,10 @@ def test_the_reference_documents_the_public_surface():
         "kinetrack.Scenario",
         "kinetrack.make_scenario",
         "kinetrack.studies.run_study",
-        "kinetrack.design.tracks.read_tracks",
-        "kinetrack.design.tracks.write_tracks",
-        "kinetrack.design.bags.write_bag",
-        "kinetrack.design.animate.animate",
+        "kinetrack.replay.tracks.read_tracks",
+        "kinetrack.replay.tracks.write_tracks",
+        "kinetrack.replay.bags.write_bag",
+        "kinetrack.animation.simulation.animate",
     ):
         assert wanted in ENTRIES, wanted
     for name in ENTRIES:

@@ -175,8 +175,8 @@ def test_library_messages_name_arguments_and_the_cli_names_flags(tmp_path):
     """A library error names the argument in backquotes; each command maps it to its flag
     (its own table, else the argument as click spells it)."""
     from kinetrack import ConfigError
+    from kinetrack.animation.replay import animate_log
     from kinetrack.cli.options import as_flags
-    from kinetrack.design.animate_replay import animate_log
 
     with pytest.raises(ConfigError) as info:
         animate_log(tmp_path / "a.gif", target_id="3")

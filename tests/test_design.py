@@ -20,8 +20,8 @@ from kinetrack.design.diagnose import (
 )
 from kinetrack.design.inverse import design
 from kinetrack.design.surrogate import Surrogate, fit_gamma
-from kinetrack.design.tracks import analyze_tracks, write_tracks
 from kinetrack.engine.simulate import Run, simulate_run
+from kinetrack.replay.tracks import analyze_tracks, write_tracks
 
 
 # ------------------------------------------------------------------------------ theory
@@ -298,7 +298,7 @@ def test_animate_png_is_the_last_frame_of_the_gif(tmp_path, cli):
 
 def test_animation_shows_the_engines_own_error(seed):
     """Under constant_velocity the drawn error is the engine's (estimator applied)."""
-    from kinetrack.design.animate import record_frames
+    from kinetrack.animation.simulation import record_frames
 
     sc = make_scenario(duration=20.0, estimator="constant_velocity", prior="briefed")
     frames = record_frames(sc, seed, every=10)
@@ -310,7 +310,7 @@ def test_animation_shows_the_engines_own_error(seed):
 
 
 def test_the_legend_does_not_cover_the_arena(seed):
-    from kinetrack.design.animate import _figure, record_frames
+    from kinetrack.animation.simulation import _figure, record_frames
 
     sc = make_scenario(duration=2.0)
     fig, _, _ = _figure(sc, record_frames(sc, seed, every=10), dpi=80)

@@ -7,9 +7,9 @@ import pandas as pd
 import pytest
 
 from kinetrack import make_scenario
-from kinetrack.design.bags import read_bag, write_bag
-from kinetrack.design.tracks import analyze_tracks
 from kinetrack.engine.simulate import Run
+from kinetrack.replay.bags import read_bag, write_bag
+from kinetrack.replay.tracks import analyze_tracks
 
 STEPS = 200
 START_NS = 1_700_000_000 * 10**9  # an epoch-like start: times are taken relative to it

@@ -8,14 +8,14 @@ import pytest
 from PIL import Image
 
 from kinetrack.config import make_scenario
-from kinetrack.design.tracks import analyze_tracks, write_tracks
+from kinetrack.replay.tracks import analyze_tracks, write_tracks
 from test_design import engine_tracks
 
 
 def test_animation_and_regime_plot_draw_the_map(tmp_path, cli, seed):
     """On a map, the animation's arena shows the walls and draws only links in sight;
     diagnose --plot puts the floor plan in the corner of the regime map."""
-    from kinetrack.design.animate import _figure, record_frames
+    from kinetrack.animation.simulation import _figure, record_frames
     from kinetrack.models.sight import segments_clear
 
     wall = [[48.0, 0.0, 52.0, 100.0]]
@@ -82,7 +82,7 @@ def test_tracks_replay_on_a_map_with_line_of_sight(tmp_path, cli, seed):
 
 def test_tracks_map_errors_name_the_flags(tmp_path, cli):
     """Bad maps for tracks get one line naming the command's own flag, exit status 2."""
-    from kinetrack.design.tracks import write_tracks as write
+    from kinetrack.replay.tracks import write_tracks as write
 
     Image.fromarray(np.full((20, 20), 254, np.uint8)).save(tmp_path / "m.pgm")
     (tmp_path / "bad.yaml").write_text("image: m.pgm\nresolution: 5\norigin: [a, 0, 0]\n")

@@ -236,8 +236,8 @@ def test_analyze_finds_contact_logs(extended_report, tmp_path):
 
 def test_partial_extended_stores_say_what_they_lack(extended_report, tmp_path):
     import kinetrack
+    from kinetrack.analysis.options import AnalysisOptions
     from kinetrack.report import build_report
-    from kinetrack.report.sections import AnalysisOptions
     from kinetrack.studies.store import load_contacts
 
     stores = extended_report / "store"

@@ -76,8 +76,8 @@ def test_report_labels_are_words_not_column_names(report_figures):
 
 
 def test_analyze_marks_the_figures_of_quick_stores(quick_extended_report, tmp_path):
+    from kinetrack.analysis.options import AnalysisOptions
     from kinetrack.report import analyze_stores
-    from kinetrack.report.sections import AnalysisOptions
 
     stores = quick_extended_report / "store"
     analyze_stores([stores / "geometry-quick"], tmp_path / "a", options=AnalysisOptions(n_boot=20))

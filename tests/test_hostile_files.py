@@ -282,7 +282,7 @@ def test_the_estimate_respects_ulimit_v(tmp_path):
 
 # ---- one line, not a traceback; no silently ignored option --------------------------------
 def bag(tmp_path: Path, name: str, **kwargs) -> Path:
-    from kinetrack.design.bags import write_bag
+    from kinetrack.replay.bags import write_bag
 
     t = np.arange(0.0, 20.0, 0.5)
     line = np.column_stack([10 + t, np.full_like(t, 50.0)])
@@ -291,7 +291,7 @@ def bag(tmp_path: Path, name: str, **kwargs) -> Path:
 
 
 def test_a_bag_whose_topics_hold_no_messages(tmp_path, cli):
-    from kinetrack.design.bags import write_bag
+    from kinetrack.replay.bags import write_bag
 
     empty = write_bag(tmp_path / "empty.bag", np.zeros(0, np.int64), {
         "/robot1/odom": np.zeros((0, 2)), "/target/odom": np.zeros((0, 2))
@@ -422,8 +422,8 @@ def test_a_partial_factorial_store_is_analysed_and_marked(tmp_path, quick_extend
     for part in (store / "parts").glob("*.parquet"):
         part.unlink()
     runs.iloc[: len(runs) // 5].to_parquet(store / "parts" / "part-000000.parquet", index=False)
+    from kinetrack.analysis.options import AnalysisOptions
     from kinetrack.report import analyze_stores
-    from kinetrack.report.sections import AnalysisOptions
 
     # in-process with few resamples: the question is whether it gets through, not the CIs
     analyze_stores([store], tmp_path / "r", options=AnalysisOptions(n_boot=30))
@@ -525,7 +525,7 @@ def test_every_bag_replays_or_is_refused_in_one_line(
     import io
 
     from kinetrack.cli import main
-    from kinetrack.design.bags import write_bag
+    from kinetrack.replay.bags import write_bag
 
     folder = tmp_path_factory.mktemp("bag")
     count = len(steps)

@@ -68,7 +68,7 @@ def upward_imports(layers: dict[str, int], source: Path = SOURCE) -> list[str]:
 
 def test_the_readme_places_every_module():
     layers = readme_layers()
-    assert layers["_version"] == 1 and layers["engine"] == 2 and layers["cli"] == 8
+    assert layers["_version"] == 1 and layers["engine"] == 2 and layers["cli"] == 9
     top = {p.stem if p.is_file() else p.name for p in SOURCE.iterdir()}
     top = {n for n in top if not n.startswith("__") and n not in ("data",)}
     assert top - set(layers) == set(), "modules the README's layout leaves out"

@@ -76,8 +76,8 @@ def test_report_is_self_contained_and_honest(quick_report):
 
 
 def test_analyze_existing_stores(quick_report, tmp_path, capsys):
+    from kinetrack.analysis.options import AnalysisOptions
     from kinetrack.report import analyze_stores
-    from kinetrack.report.sections import AnalysisOptions
 
     stores = quick_report / "store"
     out = tmp_path / "analysis"

@@ -14,8 +14,8 @@ import pytest
 import naive_replay
 from kinetrack import make_scenario
 from kinetrack.config import ConfigError
-from kinetrack.design.tracks import analyze_tracks, write_tracks
 from kinetrack.engine.run import Run
+from kinetrack.replay.tracks import analyze_tracks, write_tracks
 
 HERE = Path(__file__).parent
 
@@ -258,7 +258,7 @@ def test_animate_a_replay(late_log, cli, tmp_path):
 
 
 def test_replay_frames_hide_absent_robots(late_log):
-    from kinetrack.design.animate_replay import replay_frames
+    from kinetrack.animation.replay import replay_frames
 
     scenario, _, tracks = analyze_tracks(late_log, "T", {})
     frames = replay_frames(scenario, tracks, 2026, 50)
@@ -270,7 +270,7 @@ def test_replay_frames_hide_absent_robots(late_log):
 
 
 def test_a_bag_topic_that_starts_late_is_a_robot_that_comes_late(tmp_path, log):
-    from kinetrack.design.bags import write_bag
+    from kinetrack.replay.bags import write_bag
 
     times, robots, target = log
     late = robots.copy()

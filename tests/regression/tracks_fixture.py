@@ -27,8 +27,8 @@ FILES = ("common.csv", "uneven.parquet")
 def make_logs(folder: Path) -> None:
     """A 25-robot simulated run, logged on every step and on a random half of them."""
     from kinetrack import make_scenario
-    from kinetrack.design.tracks import write_tracks
     from kinetrack.engine.run import Run
+    from kinetrack.replay.tracks import write_tracks
 
     sc = make_scenario(duration=60.0, n_robots=25)
     run = Run(sc, 3, 0, 0, series=False)
@@ -44,7 +44,7 @@ def make_logs(folder: Path) -> None:
 
 
 def compute(folder: Path) -> dict[str, dict]:
-    from kinetrack.design.tracks import analyze_tracks
+    from kinetrack.replay.tracks import analyze_tracks
 
     numbers = {}
     for name in FILES:

@@ -241,7 +241,7 @@ def animate_command(
 
     With --tracks LOG, animate the replay of a log as 'kinetrack tracks' replays it (its
     options, and --dt, --arena-side and --map-resolution); absent robots are hidden."""
-    from kinetrack.design.animate_replay import animate_log
+    from kinetrack.animation.replay import animate_log
 
     target_id, reading = log_reading(options, grid=False)
     settings = given_flags(options)

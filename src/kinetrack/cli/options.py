@@ -131,7 +131,7 @@ analysis_options = (
 
 def analysis_settings(band_quantiles, raw_coverage: bool, connected_threshold: float):
     """AnalysisOptions from the analysis flags (validated here, before any work)."""
-    from kinetrack.report import AnalysisOptions
+    from kinetrack.analysis.options import AnalysisOptions
 
     return AnalysisOptions(
         band_quantiles=tuple(band_quantiles),

@@ -205,7 +205,7 @@ LOG_OPTIONS = ("arena_side", "dt", "map_file", "map_resolution", "max_gap", "rec
 
 def log_reading(options: dict[str, Any], grid: bool = True) -> tuple[str | None, dict[str, Any]]:
     """Pop :func:`replay_options`' values (``grid`` as there): the target id, and the
-    keywords of :func:`~kinetrack.design.tracks.analyze_tracks` that say how to read the
+    keywords of :func:`~kinetrack.replay.tracks.analyze_tracks` that say how to read the
     log."""
     target_id = options.pop("target_id")
     names = LOG_OPTIONS if grid else ("map_file", "max_gap", "receive_time")
@@ -270,8 +270,8 @@ def print_replay(path: Path, scenario: Scenario, result: Any, tracks: Any, given
     from rich.console import Console
     from rich.table import Table
 
-    from kinetrack.design.replay_outputs import replay_title
     from kinetrack.metrics import METRIC_UNITS
+    from kinetrack.replay.outputs import replay_title
 
     console = Console()
     box = "given" if "arena_side" in given else "the samples' bounding box"
@@ -352,7 +352,7 @@ def tracks_command(
     spans the target's samples; a robot takes part only while it is logged (a pause
     longer than --max-gap is an absence). With --map, positions are in the map's frame
     and links and fixes need a clear line of sight."""
-    from kinetrack.design.replay_outputs import replay_log
+    from kinetrack.replay.outputs import replay_log
 
     target_id, log_options = log_reading(options)
     settings = given_flags(options)

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from kinetrack.codes import EstimatorCode, ProtocolCode, TargetMotionCode, code
+from kinetrack.codes import EstimatorCode, ProtocolCode, code
 from kinetrack.config import Scenario
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_LOG_FULL, build_cells, visit_pairs
 from kinetrack.engine.plan import plan_run
@@ -22,9 +22,9 @@ from kinetrack.engine.state import (
     workspace,
 )
 from kinetrack.engine.storage import SORT_EVERY, Reorder
+from kinetrack.engine.targets import target_trajectories
 from kinetrack.errors import EngineError
 from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, Accumulators, fresh_steps, summarize
-from kinetrack.models.motion import target_path
 from kinetrack.random import RunStreams
 
 if TYPE_CHECKING:
@@ -70,45 +70,6 @@ class TeamView:
     stamp: np.ndarray
     stamps: np.ndarray
     hops: np.ndarray
-
-
-def target_trajectories(scenario: Scenario, streams: RunStreams) -> Targets:
-    """The K targets' paths, drawn one after another from the target stream."""
-    rng = streams.target
-    side = scenario.arena_side
-    paths = []
-    grid = scenario.occupancy
-    occupied = np.zeros((0, 0), dtype=np.bool_) if grid is None else grid.occupied
-    resolution = 1.0 if grid is None else grid.resolution
-    for _ in range(scenario.n_targets):
-        start = rng.uniform(0.0, side, 2) if grid is None else grid.sample_free(rng, 1)[0]
-        heading = rng.uniform(0.0, 2.0 * math.pi)
-        turns = rng.standard_normal(scenario.n_steps)
-        if scenario.target_motion == "waypoint":
-            count = scenario.n_steps + 1
-            waypoints = (
-                rng.uniform(0.0, side, (count, 2)) if grid is None else grid.sample_free(rng, count)
-            )
-        else:
-            waypoints = np.zeros((0, 2))
-        paths.append(
-            target_path(
-                code(TargetMotionCode, scenario.target_motion),
-                start,
-                heading,
-                turns,
-                waypoints,
-                scenario.target_speed,
-                scenario.turn_noise,
-                scenario.dt,
-                side,
-                occupied,
-                resolution,
-            )  # fmt: skip
-        )
-    if len(paths) == 1:
-        return Targets(paths[0][0][None], paths[0][1][None])
-    return Targets(np.stack([p for p, _ in paths]), np.stack([v for _, v in paths]))
 
 
 def contact_capacity(scenario: Scenario) -> int:

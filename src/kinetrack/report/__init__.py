@@ -16,6 +16,7 @@ from pathlib import Path
 import pandas as pd
 
 from kinetrack.analysis.access import access_band
+from kinetrack.analysis.options import AnalysisOptions
 from kinetrack.analysis.staleness import check_connected_threshold
 from kinetrack.analysis.tables import condition_means
 from kinetrack.config import ConfigError
@@ -34,7 +35,6 @@ from kinetrack.report.maps import obstacles_section
 from kinetrack.report.render import Report, Section, guarded, write_documents
 from kinetrack.report.sections import (
     SUMMARY_COLUMNS,
-    AnalysisOptions,
     factorial_sections,
     generic_section,
     geometry_section,

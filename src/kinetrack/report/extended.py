@@ -11,6 +11,7 @@ from kinetrack.analysis.contacts import contact_rate_check, gap_survival
 from kinetrack.analysis.groups import group_counts, split_access_bands
 from kinetrack.analysis.lineage import gamma_agreement
 from kinetrack.analysis.links import link_loss_check
+from kinetrack.analysis.options import AnalysisOptions
 from kinetrack.analysis.paired import helpful_range, paired_effect
 from kinetrack.analysis.readings import conclusions_by_reading
 from kinetrack.analysis.tables import condition_means
@@ -18,7 +19,6 @@ from kinetrack.analysis.targets import bandwidth_coupling, error_by_targets
 from kinetrack.plots import ERROR, LAMBDA
 from kinetrack.plots.extended import holds_grid, lines_by, paired_effects, prediction_scatter
 from kinetrack.report.render import Report, Section, save_figure, save_table
-from kinetrack.report.sections import AnalysisOptions
 
 
 def _interval(low: float, high: float, digits: int = 3) -> str:

@@ -9,6 +9,7 @@ import pandas as pd
 
 from kinetrack.analysis.groups import split_access_bands
 from kinetrack.analysis.maps import map_geometry, map_grids, onset_rate_check
+from kinetrack.analysis.options import AnalysisOptions
 from kinetrack.analysis.paired import paired_effect
 from kinetrack.analysis.tables import condition_means
 from kinetrack.plots import ERROR, regime_map
@@ -16,7 +17,6 @@ from kinetrack.plots.extended import lines_by, paired_effects
 from kinetrack.plots.maps import floor_plan
 from kinetrack.report.extended import SPLIT_RESAMPLES
 from kinetrack.report.render import Report, Section, save_figure, save_table
-from kinetrack.report.sections import AnalysisOptions
 
 FREE_COVERAGE = r"coverage $\Lambda = \sum\pi r_c^2/A_{free}$"
 

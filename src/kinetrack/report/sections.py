@@ -5,8 +5,6 @@ come from :mod:`kinetrack.plots`; the files are written by :mod:`kinetrack.repor
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pandas as pd
 
@@ -14,10 +12,10 @@ from kinetrack import plots, theory
 from kinetrack.analysis import paper
 from kinetrack.analysis.access import access_band
 from kinetrack.analysis.limits import encounter_check, geometry_limit, motion_robustness
+from kinetrack.analysis.options import AnalysisOptions
 from kinetrack.analysis.predictive import cross_validation, held_out_levels
 from kinetrack.analysis.staleness import FAMILIES, staleness_families, subset_kind
 from kinetrack.analysis.tables import condition_means
-from kinetrack.config import ConfigError
 from kinetrack.report.render import (
     Report,
     Section,
@@ -41,34 +39,6 @@ SUMMARY_COLUMNS = (
     "error_se",
     "aoi",
 )
-
-
-@dataclass(frozen=True)
-class AnalysisOptions:
-    """The analyses' options (docs/model.md section 11): access-band quantiles, Lambda as
-    log10 (default) or raw in the predictive models, the connected-regime threshold of
-    the staleness fits, bootstrap resamples and the seed of folds and resamples.
-
-    Checked when made, so that a bad option is refused before any study runs."""
-
-    band_quantiles: tuple[float, float] = (0.25, 0.75)
-    log_coverage: bool = True
-    coverage_threshold: float = 0.60
-    n_boot: int = 1000
-    seed: int = 2026
-
-    def __post_init__(self) -> None:
-        low, high = self.band_quantiles
-        if not 0 < low < high < 1:
-            raise ConfigError(
-                f"band quantiles must satisfy 0 < low < high < 1 (got {low:g}, {high:g})",
-                param="band quantiles",
-            )
-        if not 0 < self.coverage_threshold < 1e6:
-            raise ConfigError(
-                f"coverage_threshold must be > 0 and < 1e6 (got {self.coverage_threshold:g})",
-                param="coverage_threshold",
-            )
 
 
 def _means(runs: pd.DataFrame) -> pd.DataFrame:

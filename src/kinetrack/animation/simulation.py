@@ -82,7 +82,7 @@ def animate(
     """Write an animation of one run to ``out`` (``.gif`` or ``.mp4``; ``.png`` writes its
     last frame as a still). ``record(scenario,
     seed, every)`` gives the frames (default :func:`record_frames`, a simulation; a
-    replay's come from :func:`kinetrack.design.animate_replay.replay_frames`, absent
+    replay's come from :func:`kinetrack.animation.replay.replay_frames`, absent
     robots hidden), and ``title`` heads the figure.
 
     One frame every ``every`` steps (default: about ``MAX_DEFAULT_FRAMES`` frames in all;
@@ -93,7 +93,7 @@ def animate(
     Examples
     --------
     >>> from kinetrack import make_scenario
-    >>> from kinetrack.design.animate import animate
+    >>> from kinetrack.animation.simulation import animate
     >>> animate(make_scenario(duration=4.0), "run.gif", every=4).name
     'run.gif'
     """

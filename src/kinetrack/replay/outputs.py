@@ -10,9 +10,9 @@ import numpy as np
 import pandas as pd
 
 from kinetrack.config import Scenario
-from kinetrack.design.tracks import Tracks, analyze_tracks
 from kinetrack.engine.simulate import RunResult
 from kinetrack.outputs import write_csv
+from kinetrack.replay.tracks import Tracks, analyze_tracks
 
 SERIES_COLUMNS = ("t", "aoi", "error", "informed_fraction", "present_fraction")
 """Columns of a replay's series: replay time [s] after each step, team AoI [s], error

@@ -1,7 +1,7 @@
 """Replay of logged tracks: who is present when, the grid, the replay's scenario and its
 run (docs/model.md section 12). Reading and writing track files is in
-:mod:`kinetrack.design.track_files`, a replay's series and figure in
-:mod:`kinetrack.design.replay_outputs`.
+:mod:`kinetrack.replay.files`, a replay's series and figure in
+:mod:`kinetrack.replay.outputs`.
 """
 
 from __future__ import annotations
@@ -16,15 +16,15 @@ import numpy as np
 import pandas as pd
 
 from kinetrack.config import REPLAY_MAX_GAP, ConfigError, Scenario, make_scenario
-from kinetrack.design.track_files import (  # noqa: F401  (the track format's API, here too)
+from kinetrack.engine.replay import PresenceReplay, replay_present
+from kinetrack.engine.simulate import Replay, RunResult, replay_run
+from kinetrack.memory import require_memory
+from kinetrack.replay.files import (  # noqa: F401  (the track format's API, here too)
     check_tracks,
     read_tracks,
     samples_by_id,
     write_tracks,
 )
-from kinetrack.engine.replay import PresenceReplay, replay_present
-from kinetrack.engine.simulate import Replay, RunResult, replay_run
-from kinetrack.memory import require_memory
 
 DERIVED_FIELDS = ("n_robots", "duration", "robot_motion", "target_motion", "turn_noise", "dt")
 
@@ -271,7 +271,7 @@ def analyze_tracks(
     ``receive_time``, ``map_file``, ``map_resolution``, ``max_gap``).
 
     A CSV or Parquet file names the target by ``target_id``; a bag (see
-    :mod:`kinetrack.design.bags`) chooses robots and target by the ``robots`` and
+    :mod:`kinetrack.replay.bags`) chooses robots and target by the ``robots`` and
     ``target`` patterns, with header stamps or, with ``receive_time``, receive times.
     With ``map_file`` (a ROS ``map_server`` YAML, or a PNG/PGM/NPY with
     ``map_resolution``) the arena is the map, positions are taken in its frame (less its
@@ -283,13 +283,13 @@ def analyze_tracks(
     Examples
     --------
     >>> import numpy as np
-    >>> from kinetrack.design.tracks import write_tracks
+    >>> from kinetrack.replay.tracks import write_tracks
     >>> t = np.arange(0.0, 60.0, 0.5)  # two robots crossing, a slow target between them
     >>> robots = np.stack([np.column_stack([10 + t, np.full_like(t, 50.0)]),
     ...                    np.column_stack([70 - 0.5 * t, np.full_like(t, 52.0)])], axis=1)
     >>> target = np.column_stack([40 + 0.2 * t, np.full_like(t, 49.0)])
     >>> write_tracks("log.csv", t, robots, target)
-    >>> from kinetrack.design.tracks import analyze_tracks
+    >>> from kinetrack.replay.tracks import analyze_tracks
     >>> scenario, result, tracks = analyze_tracks("log.csv", target_id="target")
     >>> scenario.n_robots, scenario.arena_side, round(scenario.target_speed, 2)
     (2, 60.0, 0.2)
@@ -316,7 +316,7 @@ def load_tracks(
 ) -> tuple[Scenario, Tracks]:
     """Read and resample a log (:func:`analyze_tracks` less the replay): the replay's
     scenario and the tracks."""
-    from kinetrack.design.bags import is_bag, read_bag
+    from kinetrack.replay.bags import is_bag, read_bag
 
     if not dt > 0:
         raise ConfigError(f"dt must be > 0 (got {dt})")

@@ -9,14 +9,14 @@ from typing import Any
 
 import numpy as np
 
+from kinetrack.animation.simulation import ANIMATION_SUFFIXES, _links, animate
 from kinetrack.config import REPLAY_MAX_GAP, ConfigError, Scenario
-from kinetrack.design.animate import ANIMATION_SUFFIXES, _links, animate
 from kinetrack.outputs import check_output_file
 
 
 def replay_frames(scenario: Scenario, tracks, seed: int, every: int) -> dict[str, np.ndarray]:
     """:func:`record_frames` of a replay of logged tracks
-    (:class:`~kinetrack.design.tracks.Tracks`): absent robots have NaN positions and
+    (:class:`~kinetrack.replay.tracks.Tracks`): absent robots have NaN positions and
     ages (they are not drawn); the team AoI and error are over the robots present."""
     from kinetrack.engine.replay import PresenceReplay, replay_present
 
@@ -60,11 +60,11 @@ def animate_log(
     **reading: Any,
 ) -> Path:
     """Animate a simulation of ``settings`` (and ``config``), or, with ``tracks_path``,
-    the replay of that log as :func:`~kinetrack.design.tracks.analyze_tracks` reads it
+    the replay of that log as :func:`~kinetrack.replay.tracks.analyze_tracks` reads it
     (``settings`` then holds the replay's fields and its ``dt``, ``arena_side`` and
     ``map_resolution``; ``reading`` the bag options)."""
     from kinetrack.config import TRACK_SETTINGS, load_scenario, make_scenario
-    from kinetrack.design.tracks import load_tracks
+    from kinetrack.replay.tracks import load_tracks
 
     settings = dict(settings or {})
     check_output_file(Path(out), ANIMATION_SUFFIXES, "out")
@@ -98,7 +98,7 @@ def animate_log(
         tracks_path, target_id, settings, dt=grid.get("dt", 0.1), arena_side=grid.get("arena_side"),
         map_file=map_file, map_resolution=grid.get("map_resolution"), max_gap=max_gap, **reading,
     )  # fmt: skip
-    from kinetrack.design.replay_outputs import replay_title
+    from kinetrack.replay.outputs import replay_title
 
     def record(scenario: Scenario, seed: int, every: int) -> dict[str, np.ndarray]:
         return replay_frames(scenario, tracks, seed, every)

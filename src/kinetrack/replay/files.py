@@ -80,7 +80,7 @@ def read_tracks(path: str | Path) -> pd.DataFrame:
     Examples
     --------
     >>> from pathlib import Path
-    >>> from kinetrack.design.tracks import read_tracks
+    >>> from kinetrack.replay.tracks import read_tracks
     >>> _ = Path("log.csv").write_text("t,id,x,y\\n0,scout,1,1\\n0.5,scout,2,1\\n0,target,5,5\\n")
     >>> read_tracks("log.csv")["id"].unique().tolist()
     ['scout', 'target']
@@ -169,7 +169,7 @@ def write_tracks(
     --------
     >>> import numpy as np
     >>> import pandas as pd
-    >>> from kinetrack.design.tracks import write_tracks
+    >>> from kinetrack.replay.tracks import write_tracks
     >>> t = np.array([0.0, 1.0])
     >>> robot = np.array([[[10.0, 50.0]], [[11.0, 50.0]]])  # (steps, N = 1, 2)
     >>> write_tracks("log.parquet", t, robot, np.array([[40.0, 49.0], [40.5, 49.0]]))

@@ -72,13 +72,13 @@ def read_bag(
     Examples
     --------
     >>> import numpy as np
-    >>> from kinetrack.design.bags import write_bag
+    >>> from kinetrack.replay.bags import write_bag
     >>> t = np.arange(0.0, 60.0, 0.5)
     >>> positions = {"/robot1/odom": np.column_stack([10 + t, np.full_like(t, 50.0)]),
     ...              "/robot2/odom": np.column_stack([70 - 0.5 * t, np.full_like(t, 52.0)]),
     ...              "/target/odom": np.column_stack([40 + 0.2 * t, np.full_like(t, 49.0)])}
     >>> bag = write_bag("team.bag", (t * 1e9).astype(np.int64), positions, storage="ros1")
-    >>> from kinetrack.design.bags import read_bag
+    >>> from kinetrack.replay.bags import read_bag
     >>> frame, target_id = read_bag("team.bag", ["/robot*/odom"], "/target/odom")
     >>> target_id, sorted(frame["id"].unique())
     ('/target/odom', ['/robot1/odom', '/robot2/odom', '/target/odom'])
@@ -198,7 +198,7 @@ def write_bag(
     A ROS 2 bag (a folder) of one robot's poses, two samples a second apart:
 
     >>> import numpy as np
-    >>> from kinetrack.design.bags import write_bag
+    >>> from kinetrack.replay.bags import write_bag
     >>> stamps = np.array([0, 10**9], dtype=np.int64)
     >>> bag = write_bag("walk", stamps, {"/scout/pose": np.array([[1.0, 2.0], [1.5, 2.0]])},
     ...                 msgtype="geometry_msgs/msg/PoseStamped")
