@@ -160,3 +160,39 @@ def test_paper_comparison_flags_differences():
     assert table["agrees"].tolist() == [True, False]
     assert table["difference"].tolist() == pytest.approx([0.01, 0.1])
     assert "**no**" in paper.to_markdown(table)
+
+
+def test_batched_logistic_fits_are_the_one_by_one_fits():
+    """Known answer: resamples of a noisy logistic, fitted all at once and one by one
+    (scipy's Levenberg-Marquardt from the same start), agree to the fits' tolerance; a
+    resample with a missing mean cannot be fitted and says so."""
+    from kinetrack.analysis.access import _fit, batch_refit, logistic_drop, refit
+
+    rng = np.random.default_rng(7)
+    x = np.linspace(-1.5, 1.0, 40)
+    y = logistic_drop(x, 0.1, 0.9, 4.0, -0.3) + rng.normal(0, 0.02, x.size)
+    full = _fit(x, y, exact=True)
+    picks = rng.integers(0, x.size, (300, x.size))
+    resampled = y[picks]
+    resampled[0, 3] = np.nan
+    fits, ok = batch_refit(x[picks], resampled, full)
+    assert not ok[0] and ok[1:].all()
+    one_by_one = np.array([refit(x[p], y[p], full) for p in picks[1:]])
+    np.testing.assert_allclose(fits[1:, 3], one_by_one[:, 3], atol=1e-5)
+    np.testing.assert_allclose(fits[1:, 2], one_by_one[:, 2], rtol=1e-4)
+    assert abs(full[3] + 0.3) < 0.05 and abs(full[2] - 4.0) < 0.5  # the known curve
+
+
+def test_batched_rank_correlations_are_spearmans_rho():
+    from scipy.stats import spearmanr
+
+    from kinetrack.analysis.limits import rank_correlations
+
+    rng = np.random.default_rng(3)
+    x = rng.integers(0, 6, (50, 20)).astype(float)  # ties, as resamples have
+    y = x * -0.5 + rng.normal(0, 1, (50, 20))
+    x[0] = 1.0  # no spread: undefined
+    got = rank_correlations(x, y)
+    assert np.isnan(got[0])
+    want = [spearmanr(a, b).statistic for a, b in zip(x[1:], y[1:], strict=True)]
+    np.testing.assert_allclose(got[1:], want, rtol=1e-12, atol=1e-14)

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import OptimizeWarning
 
-from kinetrack.analysis.access import _fit, refit
+from kinetrack.analysis.access import _fit, bootstrap_fits
 
 
 def group_counts(runs: pd.DataFrame) -> pd.DataFrame:
@@ -76,14 +76,12 @@ def _split_band(part, split, value, n_boot, tail, rng) -> dict:
     x = np.log10(means["coverage"].to_numpy(float))
     errors = [g["error"].to_numpy(float) for _, g in part.groupby("condition")]
     full = _fit(x, means["error"].to_numpy(float))
-    mids = []
-    for _ in range(n_boot):
-        y = np.array([e[rng.integers(0, len(e), len(e))].mean() for e in errors])
-        try:
-            mids.append(refit(x, y, full)[3])
-        except RuntimeError:  # a resample that does not converge
-            continue
-    low, high = 10 ** np.quantile(mids, [tail, 1 - tail]) if mids else (np.nan, np.nan)
+    resampled = np.array(
+        [[e[rng.integers(0, len(e), len(e))].mean() for e in errors] for _ in range(n_boot)]
+    ).reshape(n_boot, len(errors))
+    fits = bootstrap_fits(np.broadcast_to(x, resampled.shape).copy(), resampled, full, True)
+    mids = fits[np.isfinite(fits[:, 3]), 3]
+    low, high = 10 ** np.quantile(mids, [tail, 1 - tail]) if mids.size else (np.nan, np.nan)
     slope, mid = full[2], full[3]
     return {
         split: value,

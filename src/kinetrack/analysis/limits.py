@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy.stats import spearmanr
+from scipy.stats import rankdata, spearmanr
 
 from kinetrack import theory
 
@@ -94,18 +94,28 @@ def motion_robustness(
     y = means["error"].to_numpy(float)
     rho = float(spearmanr(x, y).statistic)
     rng = np.random.default_rng(seed)
-    boots = []
-    for _ in range(n_boot):
-        pick = rng.integers(0, len(x), len(x))
-        value = spearmanr(x[pick], y[pick]).statistic
-        if np.isfinite(value):
-            boots.append(value)
+    picks = np.array([rng.integers(0, len(x), len(x)) for _ in range(n_boot)], dtype=np.intp)
+    boots = rank_correlations(x[picks], y[picks])
+    boots = boots[np.isfinite(boots)]
     tail = (1 - level) / 2
     lower, upper = np.quantile(boots, [tail, 1 - tail])
     order = np.argsort(x, kind="stable")
     thirds = np.array_split(y[order], 3)
     medians = tuple(float(np.median(t)) for t in thirds)
     return MotionRobustness(policy, rho, float(lower), float(upper), medians, len(x))
+
+
+def rank_correlations(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Spearman's rho of each row of ``x`` and ``y`` (B, n) at once: the Pearson
+    correlation of their average ranks, as :func:`scipy.stats.spearmanr` computes it
+    (NaN for a row whose ranks do not vary)."""
+    rank_x = rankdata(x, axis=1)
+    rank_y = rankdata(y, axis=1)
+    rank_x -= rank_x.mean(axis=1, keepdims=True)
+    rank_y -= rank_y.mean(axis=1, keepdims=True)
+    spread = np.sqrt((rank_x**2).sum(axis=1) * (rank_y**2).sum(axis=1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.clip((rank_x * rank_y).sum(axis=1) / spread, -1.0, 1.0)
 
 
 @dataclass(frozen=True)

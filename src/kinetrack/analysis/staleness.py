@@ -195,14 +195,17 @@ def staleness_families(
         score_rows += [{"subset": label, "family": n, "cv_rmse": v} for n, v in rmse.items()]
         curves[label] = {f.name: fit_family(f, x, y) for f in FAMILIES}
         best = min(rmse, key=rmse.get)
-        conds = np.unique(groups)
-        index = {c: np.flatnonzero(groups == c) for c in conds}
-        sq_lin = (preds["linear"] - y) ** 2
-        sq_best = (preds[best] - y) ** 2
-        boots = []
-        for _ in range(n_boot):
-            pick = np.concatenate([index[c] for c in rng.choice(conds, len(conds))])
-            boots.append(np.sqrt(sq_lin[pick].mean()) - np.sqrt(sq_best[pick].mean()))
+        conds, position = np.unique(groups, return_inverse=True)
+        runs_of = np.bincount(position, minlength=len(conds))
+        sum_lin = np.bincount(position, (preds["linear"] - y) ** 2, minlength=len(conds))
+        sum_best = np.bincount(position, (preds[best] - y) ** 2, minlength=len(conds))
+        chosen = np.searchsorted(
+            conds, np.array([rng.choice(conds, len(conds)) for _ in range(n_boot)])
+        ).reshape(n_boot, len(conds))  # resampled conditions, all runs of each
+        runs = runs_of[chosen].sum(axis=1)
+        boots = np.sqrt(sum_lin[chosen].sum(axis=1) / runs) - np.sqrt(
+            sum_best[chosen].sum(axis=1) / runs
+        )
         tail = (1 - level) / 2
         lower, upper = np.quantile(boots, [tail, 1 - tail])
         gain_rows.append(
