@@ -96,6 +96,9 @@ def bootstrap_fits(x: np.ndarray, y: np.ndarray, full, exact: bool = False) -> n
     The batched fits match the one-by-one ones to about 1e-5 in log10 Lambda (the
     one-by-one fits' own tolerance), far inside the intervals' Monte Carlo error."""
     fits, ok = batch_refit(x, y, full)
+    if not ok.all():  # held by a bound: the bounded fit, all at once
+        again = np.flatnonzero(~ok)
+        fits[again], ok[again] = batch_refit(x[again], y[again], full, bounded=True)
     for b in np.flatnonzero(~ok):
         try:
             fits[b] = refit(x[b], y[b], full) if exact else _fit(x[b], y[b])
@@ -186,7 +189,7 @@ def access_band(
 
 
 def batch_refit(
-    x: np.ndarray, y: np.ndarray, start, iterations: int = 100
+    x: np.ndarray, y: np.ndarray, start, iterations: int = 100, bounded: bool = False
 ) -> tuple[np.ndarray, np.ndarray]:
     """Fit :func:`logistic_drop` to many resamples at once: ``x``, ``y`` (B, n), every
     fit started from ``start`` (the fit to all the data). Levenberg-Marquardt with the
@@ -195,9 +198,16 @@ def batch_refit(
 
     Returns ``(params, ok)``: (B, 4) fitted ``low, high, slope, mid`` and (B,) whether
     the fit converged inside the bounds of :func:`_fit` (the caller refits the others
-    one by one)."""
+    one by one). ``bounded``: every step is projected into those bounds (the bounded
+    fit's answer where a bound holds it)."""
     batch = x.shape[0]
     params = np.tile(np.asarray(start, dtype=float), (batch, 1))
+    lower = np.column_stack([np.full(batch, -1.0), np.full(batch, -1.0),
+                             np.full(batch, 1e-3), x.min(axis=1) - 2.0])  # fmt: skip
+    upper = np.column_stack([np.full(batch, 2.0), np.full(batch, 2.0),
+                             np.full(batch, 1e3), x.max(axis=1) + 2.0])  # fmt: skip
+    if bounded:
+        params = np.clip(params, lower, upper)
     damping = np.full(batch, 1e-3)
     converged = np.zeros(batch, dtype=bool)
     eye = np.eye(4)
@@ -219,10 +229,18 @@ def batch_refit(
         jac = np.stack([1.0 - sa, sa, -ds * (xs - mid), ds * slope], axis=-1)  # (A, n, 4)
         normal = np.einsum("bni,bnj->bij", jac, jac)
         gradient = np.einsum("bni,bn->bi", jac, ra)
+        if bounded:  # a parameter on a bound that the descent pushes out stays there
+            held = ((p <= lower[active]) & (gradient > 0)) | ((p >= upper[active]) & (gradient < 0))
+            keep = ~held
+            normal = normal * (keep[:, :, None] & keep[:, None, :]) + held[:, :, None] * eye
+            gradient = np.where(held, 0.0, gradient)
         scale = np.einsum("bii->bi", normal)[:, :, None] * eye
         system = normal + lam[:, None, None] * scale + 1e-12 * eye
         step = -np.linalg.solve(system, gradient[:, :, None])[:, :, 0]
         trial = p + step
+        if bounded:
+            trial = np.clip(trial, lower[active], upper[active])
+            step = trial - p
         r_trial, s_trial = residuals(trial, xs, ys)
         cost_trial = np.einsum("bn,bn->b", r_trial, r_trial)
         better = cost_trial < cost[active]

@@ -6,7 +6,7 @@ import matplotlib.ticker
 import numpy as np
 import pandas as pd
 
-from kinetrack.plots.style import BARS_90, OKABE_ITO, axes, label, value_ticks
+from kinetrack.plots.style import BARS_90, OKABE_ITO, axes, label, plain_number, value_ticks
 
 Z_TWO_SIDED_90 = 1.6448536269514722
 
@@ -43,7 +43,7 @@ def design_curve(simulations: pd.DataFrame, result, ax=None, title: str | None =
         ax.axvline(result.confirmed_value, color=OKABE_ITO[1], lw=1.4,
                    label=f"answer {result.confirmed_value:g}")  # fmt: skip
     ax.set_xscale("log")
-    plain = matplotlib.ticker.FuncFormatter(lambda value, _: f"{value:g}")
+    plain = matplotlib.ticker.FuncFormatter(plain_number)
     ax.xaxis.set_major_formatter(plain)
     ax.xaxis.set_minor_formatter(plain)
     ax.tick_params(axis="x", which="minor", labelsize=7)

@@ -163,11 +163,17 @@ def value_ticks(axis, values: Iterable[float]) -> None:
     axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
 
 
+def plain_number(value: float, _position=None) -> str:
+    """A tick label as a plain number (``0.5``, ``20``): a module-level function, so that
+    a figure using it can be pickled to a worker that writes it."""
+    return f"{value:g}"
+
+
 def plain_log_ticks(axis) -> None:
     """Plain numbers at a log axis's decades and at 2 and 5 between them (``0.5 1 2``),
     no minor labels: fewer and shorter than matplotlib's ``2x10^0`` minor labels."""
     axis.set_major_locator(matplotlib.ticker.LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
-    axis.set_major_formatter(matplotlib.ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_major_formatter(matplotlib.ticker.FuncFormatter(plain_number))
     axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
 
 

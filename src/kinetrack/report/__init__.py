@@ -31,6 +31,7 @@ from kinetrack.report.extended import (
     rendezvous_section,
 )
 from kinetrack.report.failures import failures_section
+from kinetrack.report.figures import FigureWriter
 from kinetrack.report.maps import obstacles_section
 from kinetrack.report.render import Report, Section, guarded, write_documents
 from kinetrack.report.sections import (
@@ -44,6 +45,15 @@ from kinetrack.report.sections import (
 from kinetrack.studies.catalog import EXTENDED_STUDIES, PAPER_STUDIES, READING_NAMES
 
 MARKER = ".kinetrack-report"
+FIGURE_POOL_FROM = 3
+"""Studies from which a report writes its figures in worker processes by default: a
+pool's start (about a second) pays only for the dozens of figures of several studies."""
+
+
+def _figure_workers(tables: dict) -> int | None:
+    """The default figure workers for a report of ``tables``: every core (None) from
+    :data:`FIGURE_POOL_FROM` studies on, else 0 (written in this process)."""
+    return None if len(tables) >= FIGURE_POOL_FROM else 0
 
 
 def claim_report_dir(out: str | Path) -> Path:
@@ -61,6 +71,7 @@ def build_report(
     partial: dict[str, str] | None = None,
     contacts: dict[str, pd.DataFrame] | None = None,
     mark: str | None = None,
+    figure_workers: int | None = None,
 ) -> Report:
     """Run every analysis the available studies allow and write the report under ``out``.
 
@@ -70,6 +81,9 @@ def build_report(
     section, table and figure built from it is marked. ``started`` is a
     ``time.monotonic()`` reading; the report's wall time runs from it to the writing.
     ``mark`` (``"quick: 2 replicates, 100 s runs"``) goes on every figure.
+    ``figure_workers``: processes that write the figures while the analyses go on
+    (:class:`~kinetrack.report.figures.FigureWriter`; 0 writes them here); by default
+    every core for a report of :data:`FIGURE_POOL_FROM` studies or more, else none.
     """
     from kinetrack._version import __version__
 
@@ -84,30 +98,35 @@ def build_report(
         texts = [f"{n}: {partial[n]}" for n in names if n in partial]
         return "; ".join(texts) or None
 
-    if "factorial" in tables:
-        factorial_sections(report, tables["factorial"], opts, mark("factorial"))
-    if "factorial" in tables and "factorial-lawnmower" in tables:
-        both = mark("factorial", "factorial-lawnmower")
-        runs = (tables["factorial"], tables["factorial-lawnmower"], opts, both)
-        guarded(report, "Robustness to the motion model", both, motion_section, *runs)
-    if "geometry" in tables:
-        partial_geometry = mark("geometry")
-        geometry = (tables["geometry"], partial_geometry)
-        guarded(report, "Geometry limit", partial_geometry, geometry_section, *geometry)
-    for name, stem, title in (
-        ("base-sweeps", "mechanism_sweeps", "Mechanism sweeps around the base condition"),
-        ("coverage-sweep", "coverage_sweep", "Coverage sweep through the access transition"),
-    ):
-        if name in tables:
-            guarded(report, title, mark(name), sweep_section, tables[name], stem, title, mark(name))
-    _extended_sections(report, tables, contacts or {}, opts, mark)
-    readings = set()
-    if "factorial" in tables:  # else a reading's store gets the generic section
-        readings = {f"factorial-{r}" for r in READING_NAMES}
-        readings |= {f"factorial-lawnmower-{r}" for r in READING_NAMES}
-    for name, runs in tables.items():
-        if name not in PAPER_STUDIES + EXTENDED_STUDIES and name not in readings:
-            generic_section(report, name, runs, mark(name))
+    workers = figure_workers if figure_workers is not None else _figure_workers(tables)
+    with FigureWriter(workers) as report.figures:
+        if "factorial" in tables:
+            factorial_sections(report, tables["factorial"], opts, mark("factorial"))
+        if "factorial" in tables and "factorial-lawnmower" in tables:
+            both = mark("factorial", "factorial-lawnmower")
+            runs = (tables["factorial"], tables["factorial-lawnmower"], opts, both)
+            guarded(report, "Robustness to the motion model", both, motion_section, *runs)
+        if "geometry" in tables:
+            partial_geometry = mark("geometry")
+            geometry = (tables["geometry"], partial_geometry)
+            guarded(report, "Geometry limit", partial_geometry, geometry_section, *geometry)
+        for name, stem, title in (
+            ("base-sweeps", "mechanism_sweeps", "Mechanism sweeps around the base condition"),
+            ("coverage-sweep", "coverage_sweep", "Coverage sweep through the access transition"),
+        ):
+            if name in tables:
+                guarded(
+                    report, title, mark(name), sweep_section, tables[name], stem, title, mark(name)
+                )
+        _extended_sections(report, tables, contacts or {}, opts, mark)
+        readings = set()
+        if "factorial" in tables:  # else a reading's store gets the generic section
+            readings = {f"factorial-{r}" for r in READING_NAMES}
+            readings |= {f"factorial-lawnmower-{r}" for r in READING_NAMES}
+        for name, runs in tables.items():
+            if name not in PAPER_STUDIES + EXTENDED_STUDIES and name not in readings:
+                generic_section(report, name, runs, mark(name))
+    report.figures = None
     wall = time.monotonic() - started if started is not None else None
     write_documents(report, tables, __version__, wall, notes or [])
     return report

@@ -18,6 +18,7 @@ from kinetrack.config import FIELD_NAMES, PARAMETER_UNITS
 from kinetrack.metrics import METRIC_UNITS
 from kinetrack.outputs import write_csv, write_text
 from kinetrack.plots.style import stamp
+from kinetrack.report.figures import FigureWriter
 from kinetrack.studies.catalog import PAPER_STUDIES
 
 FIGURES = "figures"
@@ -47,6 +48,7 @@ class Report:
     warnings: list[str] = field(default_factory=list)
     compared: int = 0  # numbers set beside a value of the paper
     mark: str | None = None  # on every figure: "quick: 2 replicates, 100 s runs"
+    figures: FigureWriter | None = None  # writes figures in workers; None: here
     access_interval: tuple[float, float] | None = None  # the factorial's, once fitted
 
 
@@ -67,7 +69,8 @@ def save_figure(report: Report, section: Section, fig, name: str) -> None:
     figures say so on every panel."""
     partial = f"PARTIAL DATA: {section.partial}" if section.partial else None
     stamp(fig, [report.mark, partial])
-    paths = plots.save(fig, report.out / FIGURES / name)
+    stem = report.out / FIGURES / name
+    paths = plots.save(fig, stem) if report.figures is None else report.figures.submit(fig, stem)
     report.files += paths
     section.figures.append(paths[0])
 
