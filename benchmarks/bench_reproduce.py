@@ -1,15 +1,24 @@
-"""``kinetrack reproduce`` wall time: every study and analysis from an empty store.
+"""``kinetrack reproduce`` wall time: every study and analysis from an empty store, and the
+analysis and figures alone on a complete one.
 
 Run with ``python benchmarks/bench_reproduce.py [--quick] [--extended]``: ``--extended``
-times ``reproduce --extended`` beside the default in the same run. Targets on the 2-core
-machine: 3 minutes for the full run (with or without ``--extended``), 40 s for
-``--extended --quick``.
+times ``reproduce --extended`` beside the default in the same run. ``--baseline DIR``
+times another source tree (``DIR/src``, the same environment) case by case in alternating
+rounds with this one (``--rounds``, default 2), for before/after ratios measured in one
+run, over every case: full, ``--quick``, ``--extended``, ``--quick --extended``, and the
+analysis and figures of a complete store (``reproduce`` again on the full run's store).
+
+Targets on the 2-core machine, against the e29cbc2 tree with ``--baseline``: the full
+reproduce at most 0.6x the baseline's; ``--quick`` under 10 s; ``--extended`` under 90 s;
+``--quick --extended`` under 25 s; analysis and figures on a complete store under 6 s.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
+import statistics
 import subprocess
 import tempfile
 import time
@@ -19,35 +28,110 @@ from _common import kinetrack_exe, warm_cache
 
 TARGETS = {  # (quick, extended) -> target wall time [s]
     (False, False): 180,
-    (True, False): 120,
-    (False, True): 180,
-    (True, True): 40,
+    (True, False): 10,
+    (False, True): 90,
+    (True, True): 25,
 }
+ANALYSIS_TARGET = 6.0  # [s], reproduce on a complete store (analysis and figures only)
+BASELINE_RATIO = 0.6  # the full reproduce against the e29cbc2 tree
 
 
-def time_reproduce(exe: Path, quick: bool, extended: bool) -> float:
-    """Wall time [s] of one reproduce from an empty store."""
-    out = Path(tempfile.mkdtemp(prefix="kinetrack-reproduce-")) / "report"
+def run(exe: Path, out: Path, quick: bool, extended: bool, tree: str | None) -> float:
+    """Wall time [s] of one ``reproduce`` into ``out`` (``tree``: another source tree)."""
     command = [str(exe), "reproduce", "--out", str(out), "--quiet"]
     command += ["--quick"] * quick + ["--extended"] * extended
+    env = {**os.environ, **({"PYTHONPATH": str(Path(tree) / "src")} if tree else {})}
     start = time.perf_counter()
-    subprocess.run(command, check=True, capture_output=True)
-    wall = time.perf_counter() - start
-    shutil.rmtree(out.parent)
-    return wall
+    subprocess.run(command, check=True, capture_output=True, env=env)
+    return time.perf_counter() - start
+
+
+def time_case(exe: Path, quick: bool, extended: bool, tree: str | None = None) -> float:
+    """Wall time [s] of one reproduce from an empty store."""
+    folder = Path(tempfile.mkdtemp(prefix="kinetrack-reproduce-"))
+    try:
+        return run(exe, folder / "report", quick, extended, tree)
+    finally:
+        shutil.rmtree(folder)
+
+
+def time_analysis(exe: Path, tree: str | None = None) -> float:
+    """Wall time [s] of ``reproduce`` on a complete store: analysis and figures only."""
+    folder = Path(tempfile.mkdtemp(prefix="kinetrack-analysis-"))
+    try:
+        run(exe, folder / "report", False, False, tree)
+        return run(exe, folder / "report", False, False, tree)
+    finally:
+        shutil.rmtree(folder)
+
+
+def warm(tree: str | None) -> None:
+    """Compile (or load) each tree's kernels before timing it."""
+    env = {**os.environ, **({"PYTHONPATH": str(Path(tree) / "src")} if tree else {})}
+    exe = kinetrack_exe()
+    subprocess.run(
+        [str(exe), "run", "--replicates", "1", "--duration", "1"],
+        check=True, capture_output=True, env=env,
+    )  # fmt: skip
+    if tree is None:
+        warm_cache()
+
+
+def compare(baseline: str, rounds: int) -> None:
+    """Every case, this tree and ``baseline`` in turn, ``rounds`` times."""
+    exe = kinetrack_exe()
+    warm(baseline)
+    warm(None)
+    cases = [
+        ("reproduce", lambda tree: time_case(exe, False, False, tree)),
+        ("reproduce --quick", lambda tree: time_case(exe, True, False, tree)),
+        ("reproduce --extended", lambda tree: time_case(exe, False, True, tree)),
+        ("reproduce --quick --extended", lambda tree: time_case(exe, True, True, tree)),
+        ("analysis on a complete store", lambda tree: time_analysis(exe, tree)),
+    ]
+    print(f"\nbaseline {baseline} against this tree, {rounds} alternating rounds per case")
+    print(f"{'case':<30} {'baseline [s]':>13} {'this [s]':>9} {'ratio':>7} {'target':>16}")
+    for label, timed in cases:
+        pairs = []
+        for _ in range(rounds):
+            before = timed(baseline)
+            after = timed(None)
+            pairs.append((before, after))
+        before = statistics.median(p[0] for p in pairs)
+        after = statistics.median(p[1] for p in pairs)
+        ratio = statistics.median(p[1] / p[0] for p in pairs)
+        target, met = _target(label, after, ratio)
+        print(
+            f"{label:<30} {before:>13.1f} {after:>9.1f} {ratio:>6.2f}x "
+            f"{target:>16} {'met' if met else 'NOT met'}"
+        )
+
+
+def _target(label: str, after: float, ratio: float) -> tuple[str, bool]:
+    if label == "reproduce":
+        return f"<= {BASELINE_RATIO}x", ratio <= BASELINE_RATIO
+    if label.startswith("analysis"):
+        return f"< {ANALYSIS_TARGET:g} s", after < ANALYSIS_TARGET
+    quick, extended = "--quick" in label, "--extended" in label
+    return f"< {TARGETS[(quick, extended)]} s", after < TARGETS[(quick, extended)]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--extended", action="store_true")
+    parser.add_argument("--baseline", help="another source tree to time case by case")
+    parser.add_argument("--rounds", type=int, default=2)
     args = parser.parse_args()
+    if args.baseline:
+        compare(args.baseline, args.rounds)
+        return
     exe = kinetrack_exe()
     warm_cache()
     cases = [False, True] if args.extended else [False]
     print(f"\n{'command':<34} {'wall [s]':>9} {'target [s]':>11}")
     for extended in cases:
-        wall = time_reproduce(exe, args.quick, extended)
+        wall = time_case(exe, args.quick, extended)
         label = "reproduce" + " --quick" * args.quick + " --extended" * extended
         target = TARGETS[(args.quick, extended)]
         print(f"{label:<34} {wall:>9.1f} {target:>11} {'met' if wall <= target else 'NOT met'}")

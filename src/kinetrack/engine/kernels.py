@@ -69,14 +69,20 @@ from kinetrack.models.routes import route_point, route_positions
 
 
 @njit(cache=True, error_model="numpy")
-def move_mixed(
-    step, row, settings, team, stamp, turns, occupied, clearance, guide, route_points,
-    route_arc, route_first,
-):  # fmt: skip
+def move_mixed(step, row, settings, team, estimates, draws, work):
     """Step 1 for a team whose robots do not all share crw, lawnmower or replay: each
-    robot moves by its own model (docs/model.md section 2, "Rendezvous" and section 16;
-    on a map, ``occupied`` and the others are :class:`~kinetrack.engine.state.Workspace`'s
-    map arrays, each (0, ...) without one)."""
+    robot moves by its own model (docs/model.md section 2, "Rendezvous" and section 16).
+    Containers as in :mod:`kinetrack.engine.state`; ``row`` is the step's row of
+    ``draws.turns``; on a map the workspace's map arrays (each (0, ...) without one)
+    give the walls, the mowers' routes and the way to the meeting point."""
+    stamp = estimates.stamp
+    turns = draws.turns
+    occupied = work.occupied
+    clearance = work.clearance
+    guide = work.guide
+    route_points = work.route_points
+    route_arc = work.route_arc
+    route_first = work.route_first
     kick = settings.turn_noise * math.sqrt(settings.dt)
     side = settings.side
     motion = settings.team_motion
@@ -292,10 +298,7 @@ def _advance(
                 team.lane_count, team.lane_phase, speed, settings.side, sense_radius,
             )  # fmt: skip
         else:
-            move_mixed(
-                k, row, settings, team, stamp, turns, occupied, clearance, work.guide,
-                work.route_points, work.route_arc, work.route_first,
-            )  # fmt: skip
+            move_mixed(k, row, settings, team, estimates, draws, work)
         working = n
         if failing:
             working = stop_failed(k, pos, prev_pos, fail_step)

@@ -239,13 +239,22 @@ def replay_present(
                 else np.ascontiguousarray(noise[rows][:, ids])
             )
             status = plan.kernel.function(
-                first, last, first,
-                settings._replace(cells_per_side=plan.cells_per_side, cell_size=plan.cell_size),
-                team, run.targets, held, Draws(np.zeros((1, ids.size)), observation,
-                np.ascontiguousarray(positions[rows])),
-                workspace(scenario, k, plan.cells_per_side, None, False, n_robots=ids.size), acc,
-                run.contacts,
-            )  # fmt: skip
+                first_step=first,
+                last_step=last,
+                block_start=first,
+                settings=settings._replace(
+                    cells_per_side=plan.cells_per_side, cell_size=plan.cell_size
+                ),
+                team=team,
+                targets=run.targets,
+                estimates=held,
+                draws=Draws(
+                    np.zeros((1, ids.size)), observation, np.ascontiguousarray(positions[rows])
+                ),
+                work=workspace(scenario, k, plan.cells_per_side, None, False, n_robots=ids.size),
+                acc=acc,
+                contacts=run.contacts,
+            )
             run._check(status, first, last)
             for array, part in zip(estimates, held, strict=True):
                 array[:, ids] = part

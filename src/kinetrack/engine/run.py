@@ -250,9 +250,18 @@ class Run:
         if replay.shape[0] > 1:  # logged motion: the block's rows
             replay = replay[first : last + 1]
         status = self.kernel(
-            first, last, first, self.settings, self.team, self.targets, self.estimates,
-            Draws(turns, observation, replay), self.work, self.acc, self.contacts,
-        )  # fmt: skip
+            first_step=first,
+            last_step=last,
+            block_start=first,
+            settings=self.settings,
+            team=self.team,
+            targets=self.targets,
+            estimates=self.estimates,
+            draws=Draws(turns, observation, replay),
+            work=self.work,
+            acc=self.acc,
+            contacts=self.contacts,
+        )
         self._check(status, first, last)
         self.step = last
         if plan.sorting and self._sort_due(rows):
