@@ -77,8 +77,18 @@ def warm(tree: str | None) -> None:
         warm_cache()
 
 
-def compare(baseline: str, rounds: int) -> None:
-    """Every case, this tree and ``baseline`` in turn, ``rounds`` times."""
+def _or_none(timed, tree):
+    """A timing, or None where that tree cannot run the case (a tree before
+    ``--extended`` existed)."""
+    try:
+        return timed(tree)
+    except subprocess.CalledProcessError:
+        return None
+
+
+def compare(baseline: str, rounds: int, only: list[str] | None = None) -> None:
+    """Every case (or those whose label starts with one of ``only``), this tree and
+    ``baseline`` in turn, ``rounds`` times."""
     exe = kinetrack_exe()
     warm(baseline)
     warm(None)
@@ -92,24 +102,31 @@ def compare(baseline: str, rounds: int) -> None:
     print(f"\nbaseline {baseline} against this tree, {rounds} alternating rounds per case")
     print(f"{'case':<30} {'baseline [s]':>13} {'this [s]':>9} {'ratio':>7} {'target':>16}")
     for label, timed in cases:
+        if only and not any(label == name for name in only):
+            continue
         pairs = []
         for _ in range(rounds):
-            before = timed(baseline)
+            before = _or_none(timed, baseline)
             after = timed(None)
             pairs.append((before, after))
-        before = statistics.median(p[0] for p in pairs)
         after = statistics.median(p[1] for p in pairs)
-        ratio = statistics.median(p[1] / p[0] for p in pairs)
+        if any(p[0] is None for p in pairs):
+            before_text, ratio, ratio_text = "n/a", None, "    n/a"
+        else:
+            before = statistics.median(p[0] for p in pairs)
+            ratio = statistics.median(p[1] / p[0] for p in pairs)
+            before_text, ratio_text = f"{before:.1f}", f"{ratio:>6.2f}x"
         target, met = _target(label, after, ratio)
         print(
-            f"{label:<30} {before:>13.1f} {after:>9.1f} {ratio:>6.2f}x "
-            f"{target:>16} {'met' if met else 'NOT met'}"
+            f"{label:<30} {before_text:>13} {after:>9.1f} {ratio_text} "
+            f"{target:>16} {'met' if met else 'NOT met'}",
+            flush=True,
         )
 
 
-def _target(label: str, after: float, ratio: float) -> tuple[str, bool]:
+def _target(label: str, after: float, ratio: float | None) -> tuple[str, bool]:
     if label == "reproduce":
-        return f"<= {BASELINE_RATIO}x", ratio <= BASELINE_RATIO
+        return f"<= {BASELINE_RATIO}x", ratio is not None and ratio <= BASELINE_RATIO
     if label.startswith("analysis"):
         return f"< {ANALYSIS_TARGET:g} s", after < ANALYSIS_TARGET
     quick, extended = "--quick" in label, "--extended" in label
@@ -122,9 +139,12 @@ def main() -> None:
     parser.add_argument("--extended", action="store_true")
     parser.add_argument("--baseline", help="another source tree to time case by case")
     parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument(
+        "--case", action="append", help="with --baseline: only this case (repeatable)"
+    )
     args = parser.parse_args()
     if args.baseline:
-        compare(args.baseline, args.rounds)
+        compare(args.baseline, args.rounds, args.case)
         return
     exe = kinetrack_exe()
     warm_cache()

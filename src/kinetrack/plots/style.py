@@ -281,6 +281,9 @@ def save(fig, stem: Path) -> list[Path]:
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
     save_figure_file(fig, paths[0], dpi=130, metadata={"Title": title})
+    # The SVG keeps the layout the PNG's drawing settled (positions differ by under a
+    # point): laying the figure out again is a fifth of its time.
+    fig.set_layout_engine("none")
     save_figure_file(fig, paths[1], metadata={"Title": title})
     plt.close(fig)
     return paths
