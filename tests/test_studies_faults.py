@@ -379,10 +379,13 @@ def test_a_worker_killed_mid_study_costs_time_not_runs(long_study, long_referenc
         def map_unordered(self, func, tasks):
             for result in super().map_unordered(func, tasks):
                 if not self.killed:
-                    workers = [
-                        p
+                    workers = [  # not multiprocessing's helpers (a report's figure
+                        p  # writers leave a forkserver behind)
                         for p in psutil.Process().children()
-                        if "resource_tracker" not in " ".join(p.cmdline())
+                        if not any(
+                            helper in " ".join(p.cmdline())
+                            for helper in ("resource_tracker", "forkserver")
+                        )
                     ]
                     assert workers
                     workers[0].kill()
