@@ -349,29 +349,25 @@ def summarize(
                                    groups, d_max)  # fmt: skip
     robot_steps = steps * n_robots * n_targets
     window_seconds = steps * dt
-    holding = total[ACC_HOLDING]
-    informed = total[ACC_INFORMED]
     aoi = total[ACC_AGE] * dt / robot_steps
     pairs_possible = n_robots * (n_robots - 1) / 2
-    metrics = {
-        "error": total[ACC_ERROR] / robot_steps,
-        "error_informed": total[ACC_ERROR_INFORMED] / holding if holding else math.nan,
-        "aoi": aoi,
-        "aoi_informed": total[ACC_AGE_HOLDING] * dt / holding if holding else math.nan,
-        "informed_fraction": informed / robot_steps,
-        "fresh_fraction": total[ACC_FRESH] / robot_steps,
-        "neighbors": 2.0 * total[ACC_PAIRS] / (steps * n_robots),
-        "encounter_rate": 2.0 * total[ACC_ONSETS] / (n_robots * window_seconds),
-        "pair_encounter_rate": (
-            total[ACC_ONSETS] / (pairs_possible * window_seconds) if pairs_possible else math.nan
-        ),
-        "coverage": coverage,
-        "staleness": float(theory.staleness(target_speed, aoi, arena_side, d_max)),
-        "hops_mean": total[ACC_HOPS] / informed if informed else math.nan,
-        "relayed_fraction": total[ACC_RELAYED] / informed if informed else math.nan,
-        "alive_fraction": 1.0,
-        "onsets": total[ACC_ONSETS],
-    }
+    metrics = _in_order(
+        {
+            "error": total[ACC_ERROR] / robot_steps,
+            "aoi": aoi,
+            "informed_fraction": total[ACC_INFORMED] / robot_steps,
+            "fresh_fraction": total[ACC_FRESH] / robot_steps,
+            "neighbors": 2.0 * total[ACC_PAIRS] / (steps * n_robots),
+            "encounter_rate": 2.0 * total[ACC_ONSETS] / (n_robots * window_seconds),
+            "pair_encounter_rate": (
+                total[ACC_ONSETS] / (pairs_possible * window_seconds)
+                if pairs_possible
+                else math.nan
+            ),
+            "alive_fraction": 1.0,
+            **_shared(total, dt, coverage, target_speed, aoi, arena_side, d_max),
+        }
+    )
     if acc.by_target.shape[0] > 0:
         for t in range(acc.by_target.shape[0]):
             metrics[f"error_target_{t}"] = acc.by_target[t, BY_ERROR] / (steps * n_robots)
@@ -403,26 +399,20 @@ def _summarize_failures(
     per = _ratio
     steps = total[ACC_STEPS]
     alive_steps = total[ACC_WORKING_STEPS]
-    holding = total[ACC_HOLDING]
-    informed = total[ACC_INFORMED]
     aoi = per(total[ACC_MEAN_AGE] * dt, alive_steps)
-    metrics = {
-        "error": total[ACC_MEAN_ERROR] / steps,
-        "error_informed": per(total[ACC_ERROR_INFORMED], holding),
-        "aoi": aoi,
-        "aoi_informed": per(total[ACC_AGE_HOLDING] * dt, holding),
-        "informed_fraction": total[ACC_MEAN_INFORMED] / steps,
-        "fresh_fraction": total[ACC_MEAN_FRESH] / steps,
-        "neighbors": per(total[ACC_MEAN_NEIGHBORS], alive_steps),
-        "encounter_rate": per(total[ACC_MEAN_ONSETS], alive_steps * dt),
-        "pair_encounter_rate": per(total[ACC_ONSETS], total[ACC_WORKING_PAIRS] * dt),
-        "coverage": coverage,
-        "staleness": float(theory.staleness(target_speed, aoi, arena_side, d_max)),
-        "hops_mean": per(total[ACC_HOPS], informed),
-        "relayed_fraction": per(total[ACC_RELAYED], informed),
-        "alive_fraction": float(total[ACC_WORKING] / (steps * n_robots)),
-        "onsets": total[ACC_ONSETS],
-    }
+    metrics = _in_order(
+        {
+            "error": total[ACC_MEAN_ERROR] / steps,
+            "aoi": aoi,
+            "informed_fraction": total[ACC_MEAN_INFORMED] / steps,
+            "fresh_fraction": total[ACC_MEAN_FRESH] / steps,
+            "neighbors": per(total[ACC_MEAN_NEIGHBORS], alive_steps),
+            "encounter_rate": per(total[ACC_MEAN_ONSETS], alive_steps * dt),
+            "pair_encounter_rate": per(total[ACC_ONSETS], total[ACC_WORKING_PAIRS] * dt),
+            "alive_fraction": float(total[ACC_WORKING] / (steps * n_robots)),
+            **_shared(total, dt, coverage, target_speed, aoi, arena_side, d_max),
+        }
+    )
     for t in range(acc.by_target.shape[0]):
         metrics[f"error_target_{t}"] = acc.by_target[t, BY_ERROR] / steps
         metrics[f"aoi_target_{t}"] = per(acc.by_target[t, BY_AGE] * dt, alive_steps)
@@ -432,6 +422,26 @@ def _summarize_failures(
         metrics[f"aoi_{name}"] = per(acc.by_group[g, BY_AGE] * dt, entries)
         metrics[f"informed_fraction_{name}"] = per(acc.by_group[g, BY_INFORMED], entries)
     return metrics
+
+
+def _shared(total, dt, coverage, target_speed, aoi, arena_side, d_max) -> dict[str, float]:
+    """The metrics both summaries compute alike: the pooled ones (over robot-steps that
+    hold an estimate, or informed ones), Lambda, X from the run's AoI, and the onsets."""
+    holding, informed = total[ACC_HOLDING], total[ACC_INFORMED]
+    return {
+        "error_informed": _ratio(total[ACC_ERROR_INFORMED], holding),
+        "aoi_informed": _ratio(total[ACC_AGE_HOLDING] * dt, holding),
+        "coverage": coverage,
+        "staleness": float(theory.staleness(target_speed, aoi, arena_side, d_max)),
+        "hops_mean": _ratio(total[ACC_HOPS], informed),
+        "relayed_fraction": _ratio(total[ACC_RELAYED], informed),
+        "onsets": total[ACC_ONSETS],
+    }
+
+
+def _in_order(metrics: dict[str, float]) -> dict[str, float]:
+    """``metrics`` in record order (:data:`METRIC_UNITS`)."""
+    return {name: metrics[name] for name in METRIC_UNITS}
 
 
 def _ratio(numerator: float, denominator: float) -> float:
