@@ -161,6 +161,10 @@ def measure_step(
     pooled sums are over working robots, the step's team means go to ``ACC_MEAN_*`` (and
     each target's to ``by_target``), and the series holds those means (AoI NaN, error
     ``uninformed_error`` and informed fraction 0 at a step with no working robot).
+
+    Arrays and scalars, not containers: every kernel calls this every step, and a
+    container argument costs numba about 200 ns a call (measured; 5% of a step of the
+    paper's 40-robot team).
     """
     k, n = stamp.shape
     working = n
