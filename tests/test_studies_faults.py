@@ -379,8 +379,8 @@ def test_a_worker_killed_mid_study_costs_time_not_runs(long_study, long_referenc
         def map_unordered(self, func, tasks):
             for result in super().map_unordered(func, tasks):
                 if not self.killed:
-                    workers = [  # not multiprocessing's helpers (a report's figure
-                        p  # writers leave a forkserver behind)
+                    workers = [  # a study worker, not one of multiprocessing's
+                        p  # own helper processes
                         for p in psutil.Process().children()
                         if not any(
                             helper in " ".join(p.cmdline())

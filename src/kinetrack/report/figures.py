@@ -21,6 +21,11 @@ from pathlib import Path
 WORKERS_DEFAULT = None  # every core but this one's share: os.cpu_count()
 
 
+def _load_plots() -> None:
+    """In a new worker: load matplotlib and the plots once, before the first figure."""
+    import kinetrack.plots  # noqa: F401
+
+
 def _draw(data: bytes, stem: str) -> list[str]:
     """In a worker: unpickle a figure and write it (:func:`kinetrack.plots.save`)."""
     from kinetrack import plots
@@ -41,11 +46,14 @@ class FigureWriter:
 
     def __enter__(self) -> FigureWriter:
         if self.workers:
-            # forkserver: clean workers, forked from a server that has matplotlib loaded,
-            # so that neither this process's threads nor its state come along
-            context = multiprocessing.get_context("forkserver")
-            context.set_forkserver_preload(["kinetrack.plots"])
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=context)
+            # spawn: clean workers (neither this process's threads nor its state come
+            # along), started by pipes alone: no socket file outside the report, as a
+            # forkserver would leave in the temporary directory while it runs
+            context = multiprocessing.get_context("spawn")
+            self._pool = ProcessPoolExecutor(
+                self.workers, mp_context=context, initializer=_load_plots
+            )
+            self._pool.submit(_load_plots)  # start the workers now, while analyses run
         return self
 
     def __exit__(self, *exc) -> None:
@@ -84,7 +92,7 @@ class FigureWriter:
     def wait(self) -> None:
         """Wait for every figure handed over; raise the first failure. A figure whose
         worker died (a script that starts a report at import, without ``if __name__ ==
-        "__main__"``, breaks a new process's start) is drawn here instead."""
+        "__main__"``, breaks a spawned process's start) is drawn here instead."""
         pending, self._pending = self._pending, []
         for future, data, stem in pending:
             try:
