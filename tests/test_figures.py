@@ -169,32 +169,3 @@ def test_small_integer_axes_get_plain_ticks():
     assert [t.get_text() for t in ax.get_xticklabels()] == ["1", "2", "4", "8"]
     assert not any(t.get_text() for t in ax.xaxis.get_minorticklabels())
     plt.close(fig)
-
-
-def test_figures_drawn_by_workers_are_the_ones_drawn_here(tmp_path):
-    """The report's figure writers (report/figures.py) draw in worker processes: the
-    pictures are the same pixels as those drawn in this process, and an untitled figure
-    is still refused here."""
-    from kinetrack.plots.style import plain_log_ticks
-    from kinetrack.report.figures import FigureWriter
-
-    def figure():
-        fig, ax = plt.subplots(figsize=(4, 3), constrained_layout=True)
-        ax.plot([0.1, 1, 10], [0.9, 0.5, 0.1], marker="o")
-        ax.set_xscale("log")
-        plain_log_ticks(ax.xaxis)
-        ax.set_title("panel")
-        fig.suptitle("A figure drawn twice")
-        return fig
-
-    with FigureWriter(2) as writer:
-        assert writer.workers == 2
-        there = writer.submit(figure(), tmp_path / "there" / "fig")
-        untitled, _ = plt.subplots()
-        with pytest.raises(ValueError, match="has no title"):
-            writer.submit(untitled, tmp_path / "there" / "untitled")
-    with FigureWriter(0) as writer:
-        here = writer.submit(figure(), tmp_path / "here" / "fig")
-    pixels = [np.asarray(Image.open(paths[0]).convert("RGB")) for paths in (there, here)]
-    np.testing.assert_array_equal(pixels[0], pixels[1])
-    assert there[1].exists() and "A figure drawn twice" in there[1].read_text()

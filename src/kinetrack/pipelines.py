@@ -12,13 +12,9 @@ from typing import Any
 
 import pandas as pd
 
-from kinetrack.analysis.staleness import check_connected_threshold
-from kinetrack.report import (
-    AnalysisOptions,
-    Report,
-    build_report,
-    claim_report_dir,
-)
+from kinetrack.analysis.options import check_connected_threshold
+from kinetrack.report import AnalysisOptions, Report, claim_report_dir, write_report
+from kinetrack.report.schedule import ReportJobs
 from kinetrack.studies.catalog import (
     EXTENDED_STUDIES,
     PAPER_STUDIES,
@@ -84,12 +80,22 @@ def _reproduce(out, pool, quick, extended, progress, options, start) -> Report:
     )
     check_connected_threshold(factorial, options.coverage_threshold)
     out = claim_report_dir(out)
-    tables, contacts = {}, {}
-    for study in studies:
-        store = out / "store" / (f"{study.name}-quick" if quick else study.name)
-        tables[study.name] = run_study(study, store, pool, progress=progress)
-        if study.contacts:
-            contacts[study.name] = load_contacts(store)
+    if quick:
+        options = replace(options, n_boot=200)
+    mark = QUICK_MARK if quick else None
+    names = [study.name for study in studies]
+    logged = [study.name for study in studies if study.contacts]
+    tables = {}
+    # each study's analyses and figures are made by the report's workers while the next
+    # study simulates
+    with ReportJobs(out, names, contacts=logged, options=options, mark=mark) as jobs:
+        for study in studies:
+            store = out / "store" / (f"{study.name}-quick" if quick else study.name)
+            tables[study.name] = run_study(study, store, pool, progress=progress)
+            jobs.add(
+                study.name, tables[study.name], load_contacts(store) if study.contacts else None
+            )
+        fragments = jobs.finish()
     notes = [
         f"Studies run into {out / 'store'}: "
         + ", ".join(f"{n} ({len(t)} runs)" for n, t in tables.items())
@@ -100,15 +106,7 @@ def _reproduce(out, pool, quick, extended, progress, options, start) -> Report:
             f"QUICK MODE: {QUICK_REPLICATES} replicates, {QUICK_DURATION:g} s runs and "
             "every other sweep value; numbers are noisier than the full study's."
         )
-    return build_report(
-        tables,
-        out,
-        started=start,
-        options=replace(options, n_boot=200) if quick else options,
-        notes=notes,
-        contacts=contacts,
-        mark=QUICK_MARK if quick else None,
-    )
+    return write_report(out, tables, fragments, started=start, notes=notes, mark=mark)
 
 
 SURROGATE_STUDIES = {  # surrogate part -> (bundled study, changes to its base)

@@ -5,8 +5,14 @@ study runs."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from kinetrack.errors import ConfigError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+MIN_CONDITIONS = 5  # a subset needs this many conditions for its grouped 5-fold CV
 
 
 @dataclass(frozen=True)
@@ -35,3 +41,19 @@ class AnalysisOptions:
                 f"coverage_threshold must be > 0 and < 1e6 (got {self.coverage_threshold:g})",
                 param="coverage_threshold",
             )
+
+
+def check_connected_threshold(conditions: pd.DataFrame, coverage_threshold: float) -> None:
+    """Refuse a threshold that leaves fewer than ``MIN_CONDITIONS`` conditions above it.
+
+    ``conditions`` has ``condition`` and ``coverage`` columns (runs or conditions).
+    """
+    above = conditions.loc[conditions["coverage"] > coverage_threshold, "condition"].nunique()
+    if above < MIN_CONDITIONS:
+        raise ConfigError(
+            f"coverage_threshold must leave at least {MIN_CONDITIONS} conditions above it "
+            f"(got {coverage_threshold:g}: {above} of {conditions['condition'].nunique()} "
+            f"conditions have Lambda above it; the largest Lambda is "
+            f"{conditions['coverage'].max():.3g})",
+            param="coverage_threshold",
+        )

@@ -17,7 +17,7 @@ import pandas as pd
 from scipy.optimize import curve_fit
 from sklearn.model_selection import GroupKFold
 
-from kinetrack.config import ConfigError
+from kinetrack.analysis.options import check_connected_threshold
 
 
 def _linear(x, e0, a):
@@ -133,28 +133,9 @@ def _oof_predictions(family: Family, x, y, groups, n_splits: int) -> np.ndarray:
     return pred
 
 
-MIN_CONDITIONS = 5  # a subset needs this many conditions for its grouped 5-fold CV
-
-
 def subset_kind(label: str) -> str:
     """``"all"`` or ``"connected"``: which of the two subsets a ``subset`` label names."""
     return "all" if label == "all" else "connected"
-
-
-def check_connected_threshold(conditions: pd.DataFrame, coverage_threshold: float) -> None:
-    """Refuse a threshold that leaves fewer than ``MIN_CONDITIONS`` conditions above it.
-
-    ``conditions`` has ``condition`` and ``coverage`` columns (runs or conditions).
-    """
-    above = conditions.loc[conditions["coverage"] > coverage_threshold, "condition"].nunique()
-    if above < MIN_CONDITIONS:
-        raise ConfigError(
-            f"coverage_threshold must leave at least {MIN_CONDITIONS} conditions above it "
-            f"(got {coverage_threshold:g}: {above} of {conditions['condition'].nunique()} "
-            f"conditions have Lambda above it; the largest Lambda is "
-            f"{conditions['coverage'].max():.3g})",
-            param="coverage_threshold",
-        )
 
 
 def staleness_families(

@@ -11,6 +11,23 @@ import pandas as pd
 from kinetrack.config import FIELD_NAMES
 from kinetrack.metrics import METRIC_NAMES, metric_columns, metric_unit
 
+SUMMARY_COLUMNS = (
+    "group",
+    "condition",
+    "protocol",
+    "n_robots",
+    "arena_side",
+    "comm_radius",
+    "target_speed",
+    "coverage",
+    "staleness",
+    "error",
+    "error_se",
+    "aoi",
+)
+"""The columns of a sweep's condition means in the report (and of any other study's,
+where it has them)."""
+
 
 def condition_means(
     table: pd.DataFrame,

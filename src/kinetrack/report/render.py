@@ -12,13 +12,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from kinetrack import plots
 from kinetrack.analysis import paper
 from kinetrack.config import FIELD_NAMES, PARAMETER_UNITS
 from kinetrack.metrics import METRIC_UNITS
 from kinetrack.outputs import write_csv, write_text
-from kinetrack.plots.style import stamp
-from kinetrack.report.figures import FigureWriter
 from kinetrack.studies.catalog import PAPER_STUDIES
 
 FIGURES = "figures"
@@ -48,7 +45,6 @@ class Report:
     warnings: list[str] = field(default_factory=list)
     compared: int = 0  # numbers set beside a value of the paper
     mark: str | None = None  # on every figure: "quick: 2 replicates, 100 s runs"
-    figures: FigureWriter | None = None  # writes figures in workers; None: here
     access_interval: tuple[float, float] | None = None  # the factorial's, once fitted
 
 
@@ -67,10 +63,13 @@ def save_table(report: Report, section: Section, name: str, table: pd.DataFrame)
 def save_figure(report: Report, section: Section, fig, name: str) -> None:
     """Write ``figures/NAME.png`` and ``.svg``; a quick report's or a partial section's
     figures say so on every panel."""
+    from kinetrack import plots
+    from kinetrack.plots.style import stamp
+
     partial = f"PARTIAL DATA: {section.partial}" if section.partial else None
     stamp(fig, [report.mark, partial])
     stem = report.out / FIGURES / name
-    paths = plots.save(fig, stem) if report.figures is None else report.figures.submit(fig, stem)
+    paths = plots.save(fig, stem)
     report.files += paths
     section.figures.append(paths[0])
 

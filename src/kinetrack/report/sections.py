@@ -15,7 +15,7 @@ from kinetrack.analysis.limits import encounter_check, geometry_limit, motion_ro
 from kinetrack.analysis.options import AnalysisOptions
 from kinetrack.analysis.predictive import cross_validation, held_out_levels
 from kinetrack.analysis.staleness import FAMILIES, staleness_families, subset_kind
-from kinetrack.analysis.tables import condition_means
+from kinetrack.analysis.tables import SUMMARY_COLUMNS, condition_means
 from kinetrack.report.render import (
     Report,
     Section,
@@ -23,21 +23,6 @@ from kinetrack.report.render import (
     note_differences,
     save_figure,
     save_table,
-)
-
-SUMMARY_COLUMNS = (
-    "group",
-    "condition",
-    "protocol",
-    "n_robots",
-    "arena_side",
-    "comm_radius",
-    "target_speed",
-    "coverage",
-    "staleness",
-    "error",
-    "error_se",
-    "aoi",
 )
 
 

@@ -103,7 +103,7 @@ class LocalExecutor:
                     lost += list(pending.values())
                     pending.clear()
                     self._live = None
-                    _terminate(pool)
+                    terminate_pool(pool)
                     pool = self._pool()
                     for task in lost:
                         tries[id(task)] = tries.get(id(task), 0) + 1
@@ -117,7 +117,7 @@ class LocalExecutor:
             finished = ready + [f for f in pending if f.done() and not f.cancelled()]
             self.leftovers = [f.result() for f in finished if f.exception() is None]
             self._live = None
-            _terminate(pool)
+            terminate_pool(pool)
             raise
         if not self.keep_alive:
             self._live = None
@@ -147,7 +147,7 @@ def worker_init(parent_pid: int) -> None:
     threading.Thread(target=watch, name="kinetrack-parent-watch", daemon=True).start()
 
 
-def _terminate(pool: ProcessPoolExecutor) -> None:
+def terminate_pool(pool: ProcessPoolExecutor) -> None:
     """Cancel queued tasks and stop the workers now, not after their current tasks."""
     # ProcessPoolExecutor has no public terminate before Python 3.14.
     processes = list((getattr(pool, "_processes", None) or {}).values())

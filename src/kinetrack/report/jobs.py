@@ -1,0 +1,293 @@
+"""The report's analyses as jobs: what each section needs, in the report's order.
+
+A job runs one section (or a section and the small ones that share its data): it reads
+the run tables of the studies it names, maybe a value another job found (the factorial's
+access interval), runs its analyses, draws its figures and writes its tables, and returns
+what it added (:class:`Fragment`). Jobs are independent of each other otherwise, so they
+can run in worker processes (:mod:`kinetrack.report.schedule`) as soon as their studies
+are complete, in any order; the report puts the fragments together in the plan's order,
+so it is the same whichever way they ran.
+
+The section modules are imported by a job when it runs, not by this module: a process
+that only hands jobs to workers never loads matplotlib or the analyses.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Collection
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from kinetrack.analysis.options import AnalysisOptions
+from kinetrack.studies.catalog import EXTENDED_STUDIES, PAPER_STUDIES, READING_NAMES
+
+ACCESS = "access"  # the job whose value is the factorial's access interval
+REFERENCE = "reference"  # the job whose value is the empty-arena, homogeneous band
+
+
+@dataclass(frozen=True)
+class Job:
+    """One unit of the report: ``run(report, inputs)`` adds sections to ``report`` and
+    returns a value for the jobs that ``need`` it (or None).
+
+    ``studies``: the run tables it reads; ``contacts``: the contact logs it reads;
+    ``needs``: the keys of the jobs whose values it takes (they come earlier in a plan).
+    """
+
+    key: str
+    run: Callable[..., Any]
+    studies: tuple[str, ...]
+    contacts: tuple[str, ...] = ()
+    needs: tuple[str, ...] = ()
+
+
+@dataclass
+class JobInputs:
+    """What a job reads: the tables and logs of its studies, the analysis options, the
+    incomplete studies (name -> "120 of 2560 runs") and the values of the jobs it needs."""
+
+    tables: dict[str, pd.DataFrame]
+    contacts: dict[str, pd.DataFrame]
+    options: AnalysisOptions
+    partial: dict[str, str] = field(default_factory=dict)
+    values: dict[str, Any] = field(default_factory=dict)
+
+    def mark(self, *names: str) -> str | None:
+        """The partial-data mark of a section built from the studies ``names``."""
+        texts = [f"{n}: {self.partial[n]}" for n in names if n in self.partial]
+        return "; ".join(texts) or None
+
+
+@dataclass
+class Fragment:
+    """What one job added to the report (the fields of
+    :class:`~kinetrack.report.render.Report` it may touch) and the value it returned."""
+
+    sections: list
+    files: list[Path]
+    differences: list[str]
+    warnings: list[str]
+    compared: int
+    value: Any = None
+
+
+def run_job(job: Job, inputs: JobInputs, out: Path, mark: str | None) -> Fragment:
+    """Run ``job`` on ``inputs`` into the report directory ``out`` (``mark``: the text
+    on every figure, for a quick report); this process draws its figures."""
+    from kinetrack.report.render import Report
+
+    report = Report(Path(out), mark=mark)
+    value = job.run(report, inputs)
+    return Fragment(
+        report.sections, report.files, report.differences, report.warnings,
+        report.compared, value,
+    )  # fmt: skip
+
+
+def load_sections() -> None:
+    """Import every section module (a worker's first act, before its first job)."""
+    import kinetrack.report.extended  # noqa: F401
+    import kinetrack.report.failures  # noqa: F401
+    import kinetrack.report.maps  # noqa: F401
+    import kinetrack.report.sections  # noqa: F401
+
+
+# ---- the jobs --------------------------------------------------------------------------
+def _factorial_means(inputs: JobInputs) -> pd.DataFrame:
+    from kinetrack.analysis.tables import condition_means
+
+    return condition_means(inputs.tables["factorial"], by=("condition", "protocol"))
+
+
+def _access(report, inputs: JobInputs):
+    from kinetrack.report.render import guarded
+    from kinetrack.report.sections import access_section
+
+    mark = inputs.mark("factorial")
+    means = _factorial_means(inputs)
+    guarded(report, "Access limit", mark, access_section, means, inputs.options, mark)
+    return report.access_interval
+
+
+def _predictive(report, inputs: JobInputs) -> None:
+    from kinetrack.report.render import guarded
+    from kinetrack.report.sections import predictive_section
+
+    mark = inputs.mark("factorial")
+    means = _factorial_means(inputs)
+    guarded(report, "Predictive validation", mark, predictive_section, means, inputs.options, mark)
+
+
+def _staleness(report, inputs: JobInputs) -> None:
+    from kinetrack.report.render import guarded
+    from kinetrack.report.sections import staleness_section
+
+    mark = inputs.mark("factorial")
+    runs = inputs.tables["factorial"]
+    guarded(report, "Staleness", mark, staleness_section, runs, inputs.options, mark)
+
+
+def _encounter(report, inputs: JobInputs) -> None:
+    from kinetrack.report.render import guarded
+    from kinetrack.report.sections import encounter_section
+
+    mark = inputs.mark("factorial")
+    guarded(report, "Encounter lemma", mark, encounter_section, _factorial_means(inputs), mark)
+
+
+def _motion(report, inputs: JobInputs) -> None:
+    from kinetrack.report.render import guarded
+    from kinetrack.report.sections import motion_section
+
+    report.access_interval = inputs.values.get(ACCESS)
+    mark = inputs.mark("factorial", "factorial-lawnmower")
+    runs = (inputs.tables["factorial"], inputs.tables["factorial-lawnmower"])
+    guarded(
+        report, "Robustness to the motion model", mark, motion_section, *runs, inputs.options,
+        mark,
+    )  # fmt: skip
+
+
+def _geometry(report, inputs: JobInputs) -> None:
+    from kinetrack.report.render import guarded
+    from kinetrack.report.sections import geometry_section
+
+    mark = inputs.mark("geometry")
+    guarded(report, "Geometry limit", mark, geometry_section, inputs.tables["geometry"], mark)
+
+
+SWEEPS = {  # study -> (figure and table name, section title)
+    "base-sweeps": ("mechanism_sweeps", "Mechanism sweeps around the base condition"),
+    "coverage-sweep": ("coverage_sweep", "Coverage sweep through the access transition"),
+}
+
+
+def _sweep(report, inputs: JobInputs) -> None:
+    from kinetrack.report.render import guarded
+    from kinetrack.report.sections import sweep_section
+
+    (name,) = inputs.tables
+    stem, title = SWEEPS[name]
+    mark = inputs.mark(name)
+    guarded(report, title, mark, sweep_section, inputs.tables[name], stem, title, mark)
+
+
+def _reference(report, inputs: JobInputs):
+    from kinetrack.analysis.access import access_band
+
+    opts = inputs.options
+    band = access_band(_factorial_means(inputs), n_boot=opts.n_boot, seed=opts.seed, exact=True)
+    return band.interval
+
+
+EXTENDED = {  # study -> (section title, section function's module and name, arguments)
+    "heterogeneous": ("Mixed teams", "extended", "heterogeneous_section", ("opts", "reference")),
+    "multi-target": ("Several targets", "extended", "multi_target_section", ("opts",)),
+    "link-loss": ("Lossy links", "extended", "link_loss_section", ("contacts",)),
+    "rendezvous": ("Rendezvous", "extended", "rendezvous_section", ("opts",)),
+    "contacts": ("Contacts", "extended", "contacts_section", ("contacts",)),
+    "obstacles": ("Caves and buildings", "maps", "obstacles_section", ("opts", "reference")),
+    "failures": ("Robot failures", "failures", "failures_section", ()),
+}
+"""The studies beyond the paper with a section of their own, in the report's order; the
+arguments their section takes after the run table (``contacts``: the study's contact log,
+``reference``: the factorial's band, when the factorial is there)."""
+
+
+def _extended(report, inputs: JobInputs) -> None:
+    import importlib
+
+    from kinetrack.report.render import guarded
+
+    (name,) = inputs.tables
+    title, module, function, wanted = EXTENDED[name]
+    section = getattr(importlib.import_module(f"kinetrack.report.{module}"), function)
+    given = {
+        "opts": inputs.options,
+        "reference": inputs.values.get(REFERENCE),
+        "contacts": inputs.contacts.get(name),
+    }
+    arguments = [given[argument] for argument in wanted]
+    mark = inputs.mark(name)
+    guarded(report, title, mark, section, inputs.tables[name], *arguments, mark)
+
+
+def _lineage(report, inputs: JobInputs) -> None:
+    from kinetrack.report.extended import lineage_section
+
+    lineage_section(report, inputs.tables["factorial"], inputs.mark("factorial"))
+
+
+def _readings(report, inputs: JobInputs) -> None:
+    from kinetrack.report.extended import readings_section
+    from kinetrack.report.render import guarded
+
+    tables = inputs.tables
+    names = [r for r in READING_NAMES if f"factorial-{r}" in tables]
+    factorials = {"uninformed": tables["factorial"]}
+    factorials |= {r: tables[f"factorial-{r}"] for r in names}
+    lawnmowers = {"uninformed": tables.get("factorial-lawnmower")}
+    lawnmowers |= {r: tables.get(f"factorial-lawnmower-{r}") for r in names}
+    lawnmowers = {k: v for k, v in lawnmowers.items() if v is not None}
+    marks = [f"factorial-{r}" for r in names] + ["factorial-lawnmower"]
+    marks += [f"factorial-lawnmower-{r}" for r in names] + ["factorial"]
+    mark = inputs.mark(*marks)
+    guarded(
+        report, "The paper's conclusions under other model readings", mark, readings_section,
+        factorials, lawnmowers, inputs.options, mark,
+    )  # fmt: skip
+
+
+def _generic(report, inputs: JobInputs) -> None:
+    from kinetrack.report.sections import generic_section
+
+    report.access_interval = inputs.values.get(ACCESS)
+    (name,) = inputs.tables
+    generic_section(report, name, inputs.tables[name], inputs.mark(name))
+
+
+# ---- the plan --------------------------------------------------------------------------
+def report_plan(names: Collection[str], contacts: Collection[str] = ()) -> list[Job]:
+    """The jobs of a report of the studies ``names`` (in their order; ``contacts``: those
+    with a contact log), in the report's order: a job's needs come before it."""
+    names = list(dict.fromkeys(names))
+    present = set(names)
+    factorial = "factorial" in present
+    access = (ACCESS,) if factorial else ()
+    jobs: list[Job] = []
+    if factorial:
+        jobs += [
+            Job(ACCESS, _access, ("factorial",)),
+            Job("predictive", _predictive, ("factorial",)),
+            Job("staleness", _staleness, ("factorial",)),
+            Job("encounter", _encounter, ("factorial",)),
+        ]
+    if factorial and "factorial-lawnmower" in present:
+        jobs.append(Job("motion", _motion, ("factorial", "factorial-lawnmower"), needs=access))
+    if "geometry" in present:
+        jobs.append(Job("geometry", _geometry, ("geometry",)))
+    jobs += [Job(name, _sweep, (name,)) for name in SWEEPS if name in present]
+    referenced = [n for n, spec in EXTENDED.items() if "reference" in spec[3] and n in present]
+    if factorial and referenced:
+        jobs.append(Job(REFERENCE, _reference, ("factorial",)))
+    for name, (_, _, _, wanted) in EXTENDED.items():
+        if name not in present or ("contacts" in wanted and name not in contacts):
+            continue
+        needs = (REFERENCE,) if factorial and "reference" in wanted else ()
+        logs = (name,) if "contacts" in wanted else ()
+        jobs.append(Job(name, _extended, (name,), contacts=logs, needs=needs))
+    readings: set[str] = set()
+    if factorial:  # else a reading's store gets the generic section
+        readings = {f"factorial-{r}" for r in READING_NAMES}
+        readings |= {f"factorial-lawnmower-{r}" for r in READING_NAMES}
+    if factorial and any(f"factorial-{r}" in present for r in READING_NAMES):
+        jobs.append(Job("lineage", _lineage, ("factorial",)))
+        used = ["factorial", "factorial-lawnmower", *sorted(readings)]
+        jobs.append(Job("readings", _readings, tuple(n for n in used if n in present)))
+    for name in names:
+        if name not in PAPER_STUDIES + EXTENDED_STUDIES and name not in readings:
+            jobs.append(Job(f"study {name}", _generic, (name,), needs=access))
+    return jobs

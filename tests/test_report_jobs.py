@@ -1,0 +1,91 @@
+"""The report's jobs (report/jobs.py, report/schedule.py): a plan in the report's order,
+each job started as soon as its studies (and the values it needs) are there, and the same
+report whether the jobs ran in worker processes or here."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from PIL import Image
+
+import kinetrack
+from kinetrack.analysis.options import AnalysisOptions
+from kinetrack.report import build_report
+from kinetrack.report.jobs import ACCESS, REFERENCE, report_plan
+from kinetrack.report.schedule import ReportJobs
+from kinetrack.studies.catalog import EXTENDED_STUDIES, PAPER_STUDIES
+
+PAPER_JOBS = [
+    "access", "predictive", "staleness", "encounter", "motion", "geometry", "base-sweeps",
+    "coverage-sweep",
+]  # fmt: skip
+
+
+def test_the_plan_keeps_the_reports_order_and_puts_needs_first():
+    assert [job.key for job in report_plan(PAPER_STUDIES)] == PAPER_JOBS
+    names = [*PAPER_STUDIES, *EXTENDED_STUDIES, "factorial-flood", "mine"]
+    plan = report_plan(names, contacts=["link-loss"])
+    keys = [job.key for job in plan]
+    for position, job in enumerate(plan):
+        assert all(keys.index(need) < position for need in job.needs), job.key
+    assert "contacts" not in keys  # its section needs the contact log
+    assert keys[-3:] == ["lineage", "readings", "study mine"]
+    by_key = {job.key: job for job in plan}
+    assert by_key["obstacles"].needs == (REFERENCE,) and by_key["study mine"].needs == (ACCESS,)
+    assert "factorial-flood" in by_key["readings"].studies
+    # without the factorial nothing needs its band, and a reading gets a section of its own
+    alone = report_plan(["heterogeneous", "factorial-flood"])
+    assert [(j.key, j.needs) for j in alone] == [
+        ("heterogeneous", ()), ("study factorial-flood", ()),
+    ]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def paper_tables(quick_extended_report):
+    stores = quick_extended_report / "store"
+    return {name: kinetrack.load_results(stores / f"{name}-quick") for name in PAPER_STUDIES}
+
+
+def test_jobs_start_as_soon_as_their_studies_are_there(paper_tables, tmp_path):
+    options = AnalysisOptions(n_boot=20)
+    with ReportJobs(tmp_path, PAPER_STUDIES, options=options, workers=2) as jobs:
+        jobs.add("factorial", paper_tables["factorial"])
+        assert jobs.started == PAPER_JOBS[:4]
+        jobs.add("geometry", paper_tables["geometry"])  # the lawnmower's motion job waits
+        assert jobs.started == [*PAPER_JOBS[:4], "geometry"]
+        with pytest.raises(ValueError, match="no run table was added for study"):
+            jobs.finish()
+        for name in ("factorial-lawnmower", "base-sweeps", "coverage-sweep"):
+            jobs.add(name, paper_tables[name])
+        fragments = jobs.finish()
+    assert sorted(jobs.started) == sorted(PAPER_JOBS)
+    assert [len(f.sections) for f in fragments] == [1] * len(PAPER_JOBS)
+    motion = fragments[PAPER_JOBS.index("motion")]
+    assert motion.sections[0].title == "Robustness to structured search motion"
+
+
+def test_workers_write_the_report_this_process_would(paper_tables, tmp_path):
+    options = AnalysisOptions(n_boot=30)
+    reports = {
+        workers: build_report(paper_tables, tmp_path / str(workers), options=options,
+                              workers=workers)
+        for workers in (2, 0)
+    }  # fmt: skip
+    there, here = reports[2], reports[0]
+    assert [s.title for s in there.sections] == [s.title for s in here.sections]
+    assert [s.text for s in there.sections] == [s.text for s in here.sections]
+    assert there.differences == here.differences and there.compared == here.compared
+    assert [p.relative_to(tmp_path / "2") for p in there.files] == [
+        p.relative_to(tmp_path / "0") for p in here.files
+    ]
+    for csv in sorted((tmp_path / "0" / "tables").glob("*.csv")):
+        pd.testing.assert_frame_equal(
+            pd.read_csv(tmp_path / "2" / "tables" / csv.name), pd.read_csv(csv)
+        )
+    for name in ("regime_map.png", "motion_robustness.png"):
+        pixels = [
+            np.asarray(Image.open(tmp_path / w / "figures" / name).convert("RGB"))
+            for w in ("2", "0")
+        ]
+        np.testing.assert_array_equal(pixels[0], pixels[1])
