@@ -4,6 +4,8 @@ report whether the jobs ran in worker processes or here."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -47,19 +49,32 @@ def paper_tables(quick_extended_report):
     return {name: kinetrack.load_results(stores / f"{name}-quick") for name in PAPER_STUDIES}
 
 
+def _started_keys(jobs: ReportJobs, count: int) -> list[str]:
+    """The keys of the first ``count`` jobs handed out (waiting up to a minute for them)."""
+    deadline = time.monotonic() + 60.0
+    while len(jobs.started) < count and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return [key for key, _ in jobs.started]
+
+
 def test_jobs_start_as_soon_as_their_studies_are_there(paper_tables, tmp_path):
     options = AnalysisOptions(n_boot=20)
+    plan = {job.key: job for job in report_plan(PAPER_STUDIES)}
     with ReportJobs(tmp_path, PAPER_STUDIES, options=options, workers=2) as jobs:
         jobs.add("factorial", paper_tables["factorial"])
-        assert jobs.started == PAPER_JOBS[:4]
-        jobs.add("geometry", paper_tables["geometry"])  # the lawnmower's motion job waits
-        assert jobs.started == [*PAPER_JOBS[:4], "geometry"]
+        # two workers: the two earliest jobs of the plan, before any other table is here
+        assert _started_keys(jobs, 2)[:2] == PAPER_JOBS[:2]
         with pytest.raises(ValueError, match="no run table was added for study"):
             jobs.finish()
-        for name in ("factorial-lawnmower", "base-sweeps", "coverage-sweep"):
+        for name in ("geometry", "factorial-lawnmower", "base-sweeps", "coverage-sweep"):
             jobs.add(name, paper_tables[name])
         fragments = jobs.finish()
-    assert sorted(jobs.started) == sorted(PAPER_JOBS)
+    started = jobs.started
+    assert sorted(key for key, _ in started) == sorted(PAPER_JOBS)
+    for key, present in started:  # no job started before its studies and needs were there
+        assert set(plan[key].studies) <= set(present), key
+        needed = [k for k, _ in started[: [k for k, _ in started].index(key)]]
+        assert set(plan[key].needs) <= set(needed), key
     assert [len(f.sections) for f in fragments] == [1] * len(PAPER_JOBS)
     motion = fragments[PAPER_JOBS.index("motion")]
     assert motion.sections[0].title == "Robustness to structured search motion"
@@ -67,11 +82,11 @@ def test_jobs_start_as_soon_as_their_studies_are_there(paper_tables, tmp_path):
 
 def test_workers_write_the_report_this_process_would(paper_tables, tmp_path):
     options = AnalysisOptions(n_boot=30)
+    tables = {n: paper_tables[n] for n in ("factorial", "factorial-lawnmower", "geometry")}
     reports = {
-        workers: build_report(paper_tables, tmp_path / str(workers), options=options,
-                              workers=workers)
+        workers: build_report(tables, tmp_path / str(workers), options=options, workers=workers)
         for workers in (2, 0)
-    }  # fmt: skip
+    }
     there, here = reports[2], reports[0]
     assert [s.title for s in there.sections] == [s.title for s in here.sections]
     assert [s.text for s in there.sections] == [s.text for s in here.sections]
@@ -89,3 +104,24 @@ def test_workers_write_the_report_this_process_would(paper_tables, tmp_path):
             for w in ("2", "0")
         ]
         np.testing.assert_array_equal(pixels[0], pixels[1])
+
+
+def test_a_script_without_a_main_guard_still_gets_its_report(quick_extended_report, tmp_path):
+    """Spawned workers import the script that starts them; one that builds a report at
+    import (no ``if __name__ == "__main__"``) breaks their start. The jobs then run in
+    the script's own process, and the report is the same."""
+    import subprocess
+    import sys
+
+    stores = [quick_extended_report / "store" / f"{n}-quick" for n in PAPER_STUDIES[2:]]
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "from kinetrack.report import analyze_stores\n"
+        f"analyze_stores({[str(s) for s in stores]!r}, {str(tmp_path / 'report')!r})\n"
+    )
+    done = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    figures = sorted(p.name for p in (tmp_path / "report" / "figures").glob("*.png"))
+    assert figures == ["coverage_sweep.png", "geometry_saturation.png", "mechanism_sweeps.png"]

@@ -4,17 +4,21 @@ soon as its studies are complete, or in this process one after another.
 ``reproduce`` hands each study's table over (:meth:`ReportJobs.add`) as soon as its store
 is complete, so the analyses and figures of one study are made while the next one
 simulates; :meth:`ReportJobs.finish` waits for the rest and puts the report together in
-the plan's order. The workers are spawned (clean processes, started by pipes alone: no
-socket file outside the report) by :class:`ReportJobs` itself, on entry, never at import;
-with one core, or ``workers = 0``, the jobs run here.
+the plan's order. A thread of this process hands the jobs out, one per idle worker, the
+earliest in the plan first among those that have what they need (so a job that waited
+for another's value does not queue behind later ones). The workers are spawned (clean
+processes, started by pipes alone: no socket file outside the report) by
+:class:`ReportJobs` itself, on entry, never at import; with one core, or ``workers = 0``,
+the jobs run here, in the plan's order, at :meth:`~ReportJobs.finish`.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
 from collections.abc import Collection
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
@@ -29,9 +33,9 @@ class ReportJobs:
     """The jobs of a report of the studies ``names`` into the directory ``out``.
 
     ``contacts``: the studies with a contact log; ``partial``: incomplete studies (name ->
-    description); ``mark``: the text on every figure of a quick report; ``workers``: how
-    many processes run the jobs (default: the machine's cores; 0 runs them here, in order,
-    at :meth:`finish`).
+    description; :meth:`add` may add more); ``mark``: the text on every figure of a quick
+    report; ``workers``: how many processes run the jobs (default: the machine's cores;
+    0 runs them here, in order, at :meth:`finish`).
     """
 
     def __init__(
@@ -57,13 +61,20 @@ class ReportJobs:
         self._running: dict[str, Future] = {}
         self._done: dict[str, Fragment] = {}
         self._failed: dict[str, BaseException] = {}
+        self._started: list[tuple[str, tuple[str, ...]]] = []
         self._pool: ProcessPoolExecutor | None = None
-        self._started: list[str] = []
+        self._changed = threading.Condition()  # a table came, a job ended, or finish
+        self._finishing = False
+        self._cancelled = False
+        self._broken = False  # the workers are gone: what is left runs here
+        self._dispatcher: threading.Thread | None = None
 
     @property
-    def started(self) -> list[str]:
-        """The keys of the jobs handed to the workers so far, in the order they were."""
-        return list(self._started)
+    def started(self) -> list[tuple[str, tuple[str, ...]]]:
+        """The jobs handed to the workers so far, in the order they were: each job's key
+        and the studies whose tables had been added then."""
+        with self._changed:
+            return list(self._started)
 
     def __enter__(self) -> ReportJobs:
         if self.workers:
@@ -73,9 +84,14 @@ class ReportJobs:
             )
             for _ in range(self.workers):  # start every worker now: each loads the sections
                 self._pool.submit(load_sections)
+            self._dispatcher = threading.Thread(
+                target=self._dispatch, name="kinetrack-report-jobs", daemon=True
+            )
+            self._dispatcher.start()
         return self
 
     def __exit__(self, *exc) -> None:
+        self._stop_dispatcher(cancel=exc[0] is not None)
         if self._pool is not None:
             if exc[0] is None:
                 self._pool.shutdown(wait=True)
@@ -83,34 +99,68 @@ class ReportJobs:
                 terminate_pool(self._pool)
             self._pool = None
 
-    def add(self, name: str, table: pd.DataFrame, contacts: pd.DataFrame | None = None) -> None:
-        """The run table of study ``name`` (and its contact log) is complete: start
-        every job that now has what it needs."""
-        self._tables[name] = table
-        if contacts is not None:
-            self._contacts[name] = contacts
-        if self._pool is not None:
-            self._collect(block=False)
-            self._start_ready()
+    def add(
+        self,
+        name: str,
+        table: pd.DataFrame,
+        contacts: pd.DataFrame | None = None,
+        partial: str | None = None,
+    ) -> None:
+        """The run table of study ``name`` (its contact log; ``partial``: what it lacks,
+        if incomplete) is here: the jobs that now have what they need may start."""
+        with self._changed:
+            self._tables[name] = table
+            if contacts is not None:
+                self._contacts[name] = contacts
+            if partial is not None:
+                self.partial[name] = partial
+            self._changed.notify_all()
 
     def finish(self) -> list[Fragment]:
-        """Wait for every job (running those not started); return their fragments in the
-        plan's order. The first failure in that order is raised."""
+        """Wait for every job (running here those the workers could not); return their
+        fragments in the plan's order. The first failure in that order is raised."""
         missing = [s for job in self.plan for s in job.studies if s not in self._tables]
         if missing:
             raise ValueError(f"no run table was added for study {missing[0]!r}")
-        if self._pool is None:
-            for job in self.plan:
-                self._done[job.key] = run_job(job, self._inputs(job), self.out, self.mark)
-        else:
-            self._start_ready()
-            while self._running:
-                self._collect(block=True)
-                self._start_ready()
-        for job in self.plan:
+        self._stop_dispatcher()
+        for job in self.plan:  # every job, here, without workers or after they broke
+            if job.key not in self._done and job.key not in self._failed:
+                self._run_here(job)
             if job.key in self._failed:
                 raise self._failed[job.key]
         return [self._done[job.key] for job in self.plan]
+
+    # ---- the dispatcher thread ---------------------------------------------------------
+    def _stop_dispatcher(self, cancel: bool = False) -> None:
+        """Let the dispatcher hand out what is left and wait for every running job (with
+        ``cancel``: stop handing out, at once)."""
+        if self._dispatcher is None:
+            return
+        with self._changed:
+            self._finishing = True
+            self._cancelled |= cancel
+            self._changed.notify_all()
+        self._dispatcher.join()
+        self._dispatcher = None
+
+    def _dispatch(self) -> None:
+        while True:
+            with self._changed:
+                if self._cancelled:
+                    return
+                self._take_finished()
+                chosen = [] if self._broken else self._choose()
+                if not chosen:
+                    if (
+                        self._finishing
+                        and not self._running
+                        and (self._broken or not self._startable())
+                    ):
+                        return
+                    self._changed.wait()
+                    continue
+            for job, inputs in chosen:  # outside the lock: a callback may want it
+                self._submit(job, inputs)
 
     def _inputs(self, job: Job) -> JobInputs:
         values = {key: self._done[key].value for key in job.needs}
@@ -132,36 +182,55 @@ class ReportJobs:
             and all(key in self._done for key in job.needs)
         )
 
-    def _start_ready(self) -> None:
-        for job in self.plan:
-            if not self._ready(job):
-                continue
-            try:
-                future = self._pool.submit(run_job, job, self._inputs(job), self.out, self.mark)
-            except BrokenProcessPool:  # the workers are gone: run it here
-                self._run_here(job)
-                continue
-            self._running[job.key] = future
-            self._started.append(job.key)
+    def _startable(self) -> bool:
+        return any(self._ready(job) for job in self.plan)
 
-    def _collect(self, block: bool) -> None:
-        """Take the finished jobs' fragments (waiting for one first, if ``block``)."""
-        if block:
-            wait(self._running.values(), return_when=FIRST_COMPLETED)
+    def _choose(self) -> list[tuple[Job, JobInputs]]:
+        """The earliest ready jobs of the plan, one per idle worker, marked running."""
+        chosen = []
+        for job in self.plan:
+            if len(self._running) >= self.workers:
+                break
+            if self._ready(job):
+                chosen.append((job, self._inputs(job)))
+                self._running[job.key] = None  # its future comes with the submission
+                self._started.append((job.key, tuple(self._tables)))
+        return chosen
+
+    def _submit(self, job: Job, inputs: JobInputs) -> None:
+        try:
+            future = self._pool.submit(run_job, job, inputs, self.out, self.mark)
+        except BrokenProcessPool:
+            with self._changed:
+                del self._running[job.key]
+                self._broken = True
+            return
+        with self._changed:
+            self._running[job.key] = future
+        future.add_done_callback(self._wake)
+
+    def _wake(self, _future: Future) -> None:
+        with self._changed:
+            self._changed.notify_all()
+
+    def _take_finished(self) -> None:
         for key, future in list(self._running.items()):
-            if not future.done():
+            if future is None or not future.done():
                 continue
             del self._running[key]
             try:
                 self._done[key] = future.result()
             except BrokenProcessPool:
                 # a worker died (a script that starts a report at import, without ``if
-                # __name__ == "__main__"``, breaks a spawned process's start): here instead
-                self._run_here(next(job for job in self.plan if job.key == key))
+                # __name__ == "__main__"``, breaks a spawned process's start): finish
+                # runs what is left here
+                self._broken = True
             except Exception as exc:  # noqa: BLE001 (raised by finish, in the plan's order)
                 self._failed[key] = exc
 
     def _run_here(self, job: Job) -> None:
+        if any(need in self._failed for need in job.needs):
+            return  # finish raises the failure of the job it needed first
         try:
             self._done[job.key] = run_job(job, self._inputs(job), self.out, self.mark)
         except Exception as exc:  # noqa: BLE001 (raised by finish, in the plan's order)
