@@ -165,6 +165,24 @@ def test_free_space_sampling_and_longest_distance(seed):
     assert OccupancyMap(block, 2.0).longest_free_distance() == pytest.approx(math.hypot(8, 4))
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(1, 14), st.integers(1, 14), st.floats(0.0, 1.0), st.integers(0, 2**31),
+    st.sampled_from([0.1, 0.5, 2.0]),
+)  # fmt: skip
+def test_longest_free_distance_is_the_brute_force_one(rows, cols, share, seed, resolution):
+    """d_max from each row's outermost free cells (maps/grid.py) is, bit for bit, the
+    farthest pair of corners of free cells found by brute force (tests/naive_maps.py)."""
+    from naive_maps import longest_free_distance
+
+    occupied = np.random.default_rng(seed).random((rows, cols)) < share
+    grid = OccupancyMap(occupied, resolution)
+    if occupied.all():
+        assert grid.longest_free_distance() == 0.0
+    else:
+        assert grid.longest_free_distance() == longest_free_distance(occupied, resolution)
+
+
 def test_ros_map_server_files(tmp_path):
     pixels = np.full((4, 6), 254, dtype=np.uint8)  # free
     pixels[0, :] = 0  # the top row occupied

@@ -163,11 +163,17 @@ class OccupancyMap:
 
     @functools.cached_property
     def _longest_free_distance(self) -> float:
-        rows, cols = np.nonzero(~self.occupied)
+        free = ~self.occupied
+        rows = np.flatnonzero(free.any(axis=1))
         if rows.size == 0:
             return 0.0
+        # The farthest two corners are vertices of the corners' convex hull, and every
+        # corner of a row's free cells lies between that row's outermost two: those four
+        # corners per row make the same hull (a full map has millions of corners).
+        first = free[rows].argmax(axis=1)
+        last = free.shape[1] - 1 - free[rows, ::-1].argmax(axis=1)
         corners = np.concatenate(
-            [np.column_stack([cols + dx, rows + dy]) for dx in (0, 1) for dy in (0, 1)]
+            [np.column_stack([side, rows + dy]) for side in (first, last + 1) for dy in (0, 1)]
         ).astype(float)
         corners = np.unique(corners, axis=0)
         if corners.shape[0] > 3:
