@@ -32,10 +32,13 @@ def test_the_plan_keeps_the_reports_order_and_puts_needs_first():
     for position, job in enumerate(plan):
         assert all(keys.index(need) < position for need in job.needs), job.key
     assert "contacts" not in keys  # its section needs the contact log
-    assert keys[-3:] == ["lineage", "readings", "study mine"]
+    assert keys[-5:] == [
+        "lineage", "reading uninformed", "reading flood", "readings", "study mine",
+    ]  # fmt: skip
     by_key = {job.key: job for job in plan}
     assert by_key["obstacles"].needs == (REFERENCE,) and by_key["study mine"].needs == (ACCESS,)
-    assert "factorial-flood" in by_key["readings"].studies
+    assert by_key["reading flood"].studies == ("factorial-flood",)  # no lawnmower twin here
+    assert by_key["readings"].needs == ("reading uninformed", "reading flood")
     # without the factorial nothing needs its band, and a reading gets a section of its own
     alone = report_plan(["heterogeneous", "factorial-flood"])
     assert [(j.key, j.needs) for j in alone] == [

@@ -101,9 +101,17 @@ def conclusions_by_reading(
 ) -> pd.DataFrame:
     """:func:`conclusions` for every reading, stacked with a ``reading`` column."""
     lawnmowers = lawnmowers or {}
-    frames = [
-        conclusions(runs, lawnmowers.get(name), **options).assign(reading=name)
-        for name, runs in factorials.items()
-    ]
+    return stack_readings(
+        {
+            name: conclusions(runs, lawnmowers.get(name), **options)
+            for name, runs in factorials.items()
+        }
+    )
+
+
+def stack_readings(tables: dict[str, pd.DataFrame]) -> pd.DataFrame:
+    """The :func:`conclusions` of each reading (name -> table), stacked in that order with
+    a ``reading`` column."""
+    frames = [table.assign(reading=name) for name, table in tables.items()]
     table = pd.concat(frames, ignore_index=True)
     return table[["reading", "conclusion", "paper", "ours", "holds"]]

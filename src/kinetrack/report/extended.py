@@ -13,7 +13,6 @@ from kinetrack.analysis.lineage import gamma_agreement
 from kinetrack.analysis.links import link_loss_check
 from kinetrack.analysis.options import AnalysisOptions
 from kinetrack.analysis.paired import helpful_range, paired_effect
-from kinetrack.analysis.readings import conclusions_by_reading
 from kinetrack.analysis.tables import condition_means
 from kinetrack.analysis.targets import bandwidth_coupling, error_by_targets
 from kinetrack.plots import ERROR, LAMBDA
@@ -346,22 +345,10 @@ def lineage_section(report: Report, factorial: pd.DataFrame, partial: str | None
     report.sections.append(section)
 
 
-def readings_section(
-    report: Report,
-    factorials: dict[str, pd.DataFrame],
-    lawnmowers: dict[str, pd.DataFrame],
-    opts: AnalysisOptions,
-    partial: str | None = None,
-) -> None:
-    """Which of the paper's conclusions hold under each model reading."""
+def readings_section(report: Report, table: pd.DataFrame, partial: str | None = None) -> None:
+    """Which of the paper's conclusions hold under each model reading (``table``: the
+    conclusions of every reading, :func:`~kinetrack.analysis.readings.stack_readings`)."""
     section = Section("The paper's conclusions under other model readings", partial=partial)
-    table = conclusions_by_reading(
-        factorials,
-        lawnmowers,
-        coverage_threshold=opts.coverage_threshold,
-        n_boot=opts.n_boot,
-        seed=opts.seed,
-    )
     _add(report, section, "readings", "Conclusions by reading", table)
     held = table.groupby("conclusion", sort=False)["holds"].all()
     section.text.append(

@@ -221,24 +221,59 @@ def _lineage(report, inputs: JobInputs) -> None:
     lineage_section(report, inputs.tables["factorial"], inputs.mark("factorial"))
 
 
-def _readings(report, inputs: JobInputs) -> None:
+UNINFORMED = "uninformed"  # the paper's reading: the factorial and its lawnmower twin
+
+
+def reading_studies(reading: str) -> tuple[str, str]:
+    """The factorial and its lawnmower twin under ``reading``."""
+    if reading == UNINFORMED:
+        return "factorial", "factorial-lawnmower"
+    return f"factorial-{reading}", f"factorial-lawnmower-{reading}"
+
+
+def _readings_mark(inputs: JobInputs) -> str | None:
+    names = [f"factorial-{r}" for r in READING_NAMES] + ["factorial-lawnmower"]
+    names += [f"factorial-lawnmower-{r}" for r in READING_NAMES] + ["factorial"]
+    return inputs.mark(*names)
+
+
+def _reading(report, inputs: JobInputs):
+    """The paper's conclusions under one reading; on partial data, a failure is handed
+    on (the readings section then says what it lacks)."""
+    from kinetrack.analysis.readings import conclusions
+
+    names = list(inputs.tables)  # the factorial, then its lawnmower twin if there
+    factorial = inputs.tables[names[0]]
+    lawnmower = inputs.tables[names[1]] if len(names) > 1 else None
+    opts = inputs.options
+    try:
+        return conclusions(
+            factorial, lawnmower, coverage_threshold=opts.coverage_threshold,
+            n_boot=opts.n_boot, seed=opts.seed,
+        )  # fmt: skip
+    except Exception as exc:  # noqa: BLE001 (re-raised unless the data are partial)
+        if _readings_mark(inputs) is None:
+            raise
+        return exc
+
+
+def _show_readings(report, tables: dict, partial: str | None) -> None:
+    from kinetrack.analysis.readings import stack_readings
     from kinetrack.report.extended import readings_section
+
+    for table in tables.values():
+        if isinstance(table, Exception):
+            raise table
+    readings_section(report, stack_readings(tables), partial)
+
+
+def _readings(report, inputs: JobInputs) -> None:
     from kinetrack.report.render import guarded
 
-    tables = inputs.tables
-    names = [r for r in READING_NAMES if f"factorial-{r}" in tables]
-    factorials = {"uninformed": tables["factorial"]}
-    factorials |= {r: tables[f"factorial-{r}"] for r in names}
-    lawnmowers = {"uninformed": tables.get("factorial-lawnmower")}
-    lawnmowers |= {r: tables.get(f"factorial-lawnmower-{r}") for r in names}
-    lawnmowers = {k: v for k, v in lawnmowers.items() if v is not None}
-    marks = [f"factorial-{r}" for r in names] + ["factorial-lawnmower"]
-    marks += [f"factorial-lawnmower-{r}" for r in names] + ["factorial"]
-    mark = inputs.mark(*marks)
-    guarded(
-        report, "The paper's conclusions under other model readings", mark, readings_section,
-        factorials, lawnmowers, inputs.options, mark,
-    )  # fmt: skip
+    tables = {key.removeprefix("reading "): value for key, value in inputs.values.items()}
+    mark = _readings_mark(inputs)
+    title = "The paper's conclusions under other model readings"
+    guarded(report, title, mark, _show_readings, tables, mark)
 
 
 def _generic(report, inputs: JobInputs) -> None:
@@ -279,15 +314,17 @@ def report_plan(names: Collection[str], contacts: Collection[str] = ()) -> list[
         needs = (REFERENCE,) if factorial and "reference" in wanted else ()
         logs = (name,) if "contacts" in wanted else ()
         jobs.append(Job(name, _extended, (name,), contacts=logs, needs=needs))
-    readings: set[str] = set()
+    variants: set[str] = set()
     if factorial:  # else a reading's store gets the generic section
-        readings = {f"factorial-{r}" for r in READING_NAMES}
-        readings |= {f"factorial-lawnmower-{r}" for r in READING_NAMES}
+        variants = {n for r in READING_NAMES for n in reading_studies(r)}
     if factorial and any(f"factorial-{r}" in present for r in READING_NAMES):
         jobs.append(Job("lineage", _lineage, ("factorial",)))
-        used = ["factorial", "factorial-lawnmower", *sorted(readings)]
-        jobs.append(Job("readings", _readings, tuple(n for n in used if n in present)))
+        readings = [UNINFORMED] + [r for r in READING_NAMES if f"factorial-{r}" in present]
+        for reading in readings:
+            studies = tuple(n for n in reading_studies(reading) if n in present)
+            jobs.append(Job(f"reading {reading}", _reading, studies))
+        jobs.append(Job("readings", _readings, (), needs=tuple(f"reading {r}" for r in readings)))
     for name in names:
-        if name not in PAPER_STUDIES + EXTENDED_STUDIES and name not in readings:
+        if name not in PAPER_STUDIES + EXTENDED_STUDIES and name not in variants:
             jobs.append(Job(f"study {name}", _generic, (name,), needs=access))
     return jobs

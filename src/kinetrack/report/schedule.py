@@ -168,7 +168,7 @@ class ReportJobs:
             tables={name: self._tables[name] for name in job.studies},
             contacts={name: self._contacts[name] for name in job.contacts},
             options=self.options,
-            partial={n: t for n, t in self.partial.items() if n in job.studies},
+            partial=dict(self.partial),
             values=values,
         )
 
