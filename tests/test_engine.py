@@ -15,7 +15,7 @@ import kinetrack.engine.simulate as engine
 import naive
 from kinetrack import make_scenario, simulate, simulate_run
 from kinetrack.engine.simulate import iterate_run
-from kinetrack.models.motion import crw_step, lawnmower_point
+from kinetrack.models.motion import crw_step, floor_divmod, lawnmower_point
 from kinetrack.theory import (
     GEOMETRY_ERROR,
     finite_box_factor,
@@ -305,3 +305,25 @@ def test_protocols_share_trajectories(seed):
     a = list(iterate_run(base, seed))[-1].state.pos.copy()
     b = list(iterate_run(base.replace(protocol="none"), seed))[-1].state.pos.copy()
     np.testing.assert_array_equal(a, b)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.floats(1e-6, 1e6),
+    st.one_of(st.floats(0.0, 60.0), st.integers(0, 60).map(float)),
+    st.sampled_from([-1, 0, 1]),
+)
+@example(3.0, 2.0, 0)
+@example(0.1, 30.0, -1)
+@example(2.5, 0.0, 0)
+def test_floor_divmod_is_pythons(divisor, quotient, nudge):
+    """The lawnmower's exact long division (models/motion.py) gives Python's ``//`` and
+    ``%`` bit for bit, at exact multiples and one ulp either side of them too."""
+    dividend = float(np.nextafter(divisor * quotient, math.inf * nudge)) if nudge else (
+        divisor * quotient
+    )  # fmt: skip
+    for a, b in ((dividend, divisor), (-dividend, divisor), (math.inf, divisor)):
+        q, r = floor_divmod(a, b)
+        expected = (a // b, a % b)
+        assert (q, r) == expected or all(map(math.isnan, (q, *expected))), (a, b)
+        assert math.copysign(1.0, r) == math.copysign(1.0, expected[1]) or math.isnan(r)

@@ -160,6 +160,35 @@ def rendezvous_move_map(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def floor_divmod(a, b):
+    """``(a // b, a % b)`` of Python's floats, bit for bit, for ``0 < a < 2**40 b`` and
+    ``b > 0`` (outside that, zeros of either sign included, Python's own operators).
+
+    By binary long division: ``b`` doubled (exactly) up to ``a``, then subtracted where it
+    fits while halved back; each subtraction ``a - m`` has ``m <= a < 2 m``, so it is exact
+    (Sterbenz), and the remainder is the exact ``fmod``. Compiled ``%`` and ``//`` call the
+    C library's ``fmod``: a tenth of a lawnmower run's time, two calls per robot and step.
+    """
+    if not (a > 0.0 and b > 0.0 and a < b * 1099511627776.0):  # NaN fails too
+        return a // b, a % b
+    quotient = 0.0
+    if a < b:
+        return quotient, a
+    multiple = b
+    scale = 1.0
+    while multiple <= a * 0.5:
+        multiple *= 2.0
+        scale *= 2.0
+    while scale >= 1.0:
+        if a >= multiple:
+            a -= multiple
+            quotient += scale
+        multiple *= 0.5
+        scale *= 0.5
+    return quotient, a
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def lawnmower_point(arc, axis, offset, forward, n_lanes, side, spacing):
     """Position at arc length ``arc`` along a robot's closed boustrophedon cycle.
 
@@ -170,11 +199,11 @@ def lawnmower_point(arc, axis, offset, forward, n_lanes, side, spacing):
     towards increasing coordinate. ``axis`` 0: lanes parallel to x; 1: parallel to y.
     """
     polyline = n_lanes * side + (n_lanes - 1) * spacing
-    s = arc % (2.0 * polyline)
+    s = floor_divmod(arc, 2.0 * polyline)[1]
     if s > polyline:
         s = 2.0 * polyline - s
     period = side + spacing
-    lane = min(int(s // period), n_lanes - 1)
+    lane = min(int(floor_divmod(s, period)[0]), n_lanes - 1)
     rest = s - lane * period
     up = forward if lane % 2 == 0 else -forward
     if rest <= side:
