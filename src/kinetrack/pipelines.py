@@ -49,17 +49,19 @@ def reproduce(
     (:data:`~kinetrack.studies.catalog.EXTENDED_STUDIES`) and the factorial and its
     lawnmower twin under the other readings
     (:data:`~kinetrack.studies.catalog.READING_NAMES`), with a section each.
-    Every check (options, executor, scheduler, the report directory, memory) is made
-    before the first study starts.
+    ``workers``: processes that run the studies (default: every core) and, as many, the
+    report's analyses and figures while later studies run (1: the report is made here,
+    after the studies). Every check (options, executor, scheduler, the report directory,
+    memory) is made before the first study starts.
     """
     start = time.monotonic()
     options = options or AnalysisOptions()
     pool = make_executor(executor, workers, scheduler, keep_alive=True)
     with pool:
-        return _reproduce(out, pool, quick, extended, progress, options, start)
+        return _reproduce(out, pool, quick, extended, progress, options, start, workers)
 
 
-def _reproduce(out, pool, quick, extended, progress, options, start) -> Report:
+def _reproduce(out, pool, quick, extended, progress, options, start, workers) -> Report:
     from kinetrack.studies.store import load_contacts
 
     studies = [get_study(name) for name in PAPER_STUDIES]
@@ -87,8 +89,11 @@ def _reproduce(out, pool, quick, extended, progress, options, start) -> Report:
     logged = [study.name for study in studies if study.contacts]
     tables = {}
     # each study's analyses and figures are made by the report's workers while the next
-    # study simulates
-    with ReportJobs(out, names, contacts=logged, options=options, mark=mark) as jobs:
+    # study simulates; as many as the studies' own (one: the report runs here)
+    report_workers = None if workers is None else (workers if workers > 1 else 0)
+    with ReportJobs(
+        out, names, contacts=logged, options=options, mark=mark, workers=report_workers
+    ) as jobs:
         for study in studies:
             store = out / "store" / (f"{study.name}-quick" if quick else study.name)
             tables[study.name] = run_study(study, store, pool, progress=progress)
