@@ -49,8 +49,11 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     from kinetrack._version import __version__
 
     records = []
+    scenarios: dict[str, Any] = {}  # one per protocol: the task's runs share its plan
     for protocol, replicate in task.runs:
-        scenario = task.scenario.replace(protocol=protocol)
+        scenario = scenarios.get(protocol)
+        if scenario is None:
+            scenario = scenarios[protocol] = task.scenario.replace(protocol=protocol)
         seed_condition = task.condition if task.seed_condition is None else task.seed_condition
         result = simulate_run(
             scenario, task.seed, seed_condition, replicate, contacts=task.contacts
