@@ -128,3 +128,30 @@ def test_a_script_without_a_main_guard_still_gets_its_report(quick_extended_repo
     assert done.returncode == 0, done.stderr[-2000:]
     figures = sorted(p.name for p in (tmp_path / "report" / "figures").glob("*.png"))
     assert figures == ["coverage_sweep.png", "geometry_saturation.png", "mechanism_sweeps.png"]
+
+
+def test_jobs_on_a_pipelines_own_workers(paper_tables, tmp_path):
+    """A pipeline's kept workers make the report too (no other processes start), the same
+    report as here, and the pool outlives the jobs for its owner to stop."""
+    import os
+
+    from kinetrack.studies.executors import LocalExecutor
+
+    names = ["geometry", "coverage-sweep"]
+    assert LocalExecutor(1, keep_alive=True).process_pool() is None
+    assert LocalExecutor(2).process_pool() is None  # a pool not kept is not lent either
+    with LocalExecutor(2, keep_alive=True) as executor:
+        shared = executor.process_pool()
+        with ReportJobs(tmp_path / "shared", names, workers=2, pool=shared) as jobs:
+            for name in names:
+                jobs.add(name, paper_tables[name])
+            there = jobs.finish()
+        assert sorted(key for key, _ in jobs.started) == sorted(names)
+        assert shared.submit(os.getpid).result(timeout=60) != os.getpid()  # still running
+    with ReportJobs(tmp_path / "here", names, workers=0) as jobs:
+        for name in names:
+            jobs.add(name, paper_tables[name])
+        here = jobs.finish()
+    assert [[s.text for s in f.sections] for f in there] == [
+        [s.text for s in f.sections] for f in here
+    ]

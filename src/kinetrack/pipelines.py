@@ -27,7 +27,7 @@ from kinetrack.studies.catalog import (
     quick_variant,
     reading_variant,
 )
-from kinetrack.studies.executors import make_executor
+from kinetrack.studies.executors import LocalExecutor, make_executor
 from kinetrack.studies.runner import check_study_memory, run_study
 from kinetrack.studies.spec import make_study
 
@@ -88,12 +88,16 @@ def _reproduce(out, pool, quick, extended, progress, options, start, workers) ->
     names = [study.name for study in studies]
     logged = [study.name for study in studies if study.contacts]
     tables = {}
-    # each study's analyses and figures are made by the report's workers while the next
-    # study simulates; as many as the studies' own (one: the report runs here)
+    # each study's analyses and figures are made while the next study simulates: by the
+    # studies' own local workers, or as many of the report's (one: the report runs here)
     report_workers = None if workers is None else (workers if workers > 1 else 0)
+    shared = pool.process_pool() if isinstance(pool, LocalExecutor) else None
+    if shared is not None:
+        report_workers = pool.workers
     with ReportJobs(
-        out, names, contacts=logged, options=options, mark=mark, workers=report_workers
-    ) as jobs:
+        out, names, contacts=logged, options=options, mark=mark, workers=report_workers,
+        pool=shared,
+    ) as jobs:  # fmt: skip
         for study in studies:
             store = out / "store" / (f"{study.name}-quick" if quick else study.name)
             tables[study.name] = run_study(study, store, pool, progress=progress)

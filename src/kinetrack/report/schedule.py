@@ -35,7 +35,10 @@ class ReportJobs:
     ``contacts``: the studies with a contact log; ``partial``: incomplete studies (name ->
     description; :meth:`add` may add more); ``mark``: the text on every figure of a quick
     report; ``workers``: how many processes run the jobs (default: the machine's cores;
-    0 runs them here, in order, at :meth:`finish`).
+    0 runs them here, in order, at :meth:`finish`); ``pool``: worker processes to share
+    (a pipeline's, :meth:`~kinetrack.studies.executors.LocalExecutor.process_pool`: its
+    studies' workers then make the report too, and no others start), else the jobs get
+    processes of their own.
     """
 
     def __init__(
@@ -48,6 +51,7 @@ class ReportJobs:
         partial: dict[str, str] | None = None,
         mark: str | None = None,
         workers: int | None = None,
+        pool: ProcessPoolExecutor | None = None,
     ) -> None:
         self.out = Path(out)
         self.plan: list[Job] = report_plan(names, contacts)
@@ -63,6 +67,7 @@ class ReportJobs:
         self._failed: dict[str, BaseException] = {}
         self._started: list[tuple[str, tuple[str, ...]]] = []
         self._pool: ProcessPoolExecutor | None = None
+        self._shared = pool
         self._changed = threading.Condition()  # a table came, a job ended, or finish
         self._finishing = False
         self._cancelled = False
@@ -77,13 +82,16 @@ class ReportJobs:
             return list(self._started)
 
     def __enter__(self) -> ReportJobs:
-        if self.workers:
+        if self.workers and self._shared is not None:
+            self._pool = self._shared  # its workers load the sections with their first job
+        elif self.workers:
             context = multiprocessing.get_context("spawn")
             self._pool = ProcessPoolExecutor(
                 self.workers, mp_context=context, initializer=load_sections
             )
             for _ in range(self.workers):  # start every worker now: each loads the sections
                 self._pool.submit(load_sections)
+        if self._pool is not None:
             self._dispatcher = threading.Thread(
                 target=self._dispatch, name="kinetrack-report-jobs", daemon=True
             )
@@ -92,6 +100,8 @@ class ReportJobs:
 
     def __exit__(self, *exc) -> None:
         self._stop_dispatcher(cancel=exc[0] is not None)
+        if self._pool is self._shared:  # its owner stops it
+            self._pool = None
         if self._pool is not None:
             if exc[0] is None:
                 self._pool.shutdown(wait=True)

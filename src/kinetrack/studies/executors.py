@@ -60,6 +60,15 @@ class LocalExecutor:
     def describe(self) -> str:
         return f"local, {self.workers} process{'es' if self.workers > 1 else ''}"
 
+    def process_pool(self) -> ProcessPoolExecutor | None:
+        """The kept worker processes (started now if need be), for a pipeline's other work
+        between and beside its studies (the report's jobs); None when tasks run in this
+        process (one worker) or the pool is not kept. A pool that breaks is replaced for
+        the studies only: work handed to the old one fails with ``BrokenProcessPool``."""
+        if self.workers == 1 or not self.keep_alive:
+            return None
+        return self._pool()
+
     def map_unordered(self, func: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
         """Results of ``func`` over ``tasks`` as they finish.
 
