@@ -396,3 +396,21 @@ def test_a_worker_killed_mid_study_costs_time_not_runs(long_study, long_referenc
     table = run_study(long_study, tmp_path / "store", executor, progress=False)
     assert executor.killed and executor.pools == 2  # the broken pool was replaced once
     pd.testing.assert_frame_equal(long_reference, table)
+
+
+def test_workers_that_skip_teardown_still_deliver_every_result():
+    """Workers end without the interpreter's teardown (executors.skip_teardown): the last
+    results, large ones too, still reach the parent, and the workers are gone after."""
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    from kinetrack.studies.executors import skip_teardown
+
+    context = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(2, mp_context=context, initializer=skip_teardown)
+    futures = [pool.submit(os.urandom, 4_000_000 + i) for i in range(4)]
+    processes = list(pool._processes.values())
+    pool.shutdown(wait=True)
+    assert [len(f.result()) for f in futures] == [4_000_000 + i for i in range(4)]
+    assert processes and all(p.exitcode == 0 for p in processes)

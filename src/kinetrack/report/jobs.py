@@ -87,6 +87,18 @@ def run_job(job: Job, inputs: JobInputs, out: Path, mark: str | None) -> Fragmen
     )  # fmt: skip
 
 
+def worker_init() -> None:
+    """Set up a worker of the report's own: the parent alone handles Ctrl-C, it ends
+    without the interpreter's teardown, and it loads the sections before its first job."""
+    import signal
+
+    from kinetrack.studies.executors import skip_teardown
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    skip_teardown()
+    load_sections()
+
+
 def load_sections() -> None:
     """Import every section module (a worker's first act, before its first job)."""
     import kinetrack.report.extended  # noqa: F401

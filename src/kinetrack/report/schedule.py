@@ -25,7 +25,15 @@ from pathlib import Path
 import pandas as pd
 
 from kinetrack.analysis.options import AnalysisOptions
-from kinetrack.report.jobs import Fragment, Job, JobInputs, load_sections, report_plan, run_job
+from kinetrack.report.jobs import (
+    Fragment,
+    Job,
+    JobInputs,
+    load_sections,
+    report_plan,
+    run_job,
+    worker_init,
+)
 from kinetrack.studies.executors import terminate_pool
 
 
@@ -87,7 +95,7 @@ class ReportJobs:
         elif self.workers:
             context = multiprocessing.get_context("spawn")
             self._pool = ProcessPoolExecutor(
-                self.workers, mp_context=context, initializer=load_sections
+                self.workers, mp_context=context, initializer=worker_init
             )
             for _ in range(self.workers):  # start every worker now: each loads the sections
                 self._pool.submit(load_sections)

@@ -7,6 +7,7 @@ any order; the runner makes the final table independent of that order. At most
 
 from __future__ import annotations
 
+import atexit
 import multiprocessing
 import os
 import signal
@@ -144,9 +145,11 @@ class LocalExecutor:
 
 
 def worker_init(parent_pid: int) -> None:
-    """Set up a local worker process: the parent alone handles Ctrl-C, and the worker exits
-    within a second once its parent is gone (even after SIGKILL, which nothing can catch)."""
+    """Set up a local worker process: the parent alone handles Ctrl-C, the worker exits
+    within a second once its parent is gone (even after SIGKILL, which nothing can catch),
+    and without the interpreter's teardown when the pool stops (:func:`skip_teardown`)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    skip_teardown()
 
     def watch() -> None:
         while os.getppid() == parent_pid:
@@ -154,6 +157,15 @@ def worker_init(parent_pid: int) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, name="kinetrack-parent-watch", daemon=True).start()
+
+
+def skip_teardown() -> None:
+    """End this worker process, when its pool stops, without the interpreter's teardown of
+    every module (a third of a second once the analyses are loaded, which the parent
+    waits for). By the time exit handlers run, multiprocessing has sent the last results
+    and flushed the standard streams; registered in the worker's initializer, before any
+    other, this handler runs after every other one."""
+    atexit.register(os._exit, 0)
 
 
 def terminate_pool(pool: ProcessPoolExecutor) -> None:
