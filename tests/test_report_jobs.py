@@ -155,3 +155,28 @@ def test_jobs_on_a_pipelines_own_workers(paper_tables, tmp_path):
     assert [[s.text for s in f.sections] for f in there] == [
         [s.text for s in f.sections] for f in here
     ]
+
+
+def _load_in_worker() -> tuple[bool, bool]:
+    import gc
+
+    from kinetrack.report.jobs import load_sections
+
+    load_sections()
+    return gc.isenabled(), gc.get_freeze_count() > 0
+
+
+def test_a_worker_loads_the_sections_with_the_collector_paused_and_back_on():
+    """In a worker, the collector is paused while the sections load, then on again, with
+    what they made frozen; in this process load_sections freezes nothing."""
+    import gc
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from kinetrack.report.jobs import load_sections
+
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        assert pool.submit(_load_in_worker).result(timeout=120) == (True, True)
+    frozen = gc.get_freeze_count()
+    load_sections()
+    assert gc.isenabled() and gc.get_freeze_count() == frozen

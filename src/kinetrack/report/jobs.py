@@ -14,6 +14,7 @@ that only hands jobs to workers never loads matplotlib or the analyses.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -100,11 +101,30 @@ def worker_init() -> None:
 
 
 def load_sections() -> None:
-    """Import every section module (a worker's first act, before its first job)."""
-    import kinetrack.report.extended  # noqa: F401
-    import kinetrack.report.failures  # noqa: F401
-    import kinetrack.report.maps  # noqa: F401
-    import kinetrack.report.sections  # noqa: F401
+    """Import every section module (a worker's first act, before its first job).
+
+    In a worker process the garbage collector is paused while they load (its passes over
+    the growing heap were a fifth of the loading time) and what they made is frozen,
+    kept out of later passes; a process that is not a worker is left as it was."""
+    import gc
+    import multiprocessing
+
+    if "kinetrack.report.failures" in sys.modules:
+        return
+    worker = multiprocessing.parent_process() is not None
+    paused = worker and gc.isenabled()
+    if paused:
+        gc.disable()
+    try:
+        import kinetrack.report.extended  # noqa: F401
+        import kinetrack.report.failures  # noqa: F401
+        import kinetrack.report.maps  # noqa: F401
+        import kinetrack.report.sections  # noqa: F401
+    finally:
+        if worker:
+            gc.freeze()
+        if paused:
+            gc.enable()
 
 
 # ---- the jobs --------------------------------------------------------------------------

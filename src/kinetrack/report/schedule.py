@@ -91,15 +91,15 @@ class ReportJobs:
 
     def __enter__(self) -> ReportJobs:
         if self.workers and self._shared is not None:
-            self._pool = self._shared  # its workers load the sections with their first job
+            self._pool = self._shared
         elif self.workers:
             context = multiprocessing.get_context("spawn")
             self._pool = ProcessPoolExecutor(
                 self.workers, mp_context=context, initializer=worker_init
             )
+        if self._pool is not None:
             for _ in range(self.workers):  # start every worker now: each loads the sections
                 self._pool.submit(load_sections)
-        if self._pool is not None:
             self._dispatcher = threading.Thread(
                 target=self._dispatch, name="kinetrack-report-jobs", daemon=True
             )
