@@ -218,7 +218,7 @@ class ReportJobs:
     def _submit(self, job: Job, inputs: JobInputs) -> None:
         try:
             future = self._pool.submit(run_job, job, inputs, self.out, self.mark)
-        except BrokenProcessPool:
+        except (BrokenProcessPool, RuntimeError):  # broken, or stopped by its owner
             with self._changed:
                 del self._running[job.key]
                 self._broken = True

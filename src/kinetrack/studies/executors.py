@@ -50,12 +50,16 @@ class LocalExecutor:
         return self
 
     def __exit__(self, *exc) -> None:
-        self.close()
+        self.close(now=exc[0] is not None)
 
-    def close(self) -> None:
-        """Stop the kept worker processes, if any."""
+    def close(self, now: bool = False) -> None:
+        """Stop the kept worker processes, if any: after their current work, or ``now``
+        (leaving a ``with`` block on an exception: Ctrl-C during a report's jobs)."""
         if self._live is not None:
-            self._live.shutdown(wait=True)
+            if now:
+                terminate_pool(self._live)
+            else:
+                self._live.shutdown(wait=True)
             self._live = None
 
     def describe(self) -> str:
