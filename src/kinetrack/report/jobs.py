@@ -17,6 +17,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -100,26 +101,35 @@ def worker_init() -> None:
     load_sections()
 
 
+SECTION_MODULES = (
+    "kinetrack.report.sections",
+    "kinetrack.report.extended",
+    "kinetrack.report.maps",
+    "kinetrack.report.failures",
+)
+
+
 def load_sections() -> None:
-    """Import every section module (a worker's first act, before its first job).
+    """Import every section module (:data:`SECTION_MODULES`; a worker's first act, before
+    its first job).
 
     In a worker process the garbage collector is paused while they load (its passes over
     the growing heap were a fifth of the loading time) and what they made is frozen,
     kept out of later passes; a process that is not a worker is left as it was."""
     import gc
+    import importlib
     import multiprocessing
 
-    if "kinetrack.report.failures" in sys.modules:
+    missing = [name for name in SECTION_MODULES if name not in sys.modules]
+    if not missing:
         return
     worker = multiprocessing.parent_process() is not None
     paused = worker and gc.isenabled()
     if paused:
         gc.disable()
     try:
-        import kinetrack.report.extended  # noqa: F401
-        import kinetrack.report.failures  # noqa: F401
-        import kinetrack.report.maps  # noqa: F401
-        import kinetrack.report.sections  # noqa: F401
+        for name in missing:
+            importlib.import_module(name)
     finally:
         if worker:
             gc.freeze()
@@ -134,40 +144,27 @@ def _factorial_means(inputs: JobInputs) -> pd.DataFrame:
     return condition_means(inputs.tables["factorial"], by=("condition", "protocol"))
 
 
-def _access(report, inputs: JobInputs):
-    from kinetrack.report.render import guarded
-    from kinetrack.report.sections import access_section
+FACTORIAL = {  # job -> (section title, section function, reads condition means, options)
+    ACCESS: ("Access limit", "access_section", True, True),
+    "predictive": ("Predictive validation", "predictive_section", True, True),
+    "staleness": ("Staleness", "staleness_section", False, True),
+    "encounter": ("Encounter lemma", "encounter_section", True, False),
+}
+"""The factorial's own sections (:mod:`kinetrack.report.sections`), in the report's order:
+each reads the condition means or the runs, and some the analysis options."""
 
+
+def _factorial(report, inputs: JobInputs, key: str):
+    """One of the factorial's sections; the access section's value is its interval."""
+    from kinetrack.report import sections
+    from kinetrack.report.render import guarded
+
+    title, function, by_condition, optioned = FACTORIAL[key]
     mark = inputs.mark("factorial")
-    means = _factorial_means(inputs)
-    guarded(report, "Access limit", mark, access_section, means, inputs.options, mark)
+    data = _factorial_means(inputs) if by_condition else inputs.tables["factorial"]
+    arguments = (data, inputs.options) if optioned else (data,)
+    guarded(report, title, mark, getattr(sections, function), *arguments, mark)
     return report.access_interval
-
-
-def _predictive(report, inputs: JobInputs) -> None:
-    from kinetrack.report.render import guarded
-    from kinetrack.report.sections import predictive_section
-
-    mark = inputs.mark("factorial")
-    means = _factorial_means(inputs)
-    guarded(report, "Predictive validation", mark, predictive_section, means, inputs.options, mark)
-
-
-def _staleness(report, inputs: JobInputs) -> None:
-    from kinetrack.report.render import guarded
-    from kinetrack.report.sections import staleness_section
-
-    mark = inputs.mark("factorial")
-    runs = inputs.tables["factorial"]
-    guarded(report, "Staleness", mark, staleness_section, runs, inputs.options, mark)
-
-
-def _encounter(report, inputs: JobInputs) -> None:
-    from kinetrack.report.render import guarded
-    from kinetrack.report.sections import encounter_section
-
-    mark = inputs.mark("factorial")
-    guarded(report, "Encounter lemma", mark, encounter_section, _factorial_means(inputs), mark)
 
 
 def _motion(report, inputs: JobInputs) -> None:
@@ -326,12 +323,7 @@ def report_plan(names: Collection[str], contacts: Collection[str] = ()) -> list[
     access = (ACCESS,) if factorial else ()
     jobs: list[Job] = []
     if factorial:
-        jobs += [
-            Job(ACCESS, _access, ("factorial",)),
-            Job("predictive", _predictive, ("factorial",)),
-            Job("staleness", _staleness, ("factorial",)),
-            Job("encounter", _encounter, ("factorial",)),
-        ]
+        jobs += [Job(k, partial(_factorial, key=k), ("factorial",)) for k in FACTORIAL]
     if factorial and "factorial-lawnmower" in present:
         jobs.append(Job("motion", _motion, ("factorial", "factorial-lawnmower"), needs=access))
     if "geometry" in present:

@@ -19,7 +19,6 @@ from kinetrack.analysis.tables import SUMMARY_COLUMNS, condition_means
 from kinetrack.report.render import (
     Report,
     Section,
-    guarded,
     note_differences,
     save_figure,
     save_table,
@@ -28,17 +27,6 @@ from kinetrack.report.render import (
 
 def _means(runs: pd.DataFrame) -> pd.DataFrame:
     return condition_means(runs, by=("condition", "protocol"))
-
-
-def factorial_sections(
-    report: Report, runs: pd.DataFrame, opts: AnalysisOptions, partial: str | None = None
-) -> None:
-    """The factorial's sections: access band, Tables 1 and 2, Table 3, encounter lemma."""
-    means = _means(runs)
-    guarded(report, "Access limit", partial, access_section, means, opts, partial)
-    guarded(report, "Predictive validation", partial, predictive_section, means, opts, partial)
-    guarded(report, "Staleness", partial, staleness_section, runs, opts, partial)
-    guarded(report, "Encounter lemma", partial, encounter_section, means, partial)
 
 
 def access_section(
