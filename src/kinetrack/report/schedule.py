@@ -41,7 +41,7 @@ class ReportJobs:
     """The jobs of a report of the studies ``names`` into the directory ``out``.
 
     ``contacts``: the studies with a contact log; ``partial``: incomplete studies (name ->
-    description; :meth:`add` may add more); ``mark``: the text on every figure of a quick
+    description); ``mark``: the text on every figure of a quick
     report; ``workers``: how many processes run the jobs (default: the machine's cores;
     0 runs them here, in order, at :meth:`finish`); ``pool``: worker processes to share
     (a pipeline's, :meth:`~kinetrack.studies.executors.LocalExecutor.process_pool`: its
@@ -117,21 +117,13 @@ class ReportJobs:
                 terminate_pool(self._pool)
             self._pool = None
 
-    def add(
-        self,
-        name: str,
-        table: pd.DataFrame,
-        contacts: pd.DataFrame | None = None,
-        partial: str | None = None,
-    ) -> None:
-        """The run table of study ``name`` (its contact log; ``partial``: what it lacks,
-        if incomplete) is here: the jobs that now have what they need may start."""
+    def add(self, name: str, table: pd.DataFrame, contacts: pd.DataFrame | None = None) -> None:
+        """The run table of study ``name`` (and its contact log) is here: the jobs that
+        now have what they need may start."""
         with self._changed:
             self._tables[name] = table
             if contacts is not None:
                 self._contacts[name] = contacts
-            if partial is not None:
-                self.partial[name] = partial
             self._changed.notify_all()
 
     def finish(self) -> list[Fragment]:
