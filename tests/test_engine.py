@@ -16,6 +16,7 @@ import naive
 from kinetrack import make_scenario, simulate, simulate_run
 from kinetrack.engine.simulate import iterate_run
 from kinetrack.models.motion import crw_step, floor_divmod, lawnmower_point
+from kinetrack.random import standard_normal
 from kinetrack.theory import (
     GEOMETRY_ERROR,
     finite_box_factor,
@@ -327,3 +328,28 @@ def test_floor_divmod_is_pythons(divisor, quotient, nudge):
         expected = (a // b, a % b)
         assert (q, r) == expected or all(map(math.isnan, (q, *expected))), (a, b)
         assert math.copysign(1.0, r) == math.copysign(1.0, expected[1]) or math.isnan(r)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.integers(0, 2**63 - 1),
+    st.lists(st.integers(0, 40), min_size=1, max_size=3).map(tuple),
+)
+def test_compiled_normals_are_numpys(stream_seed, shape):
+    """kinetrack.random.standard_normal draws numpy's ``standard_normal(shape)`` exactly,
+    and leaves the generator where numpy's would."""
+    ours, theirs = np.random.default_rng(stream_seed), np.random.default_rng(stream_seed)
+    drawn = standard_normal(ours, shape)
+    expected = theirs.standard_normal(shape)
+    assert drawn.shape == expected.shape and drawn.dtype == np.float64
+    np.testing.assert_array_equal(drawn, expected)
+    assert ours.bit_generator.state == theirs.bit_generator.state
+    np.testing.assert_array_equal(ours.random(3), theirs.random(3))
+
+
+def test_compiled_normals_take_numpys_slow_paths():
+    """A long draw, through every branch of the ziggurat: the wedges and the tail (values
+    beyond r = 3.654..., which only the tail's loop returns), equal to numpy's."""
+    drawn = standard_normal(np.random.default_rng(11), (400_000,))
+    np.testing.assert_array_equal(drawn, np.random.default_rng(11).standard_normal(400_000))
+    assert np.count_nonzero(np.abs(drawn) > 3.6541528853610088) >= 20

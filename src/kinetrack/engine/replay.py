@@ -39,6 +39,7 @@ from kinetrack.metrics import (
     BY_ERROR,
     Accumulators,
 )
+from kinetrack.random import standard_normal
 
 BLOCK_VALUES = 2**18
 """Robot-steps of positions (and noise draws) held at once: memory is bounded by this and
@@ -206,7 +207,8 @@ def replay_present(
         positions = replay.block_positions(block_first, block_last)
         noise = None
         if scenario.obs_noise > 0.0:  # by robot id, whoever is present
-            noise = run.streams.observation.standard_normal((block_last - block_first + 1, n, k, 2))
+            rows = block_last - block_first + 1
+            noise = standard_normal(run.streams.observation, (rows, n, k, 2))
         inside = changes[(changes > block_first) & (changes <= block_last)]
         for first, last in zip(
             [block_first, *inside.tolist()], [*(inside - 1).tolist(), block_last], strict=True

@@ -25,7 +25,7 @@ from kinetrack.engine.storage import SORT_EVERY, Reorder
 from kinetrack.engine.targets import target_trajectories
 from kinetrack.errors import EngineError
 from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, Accumulators, fresh_steps, summarize
-from kinetrack.random import RunStreams
+from kinetrack.random import RunStreams, standard_normal
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -239,9 +239,9 @@ class Run:
         plan = self.plan
         turns, observation, replay = self._draws
         if plan.turning:
-            turns = self.streams.robot_turn.standard_normal((rows, n))
+            turns = standard_normal(self.streams.robot_turn, (rows, n))
         if sc.obs_noise > 0.0:
-            observation = self.streams.observation.standard_normal((rows, n, k, 2))
+            observation = standard_normal(self.streams.observation, (rows, n, k, 2))
         if plan.sorting:  # draws belong to robot ids; the kernel reads them by slot
             if plan.turning and not plan.turns_by_id:
                 turns = turns[:, self.team.robot_id]

@@ -11,7 +11,7 @@ from kinetrack.codes import TargetMotionCode, code
 from kinetrack.config import Scenario
 from kinetrack.engine.state import Targets
 from kinetrack.models.motion import target_path
-from kinetrack.random import RunStreams
+from kinetrack.random import RunStreams, standard_normal
 
 
 def target_trajectories(scenario: Scenario, streams: RunStreams) -> Targets:
@@ -25,7 +25,7 @@ def target_trajectories(scenario: Scenario, streams: RunStreams) -> Targets:
     for _ in range(scenario.n_targets):
         start = rng.uniform(0.0, side, 2) if grid is None else grid.sample_free(rng, 1)[0]
         heading = rng.uniform(0.0, 2.0 * math.pi)
-        turns = rng.standard_normal(scenario.n_steps)
+        turns = standard_normal(rng, (scenario.n_steps,))
         if scenario.target_motion == "waypoint":
             count = scenario.n_steps + 1
             waypoints = (
