@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 from scipy.optimize import curve_fit
-from sklearn.model_selection import GroupKFold
 
 from kinetrack.analysis.options import check_connected_threshold
 
@@ -127,6 +126,8 @@ class StalenessFits:
 
 
 def _oof_predictions(family: Family, x, y, groups, n_splits: int) -> np.ndarray:
+    from sklearn.model_selection import GroupKFold  # a quarter second: only where used
+
     pred = np.empty_like(y)
     for train, test in GroupKFold(n_splits).split(x, y, groups):
         pred[test] = family.func(x[test], *fit_family(family, x[train], y[train]))
