@@ -14,9 +14,9 @@ from hypothesis import strategies as st
 import kinetrack.engine.simulate as engine
 import naive
 from kinetrack import make_scenario, simulate, simulate_run
+from kinetrack.engine.noise import standard_normal
 from kinetrack.engine.simulate import iterate_run
 from kinetrack.models.motion import crw_step, floor_divmod, lawnmower_point
-from kinetrack.random import standard_normal
 from kinetrack.theory import (
     GEOMETRY_ERROR,
     finite_box_factor,
@@ -336,7 +336,7 @@ def test_floor_divmod_is_pythons(divisor, quotient, nudge):
     st.lists(st.integers(0, 40), min_size=1, max_size=3).map(tuple),
 )
 def test_compiled_normals_are_numpys(stream_seed, shape):
-    """kinetrack.random.standard_normal draws numpy's ``standard_normal(shape)`` exactly,
+    """kinetrack.engine.noise.standard_normal draws numpy's ``standard_normal(shape)`` exactly,
     and leaves the generator where numpy's would."""
     ours, theirs = np.random.default_rng(stream_seed), np.random.default_rng(stream_seed)
     drawn = standard_normal(ours, shape)

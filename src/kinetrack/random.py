@@ -39,7 +39,6 @@ from __future__ import annotations
 import functools
 
 import numpy as np
-from numba import njit
 
 N_STREAMS = 5  # streams 0-4 below; children 5 (link) and 6 (failures) have no stream object
 LINK_STREAM = 5  # spawn index of the link key's sequence (no generator is made for it)
@@ -119,22 +118,3 @@ def link_key(seed: int, condition: int, replicate: int) -> np.uint64:
     """The link key of run ``(condition, replicate)`` (:meth:`RunStreams.link_key`)."""
     child = _child(int(seed), int(condition), int(replicate), LINK_STREAM)
     return child.generate_state(1, np.uint64)[0]
-
-
-def standard_normal(generator: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
-    """``generator.standard_normal(shape)``, drawn in compiled code: the same values, in the
-    same order, leaving the generator in the same state (numba's own port of numpy's
-    ziggurat), at about a third of the cost per draw of numpy's, which calls its bit
-    generator through a pointer for every draw.
-
-    Returns a new float64 array of ``shape``.
-    """
-    out = np.empty(shape, dtype=np.float64)
-    _fill_standard_normal(generator, out.reshape(-1))
-    return out
-
-
-@njit(cache=True)
-def _fill_standard_normal(generator, out):
-    for index in range(out.shape[0]):
-        out[index] = generator.standard_normal()

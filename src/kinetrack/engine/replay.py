@@ -18,6 +18,7 @@ import numpy as np
 
 from kinetrack import theory
 from kinetrack.config import Scenario
+from kinetrack.engine.noise import standard_normal
 from kinetrack.engine.plan import plan_run
 from kinetrack.engine.run import Replay, Run
 from kinetrack.engine.state import Draws, Estimates, workspace
@@ -39,7 +40,6 @@ from kinetrack.metrics import (
     BY_ERROR,
     Accumulators,
 )
-from kinetrack.random import standard_normal
 
 BLOCK_VALUES = 2**18
 """Robot-steps of positions (and noise draws) held at once: memory is bounded by this and

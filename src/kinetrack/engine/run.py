@@ -10,6 +10,7 @@ import numpy as np
 
 from kinetrack.codes import EstimatorCode, ProtocolCode, code
 from kinetrack.config import Scenario
+from kinetrack.engine.noise import standard_normal
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_LOG_FULL, build_cells, visit_pairs
 from kinetrack.engine.plan import plan_run
 from kinetrack.engine.state import (
@@ -25,7 +26,7 @@ from kinetrack.engine.storage import SORT_EVERY, Reorder
 from kinetrack.engine.targets import target_trajectories
 from kinetrack.errors import EngineError
 from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, Accumulators, fresh_steps, summarize
-from kinetrack.random import RunStreams, standard_normal
+from kinetrack.random import RunStreams
 
 if TYPE_CHECKING:
     import pandas as pd

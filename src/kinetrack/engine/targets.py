@@ -9,9 +9,10 @@ import numpy as np
 
 from kinetrack.codes import TargetMotionCode, code
 from kinetrack.config import Scenario
+from kinetrack.engine.noise import standard_normal
 from kinetrack.engine.state import Targets
 from kinetrack.models.motion import target_path
-from kinetrack.random import RunStreams, standard_normal
+from kinetrack.random import RunStreams
 
 
 def target_trajectories(scenario: Scenario, streams: RunStreams) -> Targets:
