@@ -20,7 +20,7 @@ def standard_normal(generator: np.random.Generator, shape: tuple[int, ...]) -> n
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # as numpy's fill, which releases the GIL too
 def _fill_standard_normal(generator, out):
     for index in range(out.shape[0]):
         out[index] = generator.standard_normal()
