@@ -15,6 +15,8 @@ import kinetrack.engine.simulate as engine
 import naive
 from kinetrack import make_scenario, simulate, simulate_run
 from kinetrack.engine.noise import standard_normal
+from kinetrack.engine.pairs import choose_by_freshness
+from kinetrack.engine.run import Run
 from kinetrack.engine.simulate import iterate_run
 from kinetrack.models.motion import crw_step, floor_divmod, lawnmower_point
 from kinetrack.theory import (
@@ -278,6 +280,67 @@ def test_engine_matches_reference_full_length_series(seed):
     slow, series = naive.run(sc, seed, 0, 0, series=True)
     np.testing.assert_allclose(fast.series, series, rtol=1e-9, atol=1e-12)
     assert fast.metrics["error"] == pytest.approx(slow["error"], rel=1e-9)
+
+
+# ---------------------------------------------------------------- choosing by freshness
+@settings(max_examples=80, deadline=None)
+@given(
+    n=st.integers(1, 40),
+    side=st.floats(5.0, 200.0),
+    radius=st.floats(0.5, 60.0),
+    levels=st.integers(1, 6),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_choosing_by_freshness_is_the_pairwise_rule(n, side, radius, levels, seed):
+    """The walk in order of freshness chooses what the rule over every pair chooses
+    (naive.freshest), with many tied stamps, from any starting order, and keeps the
+    order a permutation sorted by stamp (newest first), then id."""
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0.0, side, (n, 2))
+    order = rng.permutation(n).astype(np.int64)
+    for _ in range(3):  # the order is kept from call to call
+        stamp = rng.integers(-1, levels, n).astype(np.int64)
+        source = np.full(n, -7, dtype=np.int64)
+        choose_by_freshness(pos, radius, stamp, source, order)
+        dx = pos[:, None, 0] - pos[None, :, 0]
+        dy = pos[:, None, 1] - pos[None, :, 1]
+        near = dx * dx + dy * dy <= radius * radius
+        np.testing.assert_array_equal(source, naive.freshest(stamp, near))
+        assert sorted(order.tolist()) == list(range(n))
+        keys = [(-stamp[i], i) for i in order]
+        assert keys == sorted(keys)
+        pos = np.clip(pos + rng.normal(0.0, 0.1 * side, pos.shape), 0.0, side)
+
+
+FRESHNESS_CASES = [
+    {"n_robots": 60, "arena_side": 40.0, "comm_radius": 15.0},
+    {"n_robots": 90, "arena_side": 150.0, "comm_radius": 5.0},
+    {"n_robots": 25, "robot_motion": "lawnmower", "arena_side": 60.0},
+    {"n_robots": 5, "arena_side": 30.0, "prior": "briefed", "obs_noise": 1.0},
+    {"n_robots": 40, "target_motion": "waypoint", "prior": "uniform"},
+]
+
+
+@pytest.mark.parametrize("case", FRESHNESS_CASES, ids=lambda c: ",".join(map(str, c.values())))
+def test_runs_choosing_by_freshness_are_the_same_runs(case, seed):
+    """Forced on or off, the choice by freshness leaves every estimate at the window's
+    start, and every metric, exactly as the pair search does."""
+    sc = make_scenario({"duration": 40.0, **case})
+
+    def run(by_freshness):
+        one = Run(sc, seed, 1, 0, series=False)
+        one.settings = one.settings._replace(by_freshness=by_freshness)
+        one.advance(one.settings.window_first - 1)
+        held = [array.copy() for array in one.estimates]
+        while one.step < sc.n_steps:
+            one.advance(97)
+        return held, one.metrics()
+
+    (held_on, metrics_on), (held_off, metrics_off) = run(True), run(False)
+    for on, off in zip(held_on, held_off, strict=True):
+        np.testing.assert_array_equal(on, off)
+    assert metrics_on == pytest.approx(metrics_off, rel=0, abs=0, nan_ok=True)
+    assert (held_on[1] > 0).any()  # someone sensed or was told before the window
 
 
 # ------------------------------------------------------------------------- determinism

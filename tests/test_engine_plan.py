@@ -42,6 +42,20 @@ def test_the_plan_picks_the_kernel_and_the_run_follows_it(fields, kernel):
     assert run.plan.turning == any(g.robot_motion != "lawnmower" for g in sc.team_groups)
 
 
+def test_the_plan_chooses_by_freshness_where_it_pays():
+    small = make_scenario(duration=2.0)  # N = 40
+    assert plan_run(small).by_freshness
+    assert Run(small, 1, 0, 0, False).settings.by_freshness
+    sparse = small.replace(n_robots=80, arena_side=200.0)
+    assert not plan_run(sparse).by_freshness
+    assert not Run(sparse, 1, 0, 0, False).settings.by_freshness
+    dense = sparse.replace(arena_side=50.0, comm_radius=20.0)  # 2 disks fill the arena
+    assert plan_run(dense).by_freshness
+    assert not plan_run(dense.replace(n_robots=2000)).by_freshness  # the sort's worst case
+    for other in ({"protocol": "flood"}, {"protocol": "none"}, {"n_targets": 2}):
+        assert not plan_run(small.replace(**other)).by_freshness, other
+
+
 def test_a_contact_log_takes_the_options_kernel():
     sc = make_scenario(duration=2.0)
     assert plan_run(sc, contacts=100).kernel is Kernel.OPTIONS

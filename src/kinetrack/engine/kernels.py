@@ -18,6 +18,7 @@ from kinetrack.engine.pairs import (
     STATUS_OK,
     _find,
     build_cells,
+    choose_by_freshness,
     close_contacts,
     visit_pairs,
     visit_pairs_lean,
@@ -261,6 +262,9 @@ def _advance(
     status = STATUS_OK
     limited = settings.bandwidth > 0 and settings.bandwidth < stamp.shape[0]
     walk_sorted = cell_ordered and motion == ROBOT_CRW  # turns by robot id, one pass
+    # the paper's kernel alone may skip the pair search before the window (plan.py)
+    by_freshness = not general and not cell_ordered and settings.by_freshness
+    stamp_order = work.stamp_order
     for k in range(first_step, last_step + 1):
         row = k - block_start
         in_window = k >= settings.window_first
@@ -316,7 +320,9 @@ def _advance(
         # 3. exchange (and neighbour counts, onsets and contacts: the same pair search)
         if logging:
             close_contacts(k, settings, team, contacts)
-        if in_window or protocol == PAIRWISE or protocol == FLOOD or logging:
+        if by_freshness and not in_window and protocol == PAIRWISE:
+            choose_by_freshness(pos, max_radius, stamp_0, source_0, stamp_order)
+        elif in_window or protocol == PAIRWISE or protocol == FLOOD or logging:
             in_place = cell_ordered and 2.0 * drift[0] <= settings.skin
             if not in_place:
                 status = build_cells(

@@ -190,6 +190,54 @@ def lean_pairs(
     return pairs, onsets
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def choose_by_freshness(pos, comm_radius, stamp, source, order):
+    """The pairwise choice of every robot without a pair search, for a step whose pairs
+    are not counted (before the window): each robot takes the first robot within
+    ``comm_radius`` in order of freshness that is fresher than itself, or keeps its own.
+
+    ``pos`` (N, 2) [m] positions now; ``stamp`` (N,) target 0's stamps after sensing
+    (robots by id); ``source`` (N,) is set to each robot's choice. ``order`` (N,) is a
+    permutation of the robots kept from call to call: it is sorted here (insertion
+    sort, cheap on the last step's nearly sorted order) by stamp, newest first, then by
+    id, so the first fresher robot in range is :func:`offer`'s choice over all pairs
+    (the newest stamp in range, the lowest id among equal ones; a tie with its own keeps
+    its own), with the same squared distance, so the same pairs are in range.
+
+    A robot's walk stops at the first robot in range or the first one no fresher than
+    itself: short in a dense team, where :func:`visit_pairs_lean` visits many pairs
+    that change nothing, and in a small one (kernel plan: ``by_freshness``).
+    """
+    n = pos.shape[0]
+    for a in range(1, n):
+        robot = order[a]
+        robot_stamp = stamp[robot]
+        b = a - 1
+        while b >= 0:
+            before = order[b]
+            before_stamp = stamp[before]
+            if before_stamp > robot_stamp or (before_stamp == robot_stamp and before < robot):
+                break
+            order[b + 1] = before
+            b -= 1
+        order[b + 1] = robot
+    rc2 = comm_radius * comm_radius
+    for i in range(n):
+        source[i] = i
+        own = stamp[i]
+        x = pos[i, 0]
+        y = pos[i, 1]
+        for a in range(n):
+            j = order[a]
+            if stamp[j] <= own:
+                break
+            dx = x - pos[j, 0]
+            dy = y - pos[j, 1]
+            if dx * dx + dy * dy <= rc2:
+                source[i] = j
+                break
+
+
 @njit(error_model="numpy", inline="always")
 def offer_by_id(receiver, giver, stamp, source, best, robot_id):
     """The pairwise rule of :func:`offer_ranked` on (N,) rows, written without branches:

@@ -37,6 +37,19 @@ WALKING_MOTIONS = ("crw", "rendezvous")
 SKIN_IN_HAND = 0.99
 """Share of the skin the kernel may use: 1% in hand against rounding."""
 
+FRESHNESS_TEAM = 40
+"""Teams of at most this many robots make their pairwise choices before the window by
+freshness (:func:`~kinetrack.engine.pairs.choose_by_freshness`): a robot's walk is at
+most N long, shorter than a pair search's fixed cost."""
+
+FRESHNESS_DISKS = 20.0
+"""Larger teams do so too while the arena holds at most this many communication disks
+(``L^2 <= FRESHNESS_DISKS pi r_c^2``): a fresher robot is then found within about as many
+steps of the walk, where the pair search visits about ``N pi r_c^2 / L^2`` pairs per robot."""
+
+FRESHNESS_MAX_TEAM = 1024
+"""...and at most this many robots: the walk's sort is quadratic at worst."""
+
 
 class Kernel(enum.Enum):
     """The compiled kernels of :mod:`kinetrack.engine.kernels`, by what they run."""
@@ -65,6 +78,8 @@ class KernelPlan:
     failures : some robot may fail (``failure_rate > 0``)
     cells_per_side, cell_size : the neighbour grid (cell side [m])
     skin : extra cell width [m] the kernel may use for robots kept in cell order (0 else)
+    by_freshness : the paper's kernel makes the pairwise choices before the window without
+        a pair search (:func:`freshness_pays`; the same choices, for speed alone)
     """
 
     kernel: Kernel
@@ -76,6 +91,7 @@ class KernelPlan:
     cells_per_side: int
     cell_size: float
     skin: float
+    by_freshness: bool = False
 
     @property
     def in_place(self) -> bool:
@@ -168,6 +184,9 @@ def _plan(
     motion = ROBOT_REPLAY if replay else team_motion_code(scenario)
     skin = skin_width(scenario) if kernel is Kernel.SORTED else 0.0
     per_side, cell_size = grid_shape(scenario, skin, n)
+    by_freshness = (
+        kernel is Kernel.LEAN and scenario.protocol == "pairwise" and freshness_pays(scenario, n)
+    )
     return KernelPlan(
         kernel=kernel,
         team_motion=motion,
@@ -178,6 +197,17 @@ def _plan(
         cells_per_side=per_side,
         cell_size=cell_size,
         skin=SKIN_IN_HAND * skin,
+        by_freshness=by_freshness,
+    )
+
+
+def freshness_pays(scenario: Scenario, n_robots: int) -> bool:
+    """Whether choosing by freshness is the faster way for a team of ``n_robots``
+    (:data:`FRESHNESS_TEAM`, :data:`FRESHNESS_DISKS`, :data:`FRESHNESS_MAX_TEAM`; measured
+    over the factorial's teams in ``docs/develop.md``)."""
+    disks = scenario.area / (math.pi * scenario.max_comm_radius**2)
+    return n_robots <= FRESHNESS_TEAM or (
+        n_robots <= FRESHNESS_MAX_TEAM and disks <= FRESHNESS_DISKS
     )
 
 

@@ -245,7 +245,9 @@ def replay_present(
                 last_step=last,
                 block_start=first,
                 settings=settings._replace(
-                    cells_per_side=plan.cells_per_side, cell_size=plan.cell_size
+                    cells_per_side=plan.cells_per_side,
+                    cell_size=plan.cell_size,
+                    by_freshness=plan.by_freshness,
                 ),
                 team=team,
                 targets=run.targets,

@@ -151,6 +151,7 @@ class Run:
             map_resolution=sc.occupancy.resolution if sc.occupancy is not None else 1.0,
             skin=plan.skin,
             failures=plan.failures,
+            by_freshness=plan.by_freshness,
         )
         self.work = workspace(sc, k, plan.cells_per_side, self.team, plan.sorting)
         first = self.work.route_first

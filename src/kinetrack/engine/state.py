@@ -57,6 +57,9 @@ class Settings(NamedTuple):
     skin : extra cell width [m] for robots kept in cell order (0 otherwise)
     failures : some robot may fail (``Team.fail_step``); a robot works at step ``k``
     while ``k < fail_step``
+    by_freshness : the paper's kernel makes the pairwise choices of the steps before the
+    window by :func:`~kinetrack.engine.pairs.choose_by_freshness`, without a pair search
+    (the same choices; :func:`~kinetrack.engine.plan.plan_run` decides, for speed alone)
     """
 
     protocol: int
@@ -85,6 +88,7 @@ class Settings(NamedTuple):
     map_resolution: float = 1.0
     skin: float = 0.0
     failures: bool = False
+    by_freshness: bool = False
 
 
 def _container(name: str, fields, doc: str):
@@ -149,8 +153,11 @@ class Workspace(NamedTuple):
     a step's turn draws in slot order for robots kept in cell order ((0,) otherwise).
 
     Kept across steps: ``drift`` (1,), how far any robot may have moved since the last
-    sort into cell order [m], and ``searches`` (2,), the steps whose pairs were found on
-    the sort's cells and on cells built afresh (:mod:`kinetrack.engine.storage`). With
+    sort into cell order [m], ``searches`` (2,), the steps whose pairs were found on
+    the sort's cells and on cells built afresh (:mod:`kinetrack.engine.storage`), and
+    ``stamp_order`` (N,), the robots by freshness of their estimate
+    (:func:`~kinetrack.engine.pairs.choose_by_freshness`; any permutation is valid, the
+    last step's makes its sort cheap). With
     robots in cell order, ``cell_start`` and ``sorted_cell`` hold the sort's cells until
     a step builds them afresh.
     """
@@ -178,6 +185,7 @@ class Workspace(NamedTuple):
     drift: np.ndarray
     searches: np.ndarray
     turn_row: np.ndarray
+    stamp_order: np.ndarray
 
 
 class ContactLog(NamedTuple):
@@ -328,6 +336,7 @@ def workspace(
             scratch[field.name] = field.allocate(n, k).reshape(n * k, field.width)
         else:
             scratch[field.name] = field.allocate(n, k)
+    scratch["stamp_order"] = np.arange(n, dtype=np.int64)  # a permutation, from the start
     return Workspace(
         cell_start=ints(cells_per_side * cells_per_side + 1),
         **scratch,
