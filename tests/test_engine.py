@@ -15,7 +15,7 @@ import kinetrack.engine.simulate as engine
 import naive
 from kinetrack import make_scenario, simulate, simulate_run
 from kinetrack.engine.noise import standard_normal
-from kinetrack.engine.pairs import choose_by_freshness
+from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_OK, choose_by_freshness
 from kinetrack.engine.run import Run
 from kinetrack.engine.simulate import iterate_run
 from kinetrack.models.motion import crw_step, floor_divmod, lawnmower_point
@@ -301,7 +301,7 @@ def test_choosing_by_freshness_is_the_pairwise_rule(n, side, radius, levels, see
     for _ in range(3):  # the order is kept from call to call
         stamp = rng.integers(-1, levels, n).astype(np.int64)
         source = np.full(n, -7, dtype=np.int64)
-        choose_by_freshness(pos, radius, stamp, source, order)
+        assert choose_by_freshness(pos, side, radius, stamp, source, order) == STATUS_OK
         dx = pos[:, None, 0] - pos[None, :, 0]
         dy = pos[:, None, 1] - pos[None, :, 1]
         near = dx * dx + dy * dy <= radius * radius
@@ -310,6 +310,8 @@ def test_choosing_by_freshness_is_the_pairwise_rule(n, side, radius, levels, see
         keys = [(-stamp[i], i) for i in order]
         assert keys == sorted(keys)
         pos = np.clip(pos + rng.normal(0.0, 0.1 * side, pos.shape), 0.0, side)
+    pos[-1, 1] = side * (1.0 + 1e-9)  # a robot outside is reported, as the pair search does
+    assert choose_by_freshness(pos, side, radius, stamp, source, order) == STATUS_ESCAPED
 
 
 FRESHNESS_CASES = [

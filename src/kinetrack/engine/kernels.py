@@ -321,7 +321,11 @@ def _advance(
         if logging:
             close_contacts(k, settings, team, contacts)
         if by_freshness and not in_window and protocol == PAIRWISE:
-            choose_by_freshness(pos, max_radius, stamp_0, source_0, stamp_order)
+            status = choose_by_freshness(
+                pos, settings.side, max_radius, stamp_0, source_0, stamp_order
+            )
+            if status != STATUS_OK:
+                return status
         elif in_window or protocol == PAIRWISE or protocol == FLOOD or logging:
             in_place = cell_ordered and 2.0 * drift[0] <= settings.skin
             if not in_place:

@@ -191,7 +191,7 @@ def lean_pairs(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def choose_by_freshness(pos, comm_radius, stamp, source, order):
+def choose_by_freshness(pos, side, comm_radius, stamp, source, order):
     """The pairwise choice of every robot without a pair search, for a step whose pairs
     are not counted (before the window): each robot takes the first robot within
     ``comm_radius`` in order of freshness that is fresher than itself, or keeps its own.
@@ -206,7 +206,9 @@ def choose_by_freshness(pos, comm_radius, stamp, source, order):
 
     A robot's walk stops at the first robot in range or the first one no fresher than
     itself: short in a dense team, where :func:`visit_pairs_lean` visits many pairs
-    that change nothing, and in a small one (kernel plan: ``by_freshness``).
+    that change nothing, and in a small one (kernel plan: ``by_freshness``). Returns
+    ``STATUS_ESCAPED`` if a robot is outside the arena ``[0, side]^2`` (as
+    :func:`build_cells` would), else ``STATUS_OK``.
     """
     n = pos.shape[0]
     for a in range(1, n):
@@ -227,6 +229,8 @@ def choose_by_freshness(pos, comm_radius, stamp, source, order):
         own = stamp[i]
         x = pos[i, 0]
         y = pos[i, 1]
+        if not (0.0 <= x <= side and 0.0 <= y <= side):
+            return STATUS_ESCAPED
         for a in range(n):
             j = order[a]
             if stamp[j] <= own:
@@ -236,6 +240,7 @@ def choose_by_freshness(pos, comm_radius, stamp, source, order):
             if dx * dx + dy * dy <= rc2:
                 source[i] = j
                 break
+    return STATUS_OK
 
 
 @njit(error_model="numpy", inline="always")
