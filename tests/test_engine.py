@@ -15,9 +15,16 @@ import kinetrack.engine.simulate as engine
 import naive
 from kinetrack import make_scenario, simulate, simulate_run
 from kinetrack.engine.noise import standard_normal
-from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_OK, choose_by_freshness
+from kinetrack.engine.pairs import (
+    STATUS_ESCAPED,
+    STATUS_OK,
+    _find,
+    choose_by_freshness,
+    visit_every_pair,
+)
 from kinetrack.engine.run import Run
 from kinetrack.engine.simulate import iterate_run
+from kinetrack.models.exchange import FLOOD, NONE, PAIRWISE
 from kinetrack.models.motion import crw_step, floor_divmod, lawnmower_point
 from kinetrack.theory import (
     GEOMETRY_ERROR,
@@ -314,24 +321,72 @@ def test_choosing_by_freshness_is_the_pairwise_rule(n, side, radius, levels, see
     assert choose_by_freshness(pos, side, radius, stamp, source, order) == STATUS_ESCAPED
 
 
+@settings(max_examples=80, deadline=None)
+@given(
+    n=st.integers(1, 20),
+    side=st.floats(5.0, 200.0),
+    radius=st.floats(0.5, 60.0),
+    protocol=st.sampled_from([PAIRWISE, FLOOD, NONE]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_every_pair_of_a_small_team_is_the_rule_over_pairs(n, side, radius, protocol, seed):
+    """Testing every pair counts the pairs in range and the onsets, makes the pairwise
+    choices (naive.freshest) and joins the flood's components, as the rule over all
+    pairs of the numpy twin says."""
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0.0, side, (n, 2))
+    prev = np.clip(pos + rng.normal(0.0, 0.2 * radius, pos.shape), 0.0, side)
+    stamp = rng.integers(-1, 4, n).astype(np.int64)
+    source, best, parent = np.arange(n), stamp.copy(), np.arange(n)
+    pairs, onsets, status = visit_every_pair(
+        pos, prev, side, radius, protocol, stamp, source, best, parent, True
+    )
+    assert status == STATUS_OK
+
+    def near_of(points):
+        dx = points[:, None, 0] - points[None, :, 0]
+        dy = points[:, None, 1] - points[None, :, 1]
+        return np.triu(dx * dx + dy * dy <= radius * radius, 1)
+
+    near, before = near_of(pos), near_of(prev)
+    assert pairs == near.sum() and onsets == (near & ~before).sum()
+    if protocol == PAIRWISE:
+        np.testing.assert_array_equal(source, naive.freshest(stamp, near | near.T))
+    if protocol == FLOOD:
+        from scipy.sparse.csgraph import connected_components
+
+        _, labels = connected_components(near | near.T, directed=False)
+        lowest = {label: np.flatnonzero(labels == label).min() for label in set(labels)}
+        assert [_find(parent, i) for i in range(n)] == [lowest[label] for label in labels]
+    pos[-1, 0] = -1e-9
+    assert (
+        visit_every_pair(pos, prev, side, radius, protocol, stamp, source, best, parent, True)[2]
+        == STATUS_ESCAPED
+    )
+
+
 FRESHNESS_CASES = [
     {"n_robots": 60, "arena_side": 40.0, "comm_radius": 15.0},
     {"n_robots": 90, "arena_side": 150.0, "comm_radius": 5.0},
     {"n_robots": 25, "robot_motion": "lawnmower", "arena_side": 60.0},
     {"n_robots": 5, "arena_side": 30.0, "prior": "briefed", "obs_noise": 1.0},
     {"n_robots": 40, "target_motion": "waypoint", "prior": "uniform"},
+    {"n_robots": 12, "arena_side": 40.0, "protocol": "flood"},
+    {"n_robots": 9, "arena_side": 60.0, "protocol": "oracle", "robot_motion": "lawnmower"},
+    {"n_robots": 15, "arena_side": 50.0, "protocol": "none"},
 ]
 
 
+@pytest.mark.parametrize("flag", ["by_freshness", "every_pair"])
 @pytest.mark.parametrize("case", FRESHNESS_CASES, ids=lambda c: ",".join(map(str, c.values())))
-def test_runs_choosing_by_freshness_are_the_same_runs(case, seed):
-    """Forced on or off, the choice by freshness leaves every estimate at the window's
-    start, and every metric, exactly as the pair search does."""
+def test_runs_on_either_pair_search_are_the_same_runs(case, flag, seed):
+    """Forced on or off, the choice by freshness and the test of every pair leave every
+    estimate at the window's start, and every metric, exactly as the cell list does."""
     sc = make_scenario({"duration": 40.0, **case})
 
-    def run(by_freshness):
+    def run(on):
         one = Run(sc, seed, 1, 0, series=False)
-        one.settings = one.settings._replace(by_freshness=by_freshness)
+        one.settings = one.settings._replace(**{flag: on})
         one.advance(one.settings.window_first - 1)
         held = [array.copy() for array in one.estimates]
         while one.step < sc.n_steps:

@@ -56,6 +56,14 @@ def test_the_plan_chooses_by_freshness_where_it_pays():
         assert not plan_run(small.replace(**other)).by_freshness, other
 
 
+def test_the_plan_tests_every_pair_of_a_small_team():
+    small = make_scenario(duration=2.0, n_robots=engine_plan.EVERY_PAIR_TEAM)
+    assert plan_run(small).every_pair and plan_run(small.replace(protocol="flood")).every_pair
+    assert Run(small, 1, 0, 0, False).settings.every_pair
+    assert not plan_run(small.replace(n_robots=engine_plan.EVERY_PAIR_TEAM + 1)).every_pair
+    assert not plan_run(small.replace(n_targets=2)).every_pair  # the options' kernel
+
+
 def test_a_contact_log_takes_the_options_kernel():
     sc = make_scenario(duration=2.0)
     assert plan_run(sc, contacts=100).kernel is Kernel.OPTIONS

@@ -20,6 +20,7 @@ from kinetrack.engine.pairs import (
     build_cells,
     choose_by_freshness,
     close_contacts,
+    visit_every_pair,
     visit_pairs,
     visit_pairs_lean,
 )
@@ -262,8 +263,10 @@ def _advance(
     status = STATUS_OK
     limited = settings.bandwidth > 0 and settings.bandwidth < stamp.shape[0]
     walk_sorted = cell_ordered and motion == ROBOT_CRW  # turns by robot id, one pass
-    # the paper's kernel alone may skip the pair search before the window (plan.py)
+    # the paper's kernel alone may skip the pair search before the window, and search a
+    # small team's pairs without cells (plan.py)
     by_freshness = not general and not cell_ordered and settings.by_freshness
+    every_pair = not general and not cell_ordered and settings.every_pair
     stamp_order = work.stamp_order
     for k in range(first_step, last_step + 1):
         row = k - block_start
@@ -328,7 +331,7 @@ def _advance(
                 return status
         elif in_window or protocol == PAIRWISE or protocol == FLOOD or logging:
             in_place = cell_ordered and 2.0 * drift[0] <= settings.skin
-            if not in_place:
+            if not in_place and not every_pair:
                 status = build_cells(
                     pos, settings.side, settings.cell_size, settings.cells_per_side,
                     comm_radius, cell_start, cell_robots, sorted_pos, sorted_cell,
@@ -366,6 +369,11 @@ def _advance(
                     prev_pos, max_radius, cells_per_side, cell_start, cell_robots,
                     sorted_pos, sorted_cell, robot_id, protocol, stamp_0, source_0, best_0,
                     parent, in_window,
+                )  # fmt: skip
+            elif every_pair:  # a small team: no cells
+                pairs, onsets, status = visit_every_pair(
+                    pos, prev_pos, settings.side, max_radius, protocol, stamp_0, source_0,
+                    best_0, parent, in_window,
                 )  # fmt: skip
             else:
                 pairs, onsets = visit_pairs_lean(

@@ -191,6 +191,50 @@ def lean_pairs(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def visit_every_pair(
+    pos, prev_pos, side, comm_radius, protocol, stamp, source, best, parent, count_onsets
+):  # fmt: skip
+    """:func:`visit_pairs_lean` for a small team, without the cell list: every pair
+    ``i < j`` is tested, which costs less than building the cells for a few robots
+    (kernel plan: ``every_pair``). The same pairs (the same squared distance), and so the
+    same counts and the same choices, whose outcome does not depend on the order of the
+    pairs. ``pos``/``prev_pos`` (N, 2) [m] by robot id; ``stamp``, ``source``, ``best``
+    target 0's (N,) rows. Returns ``(pairs, onsets, status)``, ``status``
+    ``STATUS_ESCAPED`` if a robot is outside the arena ``[0, side]^2`` (as
+    :func:`build_cells` would)."""
+    n = pos.shape[0]
+    rc2 = comm_radius * comm_radius
+    pairs = 0
+    onsets = 0
+    for i in range(n):
+        x = pos[i, 0]
+        y = pos[i, 1]
+        if not (0.0 <= x <= side and 0.0 <= y <= side):
+            return pairs, onsets, STATUS_ESCAPED
+        for j in range(i + 1, n):
+            dx = x - pos[j, 0]
+            dy = y - pos[j, 1]
+            if dx * dx + dy * dy <= rc2:
+                pairs += 1
+                if count_onsets:
+                    px = prev_pos[i, 0] - prev_pos[j, 0]
+                    py = prev_pos[i, 1] - prev_pos[j, 1]
+                    if px * px + py * py > rc2:
+                        onsets += 1
+                if protocol == PAIRWISE:
+                    best[i], source[i] = offer(i, best[i], source[i], j, stamp[j])
+                    best[j], source[j] = offer(j, best[j], source[j], i, stamp[i])
+                elif protocol == FLOOD:
+                    ri = _find(parent, i)
+                    rj = _find(parent, j)
+                    if ri < rj:
+                        parent[rj] = ri
+                    elif rj < ri:
+                        parent[ri] = rj
+    return pairs, onsets, STATUS_OK
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def choose_by_freshness(pos, side, comm_radius, stamp, source, order):
     """The pairwise choice of every robot without a pair search, for a step whose pairs
     are not counted (before the window): each robot takes the first robot within

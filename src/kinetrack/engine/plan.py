@@ -50,6 +50,10 @@ steps of the walk, where the pair search visits about ``N pi r_c^2 / L^2`` pairs
 FRESHNESS_MAX_TEAM = 1024
 """...and at most this many robots: the walk's sort is quadratic at worst."""
 
+EVERY_PAIR_TEAM = 20
+"""Teams of at most this many robots test every pair
+(:func:`~kinetrack.engine.pairs.visit_every_pair`) rather than build the cell list."""
+
 
 class Kernel(enum.Enum):
     """The compiled kernels of :mod:`kinetrack.engine.kernels`, by what they run."""
@@ -80,6 +84,8 @@ class KernelPlan:
     skin : extra cell width [m] the kernel may use for robots kept in cell order (0 else)
     by_freshness : the paper's kernel makes the pairwise choices before the window without
         a pair search (:func:`freshness_pays`; the same choices, for speed alone)
+    every_pair : the paper's kernel tests every pair of a small team, without cells
+        (:data:`EVERY_PAIR_TEAM`; the same pairs, for speed alone)
     """
 
     kernel: Kernel
@@ -92,6 +98,7 @@ class KernelPlan:
     cell_size: float
     skin: float
     by_freshness: bool = False
+    every_pair: bool = False
 
     @property
     def in_place(self) -> bool:
@@ -198,6 +205,7 @@ def _plan(
         cell_size=cell_size,
         skin=SKIN_IN_HAND * skin,
         by_freshness=by_freshness,
+        every_pair=kernel is Kernel.LEAN and n <= EVERY_PAIR_TEAM,
     )
 
 

@@ -248,6 +248,7 @@ def replay_present(
                     cells_per_side=plan.cells_per_side,
                     cell_size=plan.cell_size,
                     by_freshness=plan.by_freshness,
+                    every_pair=plan.every_pair,
                 ),
                 team=team,
                 targets=run.targets,

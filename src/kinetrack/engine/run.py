@@ -152,6 +152,7 @@ class Run:
             skin=plan.skin,
             failures=plan.failures,
             by_freshness=plan.by_freshness,
+            every_pair=plan.every_pair,
         )
         self.work = workspace(sc, k, plan.cells_per_side, self.team, plan.sorting)
         first = self.work.route_first

@@ -60,6 +60,8 @@ class Settings(NamedTuple):
     by_freshness : the paper's kernel makes the pairwise choices of the steps before the
     window by :func:`~kinetrack.engine.pairs.choose_by_freshness`, without a pair search
     (the same choices; :func:`~kinetrack.engine.plan.plan_run` decides, for speed alone)
+    every_pair : the paper's kernel finds the pairs of a small team by testing every pair
+    (:func:`~kinetrack.engine.pairs.visit_every_pair`), without the cell list
     """
 
     protocol: int
@@ -89,6 +91,7 @@ class Settings(NamedTuple):
     skin: float = 0.0
     failures: bool = False
     by_freshness: bool = False
+    every_pair: bool = False
 
 
 def _container(name: str, fields, doc: str):
