@@ -374,6 +374,15 @@ FRESHNESS_CASES = [
     {"n_robots": 12, "arena_side": 40.0, "protocol": "flood"},
     {"n_robots": 9, "arena_side": 60.0, "protocol": "oracle", "robot_motion": "lawnmower"},
     {"n_robots": 15, "arena_side": 50.0, "protocol": "none"},
+    {"n_robots": 30, "arena_side": 60.0, "n_targets": 3},
+    {"n_robots": 30, "arena_side": 60.0, "n_targets": 3, "bandwidth": 1},
+    {"n_robots": 30, "map_name": "cave"},
+    {
+        "groups": [
+            {"name": "fast", "count": 20, "robot_speed": 3.0},
+            {"name": "mowers", "count": 10, "robot_motion": "lawnmower"},
+        ]
+    },
 ]
 
 

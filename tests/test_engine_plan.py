@@ -52,8 +52,18 @@ def test_the_plan_chooses_by_freshness_where_it_pays():
     dense = sparse.replace(arena_side=50.0, comm_radius=20.0)  # 2 disks fill the arena
     assert plan_run(dense).by_freshness
     assert not plan_run(dense.replace(n_robots=2000)).by_freshness  # the sort's worst case
-    for other in ({"protocol": "flood"}, {"protocol": "none"}, {"n_targets": 2}):
+    for other in ({"protocol": "flood"}, {"protocol": "none"}):
         assert not plan_run(small.replace(**other)).by_freshness, other
+    for option in ({"n_targets": 2}, {"n_targets": 3, "bandwidth": 1}, {"map_name": "cave"}):
+        assert plan_run(small.replace(**option)).by_freshness, option  # choices by target
+    for option in (  # an exchange that is not the pairs within one r_c, or a logged one
+        {"link_success": 0.5},
+        {"failure_rate": 0.01},
+        {"map_name": "cave", "line_of_sight": True},
+        {"groups": GROUPS},
+    ):
+        assert not plan_run(small.replace(**option)).by_freshness, option
+    assert not plan_run(small, contacts=100).by_freshness
 
 
 def test_the_plan_tests_every_pair_of_a_small_team():

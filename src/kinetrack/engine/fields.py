@@ -160,7 +160,13 @@ WORKSPACE_FIELDS: tuple[RobotField, ...] = (
     ),
     RobotField("changed", _int, 2, per_target=True, sorted=False, doc="(target, robot) adopted"),
     RobotField("turn_row", _float, sorted=False, when="sorting", doc="a step's turns by slot"),
-    RobotField("stamp_order", _int, sorted=False, doc="robot ids, freshest estimate first (kept)"),
+    RobotField(
+        "stamp_order",
+        _int,
+        per_target=True,
+        sorted=False,
+        doc="robot ids, freshest estimate of each target first (kept)",
+    ),
 )
 """The per-robot scratch of the pair search and the exchange
 (:class:`~kinetrack.engine.state.Workspace`); ``per_target`` ones are laid out (K, N) or

@@ -263,9 +263,9 @@ def _advance(
     status = STATUS_OK
     limited = settings.bandwidth > 0 and settings.bandwidth < stamp.shape[0]
     walk_sorted = cell_ordered and motion == ROBOT_CRW  # turns by robot id, one pass
-    # the paper's kernel alone may skip the pair search before the window, and search a
-    # small team's pairs without cells (plan.py)
-    by_freshness = not general and not cell_ordered and settings.by_freshness
+    # the pair search may be skipped before the window, and the paper's kernel may search
+    # a small team's pairs without cells (plan.py)
+    by_freshness = not cell_ordered and settings.by_freshness
     every_pair = not general and not cell_ordered and settings.every_pair
     stamp_order = work.stamp_order
     for k in range(first_step, last_step + 1):
@@ -324,11 +324,12 @@ def _advance(
         if logging:
             close_contacts(k, settings, team, contacts)
         if by_freshness and not in_window and protocol == PAIRWISE:
-            status = choose_by_freshness(
-                pos, settings.side, max_radius, stamp_0, source_0, stamp_order
-            )
-            if status != STATUS_OK:
-                return status
+            for t in range(stamp.shape[0]):
+                status = choose_by_freshness(
+                    pos, settings.side, max_radius, stamp[t], source[t], stamp_order[t]
+                )
+                if status != STATUS_OK:
+                    return status
         elif in_window or protocol == PAIRWISE or protocol == FLOOD or logging:
             in_place = cell_ordered and 2.0 * drift[0] <= settings.skin
             if not in_place and not every_pair:

@@ -82,8 +82,9 @@ class KernelPlan:
     failures : some robot may fail (``failure_rate > 0``)
     cells_per_side, cell_size : the neighbour grid (cell side [m])
     skin : extra cell width [m] the kernel may use for robots kept in cell order (0 else)
-    by_freshness : the paper's kernel makes the pairwise choices before the window without
-        a pair search (:func:`freshness_pays`; the same choices, for speed alone)
+    by_freshness : the pairwise choices before the window are made without a pair search
+        (:func:`freshness_pays`, :func:`geometric_exchange`; the same choices, for speed
+        alone)
     every_pair : the paper's kernel tests every pair of a small team, without cells
         (:data:`EVERY_PAIR_TEAM`; the same pairs, for speed alone)
     """
@@ -192,7 +193,11 @@ def _plan(
     skin = skin_width(scenario) if kernel is Kernel.SORTED else 0.0
     per_side, cell_size = grid_shape(scenario, skin, n)
     by_freshness = (
-        kernel is Kernel.LEAN and scenario.protocol == "pairwise" and freshness_pays(scenario, n)
+        scenario.protocol == "pairwise"
+        and not sorting
+        and not (options and not geometric_exchange(scenario, logging, failures))
+        and not (scenario.occupancy is not None and scenario.line_of_sight)
+        and freshness_pays(scenario, n)
     )
     return KernelPlan(
         kernel=kernel,
@@ -206,6 +211,20 @@ def _plan(
         skin=SKIN_IN_HAND * skin,
         by_freshness=by_freshness,
         every_pair=kernel is Kernel.LEAN and n <= EVERY_PAIR_TEAM,
+    )
+
+
+def geometric_exchange(scenario: Scenario, logging: bool, failures: bool) -> bool:
+    """Whether a run of the options' kernel exchanges exactly over the pairs within one
+    r_c, so that its choices may be made by freshness: one radius, every link working, no
+    contact log (its pairs are logged every step) and no robot that fails (several
+    targets, a bandwidth or groups of one radius are fine: the choices are per target,
+    and the bandwidth is applied to them afterwards)."""
+    return (
+        len({g.comm_radius for g in scenario.team_groups}) == 1
+        and scenario.link_success == 1.0
+        and not logging
+        and not failures
     )
 
 

@@ -57,8 +57,9 @@ class Settings(NamedTuple):
     skin : extra cell width [m] for robots kept in cell order (0 otherwise)
     failures : some robot may fail (``Team.fail_step``); a robot works at step ``k``
     while ``k < fail_step``
-    by_freshness : the paper's kernel makes the pairwise choices of the steps before the
-    window by :func:`~kinetrack.engine.pairs.choose_by_freshness`, without a pair search
+    by_freshness : the pairwise choices of the steps before the window are made by
+    :func:`~kinetrack.engine.pairs.choose_by_freshness`, target by target, without a pair
+    search
     (the same choices; :func:`~kinetrack.engine.plan.plan_run` decides, for speed alone)
     every_pair : the paper's kernel finds the pairs of a small team by testing every pair
     (:func:`~kinetrack.engine.pairs.visit_every_pair`), without the cell list
@@ -158,7 +159,7 @@ class Workspace(NamedTuple):
     Kept across steps: ``drift`` (1,), how far any robot may have moved since the last
     sort into cell order [m], ``searches`` (2,), the steps whose pairs were found on
     the sort's cells and on cells built afresh (:mod:`kinetrack.engine.storage`), and
-    ``stamp_order`` (N,), the robots by freshness of their estimate
+    ``stamp_order`` (K, N), the robots by freshness of their estimate of each target
     (:func:`~kinetrack.engine.pairs.choose_by_freshness`; any permutation is valid, the
     last step's makes its sort cheap). With
     robots in cell order, ``cell_start`` and ``sorted_cell`` hold the sort's cells until
@@ -339,7 +340,7 @@ def workspace(
             scratch[field.name] = field.allocate(n, k).reshape(n * k, field.width)
         else:
             scratch[field.name] = field.allocate(n, k)
-    scratch["stamp_order"] = np.arange(n, dtype=np.int64)  # a permutation, from the start
+    scratch["stamp_order"] = np.tile(np.arange(n, dtype=np.int64), (k, 1))  # permutations
     return Workspace(
         cell_start=ints(cells_per_side * cells_per_side + 1),
         **scratch,
