@@ -54,9 +54,9 @@ def test_the_plan_chooses_by_freshness_where_it_pays():
     assert not plan_run(dense.replace(n_robots=2000)).by_freshness  # the sort's worst case
     for other in ({"protocol": "flood"}, {"protocol": "none"}):
         assert not plan_run(small.replace(**other)).by_freshness, other
-    for option in ({"n_targets": 2}, {"n_targets": 3, "bandwidth": 1}, {"map_name": "cave"}):
-        assert plan_run(small.replace(**option)).by_freshness, option  # choices by target
-    for option in (  # an exchange that is not the pairs within one r_c, or a logged one
+    assert plan_run(small.replace(map_name="cave")).by_freshness
+    for option in (  # an exchange that is not the pairs within one r_c, a logged one, or
+        {"n_targets": 2},  # several targets, where one walk per target would cost more
         {"link_success": 0.5},
         {"failure_rate": 0.01},
         {"map_name": "cave", "line_of_sight": True},

@@ -194,6 +194,7 @@ def _plan(
     per_side, cell_size = grid_shape(scenario, skin, n)
     by_freshness = (
         scenario.protocol == "pairwise"
+        and k == 1  # a walk per target costs more than one search for them all
         and not sorting
         and not (options and not geometric_exchange(scenario, logging, failures))
         and not (scenario.occupancy is not None and scenario.line_of_sight)
@@ -217,9 +218,10 @@ def _plan(
 def geometric_exchange(scenario: Scenario, logging: bool, failures: bool) -> bool:
     """Whether a run of the options' kernel exchanges exactly over the pairs within one
     r_c, so that its choices may be made by freshness: one radius, every link working, no
-    contact log (its pairs are logged every step) and no robot that fails (several
-    targets, a bandwidth or groups of one radius are fine: the choices are per target,
-    and the bandwidth is applied to them afterwards)."""
+    contact log (its pairs are logged every step) and no robot that fails. (Several
+    targets, a bandwidth and groups of one radius would be exact too: the choices are
+    per target, and the bandwidth is applied to them afterwards; the plan walks for one
+    target only, as one walk per target costs more than a pair search for all.)"""
     return (
         len({g.comm_radius for g in scenario.team_groups}) == 1
         and scenario.link_success == 1.0
