@@ -76,6 +76,26 @@ def _find(parent, i):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _join(parent, i, j):
+    """Join the flood's components of robots ``i`` and ``j`` (the lower root wins)."""
+    ri = _find(parent, i)
+    rj = _find(parent, j)
+    if ri < rj:
+        parent[rj] = ri
+    elif rj < ri:
+        parent[ri] = rj
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _apart(prev_pos, i, j, rc2):
+    """Whether robots ``i`` and ``j`` were further apart than ``sqrt(rc2)`` at the previous
+    step (a pair in range now is then an encounter onset)."""
+    px = prev_pos[i, 0] - prev_pos[j, 0]
+    py = prev_pos[i, 1] - prev_pos[j, 1]
+    return px * px + py * py > rc2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def offer(receiver, best, source, giver, giver_stamp):
     """Pairwise rule with slots as robot ids (storage in id order): ``receiver`` (holding
     ``best``, chosen from ``source``) considers ``giver``'s estimate stamped
@@ -169,11 +189,8 @@ def lean_pairs(
                     pairs += 1
                     i = a if in_place else cell_robots[a]
                     j = b if in_place else cell_robots[b]
-                    if count_onsets:
-                        px = prev_pos[i, 0] - prev_pos[j, 0]
-                        py = prev_pos[i, 1] - prev_pos[j, 1]
-                        if px * px + py * py > rc2:
-                            onsets += 1
+                    if count_onsets and _apart(prev_pos, i, j, rc2):
+                        onsets += 1
                     if protocol == PAIRWISE and ranked:
                         offer_by_id(i, j, stamp, source, best, robot_id)
                         offer_by_id(j, i, stamp, source, best, robot_id)
@@ -181,12 +198,7 @@ def lean_pairs(
                         best[i], source[i] = offer(i, best[i], source[i], j, stamp[j])
                         best[j], source[j] = offer(j, best[j], source[j], i, stamp[i])
                     elif protocol == FLOOD:
-                        ri = _find(parent, i)
-                        rj = _find(parent, j)
-                        if ri < rj:
-                            parent[rj] = ri
-                        elif rj < ri:
-                            parent[ri] = rj
+                        _join(parent, i, j)
     return pairs, onsets
 
 
@@ -216,21 +228,13 @@ def visit_every_pair(
             dy = y - pos[j, 1]
             if dx * dx + dy * dy <= rc2:
                 pairs += 1
-                if count_onsets:
-                    px = prev_pos[i, 0] - prev_pos[j, 0]
-                    py = prev_pos[i, 1] - prev_pos[j, 1]
-                    if px * px + py * py > rc2:
-                        onsets += 1
+                if count_onsets and _apart(prev_pos, i, j, rc2):
+                    onsets += 1
                 if protocol == PAIRWISE:
                     best[i], source[i] = offer(i, best[i], source[i], j, stamp[j])
                     best[j], source[j] = offer(j, best[j], source[j], i, stamp[i])
                 elif protocol == FLOOD:
-                    ri = _find(parent, i)
-                    rj = _find(parent, j)
-                    if ri < rj:
-                        parent[rj] = ri
-                    elif rj < ri:
-                        parent[ri] = rj
+                    _join(parent, i, j)
     return pairs, onsets, STATUS_OK
 
 
@@ -397,15 +401,10 @@ def visit_pairs(step, settings, team, estimates, work, contacts, count_onsets, i
                 if failing and (fail_step[i] <= step or fail_step[j] <= step):
                     continue  # a failed robot gives and takes nothing
                 pairs += 1
-                if count_onsets:
-                    px = prev_pos[i, 0] - prev_pos[j, 0]
-                    py = prev_pos[i, 1] - prev_pos[j, 1]
-                    if px * px + py * py > pair_rc2:
-                        onsets += 1
+                if count_onsets and _apart(prev_pos, i, j, pair_rc2):
+                    onsets += 1
                 if logging:
-                    px = prev_pos[i, 0] - prev_pos[j, 0]
-                    py = prev_pos[i, 1] - prev_pos[j, 1]
-                    if initial or px * px + py * py > pair_rc2:
+                    if initial or _apart(prev_pos, i, j, pair_rc2):
                         status = open_contact(
                             contact_robots, contact_start, contact_end, contact_open,
                             contact_sizes, robot_id[i], robot_id[j], step,
@@ -454,12 +453,7 @@ def visit_pairs(step, settings, team, estimates, work, contacts, count_onsets, i
                             j, best[t, j], held, robot_id[held], i, id_i, stamp[t, i]
                         )
                 elif protocol == FLOOD:
-                    ri = _find(parent, i)
-                    rj = _find(parent, j)
-                    if ri < rj:
-                        parent[rj] = ri
-                    elif rj < ri:
-                        parent[ri] = rj
+                    _join(parent, i, j)
     return pairs, onsets, STATUS_OK
 
 
