@@ -244,9 +244,10 @@ def choose_by_freshness(pos, side, comm_radius, stamp, source, order):
     are not counted (before the window): each robot takes the first robot within
     ``comm_radius`` in order of freshness that is fresher than itself, or keeps its own.
 
-    ``pos`` (N, 2) [m] positions now; ``stamp`` (N,) target 0's stamps after sensing
-    (robots by id); ``source`` (N,) is set to each robot's choice. ``order`` (N,) is a
-    permutation of the robots kept from call to call: it is sorted here (insertion
+    ``pos`` (N, 2) [m] positions now; ``stamp`` (N,) one target's stamps after sensing
+    (robots by id); ``source`` (N,) is set to each robot's choice of that target.
+    ``order`` (N,) is a permutation of the robots kept from call to call: it is sorted
+    here (insertion
     sort, cheap on the last step's nearly sorted order) by stamp, newest first, then by
     id, so the first fresher robot in range is :func:`offer`'s choice over all pairs
     (the newest stamp in range, the lowest id among equal ones; a tie with its own keeps
