@@ -247,9 +247,8 @@ def choose_by_freshness(pos, side, comm_radius, stamp, source, order):
     ``pos`` (N, 2) [m] positions now; ``stamp`` (N,) one target's stamps after sensing
     (robots by id); ``source`` (N,) is set to each robot's choice of that target.
     ``order`` (N,) is a permutation of the robots kept from call to call: it is sorted
-    here (insertion
-    sort, cheap on the last step's nearly sorted order) by stamp, newest first, then by
-    id, so the first fresher robot in range is :func:`offer`'s choice over all pairs
+    here (insertion sort, cheap on the last step's nearly sorted order) by stamp, newest
+    first, then by id, so the first fresher robot in range is :func:`offer`'s choice over all pairs
     (the newest stamp in range, the lowest id among equal ones; a tie with its own keeps
     its own), with the same squared distance, so the same pairs are in range.
 
