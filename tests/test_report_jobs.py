@@ -4,6 +4,8 @@ report whether the jobs ran in worker processes or here."""
 
 from __future__ import annotations
 
+import os
+import sys
 import time
 
 import numpy as np
@@ -13,6 +15,7 @@ from PIL import Image
 
 import kinetrack
 from kinetrack.analysis.options import AnalysisOptions
+from kinetrack.pipelines import REPORT_WORKER
 from kinetrack.report import build_report
 from kinetrack.report.jobs import ACCESS, REFERENCE, report_plan
 from kinetrack.report.schedule import ReportJobs
@@ -133,8 +136,6 @@ def test_a_script_without_a_main_guard_still_gets_its_report(quick_extended_repo
 def test_jobs_on_a_pipelines_own_workers(paper_tables, tmp_path):
     """A pipeline's kept workers make the report too (no other processes start), the same
     report as here, and the pool outlives the jobs for its owner to stop."""
-    import os
-
     from kinetrack.studies.executors import LocalExecutor
 
     names = ["geometry", "coverage-sweep"]
@@ -155,6 +156,49 @@ def test_jobs_on_a_pipelines_own_workers(paper_tables, tmp_path):
     assert [[s.text for s in f.sections] for f in there] == [
         [s.text for s in f.sections] for f in here
     ]
+
+
+def _mark_prepared() -> None:
+    from pathlib import Path
+
+    (Path(os.environ["KINETRACK_TEST_PREPARED"]) / str(os.getpid())).write_text("")
+
+
+def _fail_to_prepare() -> None:
+    raise RuntimeError("not prepared")
+
+
+def _sections_loaded() -> bool:
+    return "kinetrack.report.sections" in sys.modules
+
+
+def test_kept_workers_start_at_once_and_each_runs_prepare(tmp_path, monkeypatch):
+    """``start`` spawns the kept workers before any task, one per core at most (the
+    caller may not have checked its memory yet), each running ``prepare`` as it starts
+    (the report's sections, for reproduce); a prepare that fails is only a lost head
+    start, and without a kept pool nothing starts."""
+    from kinetrack.studies.executors import LocalExecutor, default_workers
+
+    single = LocalExecutor(1, keep_alive=True, prepare=f"{__name__}:_mark_prepared")
+    single.start()
+    assert single.process_pool() is None
+    monkeypatch.setenv("KINETRACK_TEST_PREPARED", str(tmp_path))
+    many = default_workers() + 2
+    with LocalExecutor(many, keep_alive=True, prepare=f"{__name__}:_mark_prepared") as executor:
+        executor.start()
+        pids = {p.pid for p in executor.process_pool()._processes.values()}
+        assert len(pids) == default_workers()  # started, with no task of their own yet
+        deadline = time.monotonic() + 120
+        while len(list(tmp_path.iterdir())) < len(pids) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert {int(p.name) for p in tmp_path.iterdir()} == pids
+    with LocalExecutor(2, keep_alive=True, prepare=f"{__name__}:_fail_to_prepare") as executor:
+        executor.start()
+        assert executor.process_pool().submit(os.getpid).result(timeout=120) != os.getpid()
+    with LocalExecutor(2, keep_alive=True, prepare=REPORT_WORKER) as executor:
+        executor.start()
+        pool = executor.process_pool()
+        assert all(pool.submit(_sections_loaded).result(timeout=120) for _ in range(2))
 
 
 def _load_in_worker() -> tuple[bool, bool]:

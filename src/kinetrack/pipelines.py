@@ -8,13 +8,9 @@ import json
 import time
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
-
-from kinetrack.analysis.options import check_connected_threshold
-from kinetrack.report import AnalysisOptions, Report, claim_report_dir, write_report
-from kinetrack.report.schedule import ReportJobs
+from kinetrack.analysis.options import AnalysisOptions
 from kinetrack.studies.catalog import (
     EXTENDED_STUDIES,
     PAPER_STUDIES,
@@ -28,8 +24,14 @@ from kinetrack.studies.catalog import (
     reading_variant,
 )
 from kinetrack.studies.executors import LocalExecutor, make_executor
-from kinetrack.studies.runner import check_study_memory, run_study
 from kinetrack.studies.spec import make_study
+
+if TYPE_CHECKING:
+    from kinetrack.report import Report
+
+REPORT_WORKER = "kinetrack.report.jobs:load_sections"
+"""What ``reproduce``'s workers load first, as soon as they start: the report's sections
+(matplotlib, scipy), while this process still imports pandas and the store."""
 
 
 def reproduce(
@@ -56,12 +58,21 @@ def reproduce(
     """
     start = time.monotonic()
     options = options or AnalysisOptions()
-    pool = make_executor(executor, workers, scheduler, keep_alive=True)
+    pool = make_executor(executor, workers, scheduler, keep_alive=True, prepare=REPORT_WORKER)
     with pool:
+        if isinstance(pool, LocalExecutor):
+            pool.start()  # at most one worker per core before the memory check
         return _reproduce(out, pool, quick, extended, progress, options, start, workers)
 
 
 def _reproduce(out, pool, quick, extended, progress, options, start, workers) -> Report:
+    # imported once the workers are starting: this process's imports and theirs overlap
+    import pandas as pd
+
+    from kinetrack.analysis.options import check_connected_threshold
+    from kinetrack.report import claim_report_dir, write_report
+    from kinetrack.report.schedule import ReportJobs
+    from kinetrack.studies.runner import check_study_memory, run_study
     from kinetrack.studies.store import load_contacts
 
     studies = [get_study(name) for name in PAPER_STUDIES]
@@ -138,6 +149,7 @@ def build_surrogate(
     from kinetrack.analysis.tables import condition_means
     from kinetrack.design.surrogate import fit_error_model, fit_gamma
     from kinetrack.outputs import check_output_file, write_text
+    from kinetrack.studies.runner import run_study
 
     out = check_output_file(Path(out), (".json",), "out")
     studies = {}

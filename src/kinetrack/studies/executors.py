@@ -35,15 +35,22 @@ class LocalExecutor:
     With ``keep_alive``, the worker processes outlive one :meth:`map_unordered` and serve
     the next (a pipeline running many studies starts them once; starting a pool costs
     about a second); :meth:`close`, or leaving a ``with`` block, stops them.
+    ``prepare``: a function (``"module:function"``, imported in the worker only) each
+    worker runs as it starts, such as loading what its later work imports.
     """
 
     def __init__(
-        self, workers: int | None = None, retries: int = 3, keep_alive: bool = False
+        self,
+        workers: int | None = None,
+        retries: int = 3,
+        keep_alive: bool = False,
+        prepare: str | None = None,
     ) -> None:
         require_count("workers", workers)
         self.workers = workers or default_workers()
         self.retries = retries
         self.keep_alive = keep_alive
+        self.prepare = prepare
         self._live: ProcessPoolExecutor | None = None
 
     def __enter__(self) -> LocalExecutor:
@@ -73,6 +80,17 @@ class LocalExecutor:
         if self.workers == 1 or not self.keep_alive:
             return None
         return self._pool()
+
+    def start(self) -> None:
+        """Start the kept worker processes now, not with the first task, so that each
+        imports (for about a second, and runs ``prepare``) while this process goes on:
+        one per core at most, since a caller may not have checked yet that its work fits
+        (the rest start with the tasks). Nothing happens with one worker or a pool that
+        is not kept."""
+        pool = self.process_pool()
+        if pool is not None:
+            for _ in range(min(self.workers, default_workers())):  # one more each
+                pool.submit(os.getpid)
 
     def map_unordered(self, func: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
         """Results of ``func`` over ``tasks`` as they finish.
@@ -143,15 +161,19 @@ class LocalExecutor:
             return self._live
         context = multiprocessing.get_context("spawn")
         self._live = ProcessPoolExecutor(
-            self.workers, mp_context=context, initializer=worker_init, initargs=(os.getpid(),)
+            self.workers,
+            mp_context=context,
+            initializer=worker_init,
+            initargs=(os.getpid(), self.prepare),
         )
         return self._live
 
 
-def worker_init(parent_pid: int) -> None:
+def worker_init(parent_pid: int, prepare: str | None = None) -> None:
     """Set up a local worker process: the parent alone handles Ctrl-C, the worker exits
     within a second once its parent is gone (even after SIGKILL, which nothing can catch),
-    and without the interpreter's teardown when the pool stops (:func:`skip_teardown`)."""
+    and without the interpreter's teardown when the pool stops (:func:`skip_teardown`);
+    then it runs ``prepare`` (``"module:function"``), if given."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     skip_teardown()
 
@@ -161,6 +183,20 @@ def worker_init(parent_pid: int) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, name="kinetrack-parent-watch", daemon=True).start()
+    if prepare is not None:
+        _run_prepare(prepare)
+
+
+def _run_prepare(prepare: str) -> None:
+    """Run the function ``prepare`` names. Only a head start: a failure here would break
+    the pool, so it is dropped, and the work that needs those imports raises it itself."""
+    import importlib
+
+    module, _, name = prepare.partition(":")
+    try:
+        getattr(importlib.import_module(module), name)()
+    except Exception:  # noqa: BLE001 (raised again, with its context, by the work itself)
+        pass
 
 
 def skip_teardown() -> None:
@@ -328,15 +364,17 @@ def make_executor(
     workers: int | None = None,
     scheduler: str | None = None,
     keep_alive: bool = False,
+    prepare: str | None = None,
 ) -> LocalExecutor | DaskExecutor:
     """Build the executor named ``kind`` (``local`` or ``dask``); ``keep_alive`` keeps
-    local workers between studies until the executor is closed."""
+    local workers between studies until the executor is closed, and each local worker
+    runs ``prepare`` as it starts (:class:`LocalExecutor`)."""
     if kind == "local":
         if scheduler is not None:  # even an empty one: it was asked for and would do nothing
             raise ConfigError(
                 "scheduler needs executor 'dask' (got executor 'local')", param="scheduler"
             )
-        return LocalExecutor(workers, keep_alive=keep_alive)
+        return LocalExecutor(workers, keep_alive=keep_alive, prepare=prepare)
     if kind == "dask":
         return DaskExecutor(scheduler, workers)
     raise ConfigError(f"executor must be one of 'local', 'dask' (got {kind!r})")
