@@ -40,19 +40,53 @@ if __name__ == "__main__":  # only here: spawned workers import this file too
         import kinetrack.pipelines as P
     except ImportError:  # an older tree: reproduce lives in the report module
         import kinetrack.report as P
-    import kinetrack.studies.runner as runner
+
+    def install():
+        import kinetrack.studies.runner as runner
+        import kinetrack.report as R
+
+        runner.run_study = timed(
+            lambda a, r: f"study {a[0].name} ({len(r)} runs)", runner.run_study
+        )
+        if hasattr(P, "run_study"):
+            P.run_study = runner.run_study
+        if hasattr(R, "write_report"):  # the report's jobs run beside the studies
+            import kinetrack.report.schedule as S
+            S.ReportJobs.finish = timed(
+                lambda a, r: "the report's last jobs", S.ReportJobs.finish
+            )
+            R.write_report = timed(lambda a, r: "report.md and report.html", R.write_report)
+            if hasattr(P, "write_report"):
+                P.write_report = R.write_report
+        else:
+            P.build_report = timed(lambda a, r: "analyses and figures, after the studies",
+                                   P.build_report)
 
     marks = [("start-up: interpreter and imports", 0.0, time.time() - T0)]
-    runner.run_study = timed(lambda a, r: f"study {a[0].name} ({len(r)} runs)", runner.run_study)
-    if hasattr(P, "run_study"):
-        P.run_study = runner.run_study
-    if hasattr(P, "write_report"):  # the report's jobs run beside the studies
-        import kinetrack.report.schedule as S
-        S.ReportJobs.finish = timed(lambda a, r: "the report's last jobs", S.ReportJobs.finish)
-        P.write_report = timed(lambda a, r: "report.md and report.html", P.write_report)
+    if hasattr(P, "_reproduce") and not hasattr(P, "run_study"):
+        # a tree that starts its workers before it imports the runner and the report:
+        # wrap them there, so that this probe does not import them any earlier
+        inner = P._reproduce
+
+        def staged(*args, **kwargs):
+            begun, first = time.time() - T0, [True]
+            install()
+            import kinetrack.studies.runner as runner
+
+            studies = runner.run_study
+
+            def run_study(*a, **k):
+                if first.pop() if first else False:
+                    label = "the parent's imports and checks (workers start)"
+                    marks.append((label, begun, time.time() - T0))
+                return studies(*a, **k)
+
+            runner.run_study = run_study
+            return inner(*args, **kwargs)
+
+        P._reproduce = staged
     else:
-        P.build_report = timed(lambda a, r: "analyses and figures, after the studies",
-                               P.build_report)
+        install()
     flags = {f: True for f in ("quick", "extended") if f"--{f}" in sys.argv}
     P.reproduce(sys.argv[2], progress=False, **flags)
     marks.append(("the whole process, to the end of reproduce", 0.0, time.time() - T0))
