@@ -1,6 +1,7 @@
 """Where the seconds of a ``reproduce`` go: the wall-clock phases of one run from an empty
-store, from the start of the process (interpreter and imports, each study, what is left of
-the report after the last study, the documents).
+store, from the start of the process (interpreter and imports, the parent's own imports
+and checks while its workers start, each study, what is left of the report after the last
+study, the documents).
 
 Run with ``python benchmarks/reproduce_phases.py [--quick] [--extended] [--baseline DIR]``;
 ``--baseline DIR`` times another source tree (``DIR/src``, the same environment) first,
