@@ -177,17 +177,18 @@ def test_kept_workers_start_at_once_and_each_runs_prepare(tmp_path, monkeypatch)
     caller may not have checked its memory yet), each running ``prepare`` as it starts
     (the report's sections, for reproduce); a prepare that fails is only a lost head
     start, and without a kept pool nothing starts."""
-    from kinetrack.studies.executors import LocalExecutor, default_workers
+    from kinetrack.studies import executors
+    from kinetrack.studies.executors import LocalExecutor
 
+    monkeypatch.setenv("KINETRACK_TEST_PREPARED", str(tmp_path))
     single = LocalExecutor(1, keep_alive=True, prepare=f"{__name__}:_mark_prepared")
     single.start()
-    assert single.process_pool() is None
-    monkeypatch.setenv("KINETRACK_TEST_PREPARED", str(tmp_path))
-    many = default_workers() + 2
-    with LocalExecutor(many, keep_alive=True, prepare=f"{__name__}:_mark_prepared") as executor:
+    assert single._live is None  # no pool: its one worker is this process
+    monkeypatch.setattr(executors, "default_workers", lambda: 2)  # two cores, on any machine
+    with LocalExecutor(4, keep_alive=True, prepare=f"{__name__}:_mark_prepared") as executor:
         executor.start()
         pids = {p.pid for p in executor.process_pool()._processes.values()}
-        assert len(pids) == default_workers()  # started, with no task of their own yet
+        assert len(pids) == 2  # one per core, with no task of their own yet
         deadline = time.monotonic() + 120
         while len(list(tmp_path.iterdir())) < len(pids) and time.monotonic() < deadline:
             time.sleep(0.05)
