@@ -63,6 +63,7 @@ if __name__ == "__main__":  # only here: spawned workers import this file too
             P.build_report = timed(lambda a, r: "analyses and figures, after the studies",
                                    P.build_report)
 
+    IMPORTS = "the parent's imports and checks (workers start)"
     marks = [("start-up: interpreter and imports", 0.0, time.time() - T0)]
     if hasattr(P, "_reproduce") and not hasattr(P, "run_study"):
         # a tree that starts its workers before it imports the runner and the report:
@@ -70,16 +71,15 @@ if __name__ == "__main__":  # only here: spawned workers import this file too
         inner = P._reproduce
 
         def staged(*args, **kwargs):
-            begun, first = time.time() - T0, [True]
+            begun = time.time() - T0
             install()
             import kinetrack.studies.runner as runner
 
             studies = runner.run_study
 
             def run_study(*a, **k):
-                if first.pop() if first else False:
-                    label = "the parent's imports and checks (workers start)"
-                    marks.append((label, begun, time.time() - T0))
+                if not any(mark[0] == IMPORTS for mark in marks):  # the first study
+                    marks.append((IMPORTS, begun, time.time() - T0))
                 return studies(*a, **k)
 
             runner.run_study = run_study
