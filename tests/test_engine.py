@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 import kinetrack.engine.simulate as engine
 import naive
-from kinetrack import make_scenario, simulate, simulate_run
+from kinetrack import ConfigError, make_scenario, simulate, simulate_run
 from kinetrack.engine.noise import standard_normal
 from kinetrack.engine.pairs import (
     STATUS_ESCAPED,
@@ -435,6 +435,48 @@ def test_protocols_share_trajectories(seed):
     a = list(iterate_run(base, seed))[-1].state.pos.copy()
     b = list(iterate_run(base.replace(protocol="none"), seed))[-1].state.pos.copy()
     np.testing.assert_array_equal(a, b)
+
+
+SHARED_CASES = [
+    {},  # the paper's kernel, the walk's turns drawn whole
+    {"robot_motion": "lawnmower"},  # no turns to share
+    {"n_robots": 80, "arena_side": 50.0, "comm_radius": 20.0, "obs_noise": 0.5},
+    {"n_robots": 30, "failure_rate": 0.01, "n_targets": 2},  # the options' kernel
+    {"map_name": "cave"},
+    {"robot_motion": "rendezvous"},  # the same draws, though not the same paths
+]
+
+
+@pytest.mark.parametrize("case", SHARED_CASES, ids=lambda c: ",".join(map(str, c.values())))
+def test_protocols_sharing_their_draws_are_the_runs_alone(case, seed):
+    """simulate_protocols draws once what the runs of a seed key share; each run must be
+    exactly simulate_run's (its team a copy: a shared team would start the second run
+    where the first ended)."""
+    base = make_scenario(duration=30.0, **case)
+    scenarios = [base.replace(protocol=p) for p in ("pairwise", "none", "oracle", "pairwise")]
+    shared = engine.simulate_protocols(scenarios, seed, 3, 1)
+    for scenario, result in zip(scenarios, shared, strict=True):
+        assert result.metrics == simulate_run(scenario, seed, 3, 1).metrics
+    assert shared[0].metrics == shared[3].metrics
+
+
+def test_shared_draws_over_several_blocks(monkeypatch, seed):
+    """A run longer than one block of draws shares its start but draws its own turns."""
+    monkeypatch.setattr(engine, "DRAWS_PER_BLOCK", 7 * 40)
+    base = make_scenario(duration=30.0)
+    scenarios = [base, base.replace(protocol="none")]
+    shared = engine.simulate_protocols(scenarios, seed, 0, 2, contacts=True)
+    for scenario, result in zip(scenarios, shared, strict=True):
+        alone = simulate_run(scenario, seed, 0, 2, contacts=True)
+        assert result.metrics == alone.metrics
+        pd.testing.assert_frame_equal(result.contacts, alone.contacts)
+
+
+def test_shared_draws_only_for_scenarios_alike_but_in_protocol():
+    base = make_scenario(duration=5.0)
+    with pytest.raises(ConfigError, match=r"scenarios\[1\] must differ from scenarios\[0\] only"):
+        engine.simulate_protocols([base, base.replace(protocol="none", n_robots=41)])
+    assert engine.simulate_protocols([]) == []
 
 
 @settings(max_examples=300, deadline=None)

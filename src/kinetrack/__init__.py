@@ -19,6 +19,7 @@ if TYPE_CHECKING:
         iterate_run,
         replay_run,
         simulate,
+        simulate_protocols,
         simulate_run,
     )
     from kinetrack.studies.store import load_results
@@ -29,7 +30,15 @@ _HOMES = {
         "kinetrack.config",
     ),
     **dict.fromkeys(
-        ("Replay", "RunResult", "iterate_run", "replay_run", "simulate", "simulate_run"),
+        (
+            "Replay",
+            "RunResult",
+            "iterate_run",
+            "replay_run",
+            "simulate",
+            "simulate_protocols",
+            "simulate_run",
+        ),
         "kinetrack.engine.simulate",
     ),
     "load_results": "kinetrack.studies.store",

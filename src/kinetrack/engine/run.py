@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -18,6 +18,7 @@ from kinetrack.engine.state import (
     Draws,
     Settings,
     Targets,
+    Team,
     initial_estimates,
     initial_team,
     workspace,
@@ -73,6 +74,40 @@ class TeamView:
     hops: np.ndarray
 
 
+class RunStart(NamedTuple):
+    """What a run draws before its first step, from the streams of its seed key: the
+    targets' paths, the team at t = 0 and, when the whole run is one block of draws,
+    every step's heading noise.
+
+    Runs of one seed key whose scenarios differ only in ``protocol`` draw all of this
+    identically (the protocol draws nothing: :mod:`kinetrack.random`), so they may
+    share one (:func:`~kinetrack.engine.simulate.simulate_protocols`). The kernel reads
+    ``targets`` and ``turns`` and never writes them; each run steps a copy of ``team``.
+
+    targets : the K paths, (K, steps + 1, 2) [m] and [m/s]
+    team : the team at t = 0, by robot id
+    turns : (steps, N) standard normals of the ``robot_turn`` stream, or ``None`` (each
+        run draws its own, block by block: a team without walkers, or a run longer than
+        one block)
+    """
+
+    targets: Targets
+    team: Team
+    turns: np.ndarray | None
+
+
+def draw_start(scenario: Scenario, streams: RunStreams, block: int) -> RunStart:
+    """The :class:`RunStart` of the run whose streams are ``streams``; ``block`` is the
+    number of steps the run advances at a time (the turns are drawn whole only when one
+    block holds the run, so memory stays bounded by one block's draws)."""
+    targets = target_trajectories(scenario, streams)
+    team = initial_team(scenario, streams)
+    turns = None
+    if plan_run(scenario).turning and scenario.n_steps <= block:
+        turns = standard_normal(streams.robot_turn, (scenario.n_steps, scenario.n_robots))
+    return RunStart(targets, team, turns)
+
+
 def contact_capacity(scenario: Scenario) -> int:
     """A generous first guess of a run's number of contacts: pairs times (chance of being
     in range at t = 0 plus the lemma's onset rate at the fastest speed, over the run)."""
@@ -103,14 +138,21 @@ class Run:
         replay: Replay | None = None,
         contacts: int = 0,
         hop_counts: bool = False,
+        start: RunStart | None = None,
     ) -> None:
         sc = self.scenario = scenario
         self.streams = RunStreams.for_run(seed, condition, replicate)
-        if replay is None:
-            self.targets = target_trajectories(sc, self.streams)
-        else:
+        self._turns = None
+        if replay is not None:
             self.targets = Targets(replay.target_pos[None], replay.target_vel[None])
-        self.team = initial_team(sc, self.streams)
+            self.team = initial_team(sc, self.streams)
+        elif start is not None:  # drawn from these streams already (draw_start)
+            self.targets = start.targets
+            self.team = Team(*(array.copy() for array in start.team))
+            self._turns = start.turns
+        else:
+            self.targets = target_trajectories(sc, self.streams)
+            self.team = initial_team(sc, self.streams)
         self.estimates = initial_estimates(sc, self.streams, self.targets)
         n, k = sc.n_robots, self.targets.pos.shape[0]
         plan = self.plan = plan_run(sc, k, contacts, replay is not None)
@@ -241,7 +283,9 @@ class Run:
         rows = last - first + 1
         plan = self.plan
         turns, observation, replay = self._draws
-        if plan.turning:
+        if plan.turning and self._turns is not None:  # the whole run's, drawn at the start
+            turns = self._turns[first - 1 : last]
+        elif plan.turning:
             turns = standard_normal(self.streams.robot_turn, (rows, n))
         if sc.obs_noise > 0.0:
             observation = standard_normal(self.streams.observation, (rows, n, k, 2))

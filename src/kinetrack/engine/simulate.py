@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -32,11 +32,13 @@ from kinetrack.engine.run import (  # noqa: F401  (EngineError: public here too)
     EngineError,
     Replay,
     Run,
+    RunStart,
     contact_capacity,
+    draw_start,
 )
 from kinetrack.memory import NOISE_DRAWS_PER_BLOCK, require_memory
 from kinetrack.metrics import SERIES_NAMES
-from kinetrack.random import seed_key
+from kinetrack.random import RunStreams, seed_key
 
 DRAWS_PER_BLOCK = NOISE_DRAWS_PER_BLOCK  # one source: the memory estimate counts the same blocks
 DEFAULT_SEED = 2026
@@ -125,18 +127,82 @@ def simulate_run(
     True
     """
 
+    _check_run(seed, condition, replicate, series=series, contacts=contacts, hop_counts=hop_counts)
+    return _simulate(scenario, seed, condition, replicate, series, contacts, hop_counts, None)
+
+
+def simulate_protocols(
+    scenarios: Sequence[Scenario],
+    seed: int = DEFAULT_SEED,
+    condition: int = 0,
+    replicate: int = 0,
+    contacts: bool = False,
+) -> list[RunResult]:
+    """:func:`simulate_run` of run ``(condition, replicate)`` for each of ``scenarios``,
+    which differ only in ``protocol``, drawing what the runs share once.
+
+    The protocol draws nothing (docs/model.md section 8), so these runs have the same
+    targets, the same team at t = 0 and the same heading noise: they are drawn once
+    (:class:`~kinetrack.engine.run.RunStart`), and each run steps its own copy. Each
+    result is exactly :func:`simulate_run`'s for its scenario.
+
+    Examples
+    --------
+    >>> from kinetrack import make_scenario, simulate_protocols, simulate_run
+    >>> pairwise = make_scenario(n_robots=20, duration=50.0)
+    >>> none = pairwise.replace(protocol="none")
+    >>> results = simulate_protocols([none, pairwise], seed=1)
+    >>> results[1].metrics == simulate_run(pairwise, seed=1).metrics
+    True
+    """
+    _check_run(seed, condition, replicate, contacts=contacts)
+    if not scenarios:
+        return []
+    first = scenarios[0]
+    shared = first.model_dump(exclude={"protocol"})
+    for index, scenario in enumerate(scenarios[1:], start=1):
+        if scenario is not first and scenario.model_dump(exclude={"protocol"}) != shared:
+            raise ConfigError(f"scenarios[{index}] must differ from scenarios[0] only in protocol")
+    streams = RunStreams.for_run(seed, condition, replicate)
+    start = draw_start(first, streams, _block(first)) if len(scenarios) > 1 else None
+    return [
+        _simulate(scenario, seed, condition, replicate, False, contacts, False, start)
+        for scenario in scenarios
+    ]
+
+
+def _check_run(seed: int, condition: int, replicate: int, **flags: Any) -> None:
     check_seed(seed)
     require_count("condition", condition, 0)
     require_count("replicate", replicate, 0)
-    for name, flag in (("series", series), ("contacts", contacts), ("hop_counts", hop_counts)):
+    for name, flag in flags.items():
         if not isinstance(flag, (bool, np.bool_)):
             raise ConfigError(f"{name} must be true or false (got {flag!r})")
+
+
+def _block(scenario: Scenario) -> int:
+    """Steps a run advances at a time: one block of draws (memory stays bounded)."""
+    return max(1, DRAWS_PER_BLOCK // scenario.n_robots)
+
+
+def _simulate(
+    scenario: Scenario,
+    seed: int,
+    condition: int,
+    replicate: int,
+    series: bool,
+    contacts: bool,
+    hop_counts: bool,
+    start: RunStart | None,
+) -> RunResult:
     capacity = contact_capacity(scenario) if contacts else 0
     require_memory("one run", run_bytes(scenario, series, capacity), "use fewer robots or steps")
     while True:
-        block = max(1, DRAWS_PER_BLOCK // scenario.n_robots)
+        block = _block(scenario)
         try:
-            run = Run(scenario, seed, condition, replicate, series, None, capacity, hop_counts)
+            run = Run(
+                scenario, seed, condition, replicate, series, None, capacity, hop_counts, start
+            )
             while run.step < scenario.n_steps:
                 run.advance(block)
         except ContactLogFull:  # the draws are the same every time: repeat with room

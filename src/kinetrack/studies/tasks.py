@@ -3,11 +3,12 @@ freshly spawned worker imports only the engine."""
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Any
 
 from kinetrack.config import Scenario
-from kinetrack.engine.simulate import run_record, simulate_run
+from kinetrack.engine.simulate import run_record, simulate_protocols
 
 
 def run_id(condition: int, protocol: str, replicate: int) -> str:
@@ -45,33 +46,36 @@ class Task:
 
 def run_task(task: Task) -> list[dict[str, Any]]:
     """Simulate a task's runs and return their records (executed on a worker); with
-    ``contacts``, each record carries its contact log under ``"_contacts"`` for the store."""
+    ``contacts``, each record carries its contact log under ``"_contacts"`` for the store.
+
+    The task's runs of one replicate (its protocols, which follow one another) share
+    their draws (:func:`~kinetrack.engine.simulate.simulate_protocols`)."""
     from kinetrack._version import __version__
 
     records = []
     scenarios: dict[str, Any] = {}  # one per protocol: the task's runs share its plan
-    for protocol, replicate in task.runs:
-        scenario = scenarios.get(protocol)
-        if scenario is None:
-            scenario = scenarios[protocol] = task.scenario.replace(protocol=protocol)
-        seed_condition = task.condition if task.seed_condition is None else task.seed_condition
-        result = simulate_run(
-            scenario, task.seed, seed_condition, replicate, contacts=task.contacts
-        )
-        metrics = result.metrics
-        record = run_record(
-            scenario,
-            task.seed,
-            task.condition,
-            replicate,
-            metrics,
-            task.seed_condition,
-            run_id=run_id(task.condition, protocol, replicate),
-            study=task.study_name,
-            group=task.group,
-        )
-        record["kinetrack_version"] = __version__
-        if task.contacts:
-            record["_contacts"] = result.contacts.assign(run_id=record["run_id"])
-        records.append(record)
+    seed_condition = task.condition if task.seed_condition is None else task.seed_condition
+    for replicate, runs in itertools.groupby(task.runs, key=lambda run: run[1]):
+        protocols = [protocol for protocol, _ in runs]
+        for protocol in protocols:
+            if protocol not in scenarios:
+                scenarios[protocol] = task.scenario.replace(protocol=protocol)
+        variants = [scenarios[protocol] for protocol in protocols]
+        results = simulate_protocols(variants, task.seed, seed_condition, replicate, task.contacts)
+        for protocol, scenario, result in zip(protocols, variants, results, strict=True):
+            record = run_record(
+                scenario,
+                task.seed,
+                task.condition,
+                replicate,
+                result.metrics,
+                task.seed_condition,
+                run_id=run_id(task.condition, protocol, replicate),
+                study=task.study_name,
+                group=task.group,
+            )
+            record["kinetrack_version"] = __version__
+            if task.contacts:
+                record["_contacts"] = result.contacts.assign(run_id=record["run_id"])
+            records.append(record)
     return records
