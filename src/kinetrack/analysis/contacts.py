@@ -12,7 +12,6 @@ import math
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from kinetrack.errors import ConfigError
 
@@ -135,6 +134,8 @@ def exponential_tail(times, quantile: float = 0.5) -> dict[str, float]:
             "p_value": nan,
         }
     scale = float(excess.mean())
+    from scipy import stats  # a third of a second to import: only where used
+
     test = stats.kstest(excess, "expon", args=(0.0, scale))
     return {
         "threshold": threshold,

@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy.stats import rankdata, spearmanr
 
 from kinetrack import theory
 
@@ -90,6 +89,8 @@ def motion_robustness(
     >>> result.lower <= result.rho <= result.upper < 0  # more coverage, less error
     True
     """
+    from scipy.stats import spearmanr  # a third of a second to import: only where used
+
     x = np.log10(means["coverage"].to_numpy(float))
     y = means["error"].to_numpy(float)
     rho = float(spearmanr(x, y).statistic)
@@ -109,6 +110,8 @@ def rank_correlations(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Spearman's rho of each row of ``x`` and ``y`` (B, n) at once: the Pearson
     correlation of their average ranks, as :func:`scipy.stats.spearmanr` computes it
     (NaN for a row whose ranks do not vary)."""
+    from scipy.stats import rankdata
+
     rank_x = rankdata(x, axis=1)
     rank_y = rankdata(y, axis=1)
     rank_x -= rank_x.mean(axis=1, keepdims=True)
