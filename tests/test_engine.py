@@ -22,10 +22,13 @@ from kinetrack.engine.pairs import (
     choose_by_freshness,
     visit_every_pair,
 )
-from kinetrack.engine.run import Run
+from kinetrack.engine.plan import motion_replayable
+from kinetrack.engine.run import Run, draw_start
 from kinetrack.engine.simulate import iterate_run
+from kinetrack.metrics import ACC_ONSETS, ACC_PAIRS
 from kinetrack.models.exchange import FLOOD, NONE, PAIRWISE
 from kinetrack.models.motion import crw_step, floor_divmod, lawnmower_point
+from kinetrack.random import RunStreams
 from kinetrack.theory import (
     GEOMETRY_ERROR,
     finite_box_factor,
@@ -458,6 +461,38 @@ def test_protocols_sharing_their_draws_are_the_runs_alone(case, seed):
     for scenario, result in zip(scenarios, shared, strict=True):
         assert result.metrics == simulate_run(scenario, seed, 3, 1).metrics
     assert shared[0].metrics == shared[3].metrics
+
+
+def test_motion_is_replayed_only_where_no_path_depends_on_what_robots_know():
+    """The first run's motion serves the others only on the paper's kernel, for robots
+    that do not steer by their estimates, and for a record of at most one block."""
+    assert motion_replayable(make_scenario())
+    assert motion_replayable(make_scenario(robot_motion="lawnmower"))
+    assert not motion_replayable(make_scenario(robot_motion="rendezvous"))
+    assert not motion_replayable(make_scenario(failure_rate=0.01))  # the options' kernel
+    assert not motion_replayable(make_scenario(map_name="cave"))
+    assert not motion_replayable(make_scenario(n_robots=160))  # 2 x 2001 x 160 > one block
+
+
+def test_replayed_runs_take_the_first_runs_motion_and_pair_counts(seed):
+    """A run replaying a recorded motion with its pair counts gives exactly the run that
+    walks and counts: the record is each step's positions after the move, by robot id."""
+    scenario = make_scenario(duration=30.0, protocol="none")
+    first = Run(scenario, seed, 0, 1, False, record_motion=True)
+    first.advance(scenario.n_steps)
+    walked = [run.state.pos.copy() for run in iterate_run(scenario, seed, 0, 1)]
+    np.testing.assert_array_equal(first.acc.positions[1:], np.array(walked))
+    total = first.acc.total
+    start = draw_start(scenario, RunStreams.for_run(seed, 0, 1), scenario.n_steps)
+    start = start._replace(
+        motion=first.acc.positions, pair_counts=(total[ACC_PAIRS], total[ACC_ONSETS])
+    )
+    oracle = scenario.replace(protocol="oracle")
+    replayed = Run(oracle, seed, 0, 1, False, start=start)
+    assert not replayed.settings.count_pairs
+    replayed.advance(oracle.n_steps)
+    assert replayed.metrics() == simulate_run(oracle, seed, 0, 1).metrics
+    assert replayed.metrics()["neighbors"] > 0
 
 
 def test_shared_draws_over_several_blocks(monkeypatch, seed):

@@ -134,6 +134,19 @@ def test_memory_estimate_counts_what_the_run_allocates(fields, sorting, monkeypa
     assert run_bytes(sc) >= estimate
 
 
+def test_memory_estimate_of_runs_sharing_draws_counts_the_start_and_the_record():
+    """simulate_protocols holds the shared team at t = 0 beside each run's own, and the
+    first run's recorded motion."""
+    sc = make_scenario(duration=5.0)
+    run = Run(sc, 1, 0, 0, False, record_motion=True)
+    held = run.acc.positions.nbytes + sum(array.nbytes for array in run.team)
+    assert run_bytes(sc, shared=True) - run_bytes(sc) >= held
+    walking = make_scenario(duration=5.0, robot_motion="rendezvous")  # records nothing
+    team = Run(walking, 1, 0, 0, False).team
+    extra = run_bytes(walking, shared=True) - run_bytes(walking)
+    assert sum(array.nbytes for array in team) <= extra < held
+
+
 def test_the_field_list_is_the_containers():
     assert [f.name for f in TEAM_FIELDS] == list(
         Run(make_scenario(duration=1.0), 1, 0, 0, False).team._fields

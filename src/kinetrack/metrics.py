@@ -109,6 +109,8 @@ class Accumulators(NamedTuple):
         the group's working robot-target-steps
     hop_counts : (steps + 1,) or (0,) float64, informed robot-target-steps by hop count
     series : (steps, 3) or (0, 3) float64, team AoI [s], error [d_max], informed fraction
+    positions : (steps + 1, N, 2) or (0, 0, 2) float64, every robot's position at each
+        step by robot id [m], when recorded (to replay the motion under another protocol)
     """
 
     total: np.ndarray
@@ -116,6 +118,7 @@ class Accumulators(NamedTuple):
     by_group: np.ndarray
     hop_counts: np.ndarray
     series: np.ndarray
+    positions: np.ndarray
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -229,6 +229,7 @@ def _advance(
     by_group = acc.by_group
     hop_counts = acc.hop_counts
     series = acc.series
+    positions = acc.positions
     cell_start = work.cell_start
     cell_robots = work.cell_robots
     sorted_pos = work.sorted_pos
@@ -254,6 +255,7 @@ def _advance(
     n = pos.shape[0]
     motion = settings.team_motion
     need_series = series.shape[0] > 0
+    tracing = positions.shape[0] > 0
     protocol = settings.protocol
     max_radius = settings.comm_radius
     cells_per_side = settings.cells_per_side
@@ -271,6 +273,7 @@ def _advance(
     for k in range(first_step, last_step + 1):
         row = k - block_start
         in_window = k >= settings.window_first
+        counting = in_window and settings.count_pairs  # else given, from the same motion
         if not walk_sorted:
             for i in range(n):
                 prev_pos[i, 0] = pos[i, 0]
@@ -313,6 +316,10 @@ def _advance(
             status = track_drift(pos, prev_pos, settings.side, drift)
             if status != STATUS_OK:
                 return status
+        if tracing:
+            for i in range(n):
+                positions[k, robot_id[i], 0] = pos[i, 0]
+                positions[k, robot_id[i], 1] = pos[i, 1]
         # 2. sense
         obs_row = observation[row if settings.obs_noise > 0.0 else 0]
         sense(
@@ -323,14 +330,14 @@ def _advance(
         # 3. exchange (and neighbour counts, onsets and contacts: the same pair search)
         if logging:
             close_contacts(k, settings, team, contacts)
-        if by_freshness and not in_window and protocol == PAIRWISE:
+        if by_freshness and not counting and protocol == PAIRWISE:
             for t in range(stamp.shape[0]):
                 status = choose_by_freshness(
                     pos, settings.side, max_radius, stamp[t], source[t], stamp_order[t]
                 )
                 if status != STATUS_OK:
                     return status
-        elif in_window or protocol == PAIRWISE or protocol == FLOOD or logging:
+        elif counting or protocol == PAIRWISE or protocol == FLOOD or logging:
             in_place = cell_ordered and 2.0 * drift[0] <= settings.skin
             if not in_place and not every_pair:
                 status = build_cells(
@@ -353,7 +360,7 @@ def _advance(
                     estimates=estimates,
                     work=work,
                     contacts=contacts,
-                    count_onsets=in_window,
+                    count_onsets=counting,
                     initial=False,
                     sight=sight,
                 )
@@ -361,7 +368,7 @@ def _advance(
                 searches[SEARCH_IN_PLACE] += 1
                 pairs, onsets = visit_pairs_sorted(
                     prev_pos, max_radius, cells_per_side, cell_start, sorted_cell, pos,
-                    robot_id, protocol, stamp_0, source_0, best_0, parent, in_window,
+                    robot_id, protocol, stamp_0, source_0, best_0, parent, counting,
                 )  # fmt: skip
             elif cell_ordered:  # the sort's cells are gone until the next sort
                 searches[SEARCH_FRESH] += 1
@@ -369,25 +376,25 @@ def _advance(
                 pairs, onsets = visit_pairs_fresh(
                     prev_pos, max_radius, cells_per_side, cell_start, cell_robots,
                     sorted_pos, sorted_cell, robot_id, protocol, stamp_0, source_0, best_0,
-                    parent, in_window,
+                    parent, counting,
                 )  # fmt: skip
             elif every_pair:  # a small team: no cells
                 pairs, onsets, status = visit_every_pair(
                     pos, prev_pos, settings.side, max_radius, protocol, stamp_0, source_0,
-                    best_0, parent, in_window,
+                    best_0, parent, counting,
                 )  # fmt: skip
             else:
                 pairs, onsets = visit_pairs_lean(
                     prev_pos, max_radius, cells_per_side, cell_start, cell_robots,
                     sorted_pos, sorted_cell, protocol, stamp_0, source_0, best_0, parent,
-                    in_window,
+                    counting,
                 )  # fmt: skip
             if status != STATUS_OK:
                 return status
-            if in_window:
+            if counting:
                 total[ACC_PAIRS] += pairs
                 total[ACC_ONSETS] += onsets
-            if in_window and failing and working > 0:  # the step's means (metrics.py)
+            if counting and failing and working > 0:  # the step's means (metrics.py)
                 total[ACC_MEAN_NEIGHBORS] += 2.0 * pairs / working
                 total[ACC_MEAN_ONSETS] += 2.0 * onsets / working
         if protocol == FLOOD:

@@ -215,6 +215,21 @@ def _plan(
     )
 
 
+def motion_replayable(scenario: Scenario) -> bool:
+    """Whether the runs of one seed key under other protocols may replay the motion of a
+    run of ``scenario`` and take its window's pair and onset counts
+    (:func:`~kinetrack.engine.simulate.simulate_protocols`): a run of the paper's kernel
+    (so one radius, every link working, no failures, no map, one target, robots by id),
+    robots whose paths do not depend on what they know (no rendezvous), and a record of
+    the positions no larger than one block of draws."""
+    positions = 2 * (scenario.n_steps + 1) * scenario.n_robots
+    return (
+        plan_run(scenario).kernel is Kernel.LEAN
+        and all(group.robot_motion != "rendezvous" for group in scenario.team_groups)
+        and positions <= NOISE_DRAWS_PER_BLOCK
+    )
+
+
 def geometric_exchange(scenario: Scenario, logging: bool, failures: bool) -> bool:
     """Whether a run of the options' kernel exchanges exactly over the pairs within one
     r_c, so that its choices may be made by freshness: one radius, every link working, no
@@ -240,11 +255,15 @@ def freshness_pays(scenario: Scenario, n_robots: int) -> bool:
     )
 
 
-def run_bytes(scenario: Scenario, series: bool = False, contacts: int = 0) -> int:
+def run_bytes(
+    scenario: Scenario, series: bool = False, contacts: int = 0, shared: bool = False
+) -> int:
     """Estimated peak bytes of one run of ``scenario`` (with its series table and a
     contact log of ``contacts`` entries, if asked): the per-robot arrays its plan
     allocates (:func:`kinetrack.engine.fields.robot_bytes`), the targets' paths, a
-    block of noise draws, the log and the series."""
+    block of noise draws, the log and the series. ``shared``: the run is one of several
+    protocols sharing their draws (:func:`~kinetrack.engine.simulate.simulate_protocols`),
+    which also hold the shared team at t = 0 and the recorded motion."""
     plan = plan_run(scenario, contacts=contacts)
     n, k, steps = scenario.n_robots, scenario.n_targets, scenario.n_steps
     block_rows = max(1, min(steps, NOISE_DRAWS_PER_BLOCK // n))
@@ -252,6 +271,8 @@ def run_bytes(scenario: Scenario, series: bool = False, contacts: int = 0) -> in
     per_robot = robot_bytes(k, groups=scenario.groups is not None, sorting=plan.sorting)
     total = per_robot * n + k * BYTES_PER_TARGET_STEP * (steps + 1) + noise
     total += BYTES_PER_CONTACT * contacts
+    if shared:
+        total += per_robot * n + (16 * (steps + 1) * n if motion_replayable(scenario) else 0)
     if series:
         total += (BYTES_PER_SERIES_STEP + BYTES_PER_SERIES_ROW) * steps
     return total

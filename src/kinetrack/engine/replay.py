@@ -234,6 +234,7 @@ def replay_present(
                 by_group=np.zeros((0, 4)),
                 hop_counts=np.zeros(0),
                 series=trace,
+                positions=np.zeros((0, 0, 2)),
             )
             observation = (
                 np.zeros((1, ids.size, k, 2))

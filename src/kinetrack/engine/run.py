@@ -26,7 +26,15 @@ from kinetrack.engine.state import (
 from kinetrack.engine.storage import SORT_EVERY, Reorder
 from kinetrack.engine.targets import target_trajectories
 from kinetrack.errors import EngineError
-from kinetrack.metrics import ACC_SIZE, SERIES_NAMES, Accumulators, fresh_steps, summarize
+from kinetrack.metrics import (
+    ACC_ONSETS,
+    ACC_PAIRS,
+    ACC_SIZE,
+    SERIES_NAMES,
+    Accumulators,
+    fresh_steps,
+    summarize,
+)
 from kinetrack.random import RunStreams
 
 if TYPE_CHECKING:
@@ -84,16 +92,26 @@ class RunStart(NamedTuple):
     share one (:func:`~kinetrack.engine.simulate.simulate_protocols`). The kernel reads
     ``targets`` and ``turns`` and never writes them; each run steps a copy of ``team``.
 
+    Where the robots' paths do not depend on what they know (no rendezvous robots), a
+    first run may record them, and the others replay them instead of walking again:
+
     targets : the K paths, (K, steps + 1, 2) [m] and [m/s]
     team : the team at t = 0, by robot id
     turns : (steps, N) standard normals of the ``robot_turn`` stream, or ``None`` (each
         run draws its own, block by block: a team without walkers, or a run longer than
         one block)
+    motion : (steps + 1, N, 2) every robot's position at each step by robot id [m], from
+        a run of these draws (``Accumulators.positions``), or ``None``: walk
+    pair_counts : that run's window sums of pairs in range and of onsets, or ``None``.
+        Given, a run starts its sums there and counts none itself (``count_pairs``):
+        pairs and onsets are geometry, the same under every protocol over one motion
     """
 
     targets: Targets
     team: Team
     turns: np.ndarray | None
+    motion: np.ndarray | None = None
+    pair_counts: tuple[float, float] | None = None
 
 
 def draw_start(scenario: Scenario, streams: RunStreams, block: int) -> RunStart:
@@ -139,17 +157,20 @@ class Run:
         contacts: int = 0,
         hop_counts: bool = False,
         start: RunStart | None = None,
+        record_motion: bool = False,
     ) -> None:
         sc = self.scenario = scenario
         self.streams = RunStreams.for_run(seed, condition, replicate)
         self._turns = None
-        if replay is not None:
-            self.targets = Targets(replay.target_pos[None], replay.target_vel[None])
-            self.team = initial_team(sc, self.streams)
-        elif start is not None:  # drawn from these streams already (draw_start)
+        if start is not None:  # drawn from these streams already (draw_start)
             self.targets = start.targets
             self.team = Team(*(array.copy() for array in start.team))
             self._turns = start.turns
+            if start.motion is not None:  # recorded by a run of the same draws
+                replay = Replay(start.motion, start.targets.pos[0], start.targets.vel[0])
+        elif replay is not None:
+            self.targets = Targets(replay.target_pos[None], replay.target_vel[None])
+            self.team = initial_team(sc, self.streams)
         else:
             self.targets = target_trajectories(sc, self.streams)
             self.team = initial_team(sc, self.streams)
@@ -195,6 +216,7 @@ class Run:
             failures=plan.failures,
             by_freshness=plan.by_freshness,
             every_pair=plan.every_pair,
+            count_pairs=start is None or start.pair_counts is None,
         )
         self.work = workspace(sc, k, plan.cells_per_side, self.team, plan.sorting)
         first = self.work.route_first
@@ -209,7 +231,12 @@ class Run:
             by_group=np.zeros((groups, 4)),
             hop_counts=np.zeros(sc.n_steps + 1 if hop_counts else 0),
             series=np.zeros((sc.n_steps if series else 0, len(SERIES_NAMES))),
+            positions=np.zeros((sc.n_steps + 1, n, 2) if record_motion else (0, 0, 2)),
         )
+        if record_motion:
+            self.acc.positions[0] = self.team.pos  # by robot id: not yet sorted
+        if start is not None and start.pair_counts is not None:
+            self.acc.total[ACC_PAIRS], self.acc.total[ACC_ONSETS] = start.pair_counts
         self.contacts = ContactLog.empty(contacts)
         self._draws = Draws(np.zeros((1, n)), np.zeros((1, n, k, 2)), replay_pos)
         self.step = 0

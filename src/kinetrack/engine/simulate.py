@@ -24,6 +24,7 @@ from kinetrack.config import (
 from kinetrack.engine.plan import (  # noqa: F401  (grid_shape: public here too)
     check_simulation,
     grid_shape,
+    motion_replayable,
     plan_run,
     run_bytes,
 )
@@ -37,7 +38,7 @@ from kinetrack.engine.run import (  # noqa: F401  (EngineError: public here too)
     draw_start,
 )
 from kinetrack.memory import NOISE_DRAWS_PER_BLOCK, require_memory
-from kinetrack.metrics import SERIES_NAMES
+from kinetrack.metrics import ACC_ONSETS, ACC_PAIRS, SERIES_NAMES
 from kinetrack.random import RunStreams, seed_key
 
 DRAWS_PER_BLOCK = NOISE_DRAWS_PER_BLOCK  # one source: the memory estimate counts the same blocks
@@ -128,7 +129,7 @@ def simulate_run(
     """
 
     _check_run(seed, condition, replicate, series=series, contacts=contacts, hop_counts=hop_counts)
-    return _simulate(scenario, seed, condition, replicate, series, contacts, hop_counts, None)
+    return _simulate(scenario, seed, condition, replicate, series, contacts, hop_counts, None)[0]
 
 
 def simulate_protocols(
@@ -143,8 +144,11 @@ def simulate_protocols(
 
     The protocol draws nothing (docs/model.md section 8), so these runs have the same
     targets, the same team at t = 0 and the same heading noise: they are drawn once
-    (:class:`~kinetrack.engine.run.RunStart`), and each run steps its own copy. Each
-    result is exactly :func:`simulate_run`'s for its scenario.
+    (:class:`~kinetrack.engine.run.RunStart`), and each run steps its own copy. Where
+    the robots' paths do not depend on what they know
+    (:func:`~kinetrack.engine.plan.motion_replayable`), the first run records them and
+    its window's pair and onset counts, and the others replay that motion and take
+    those counts. Each result is exactly :func:`simulate_run`'s for its scenario.
 
     Examples
     --------
@@ -163,12 +167,25 @@ def simulate_protocols(
     for index, scenario in enumerate(scenarios[1:], start=1):
         if scenario is not first and scenario.model_dump(exclude={"protocol"}) != shared:
             raise ConfigError(f"scenarios[{index}] must differ from scenarios[0] only in protocol")
-    streams = RunStreams.for_run(seed, condition, replicate)
-    start = draw_start(first, streams, _block(first)) if len(scenarios) > 1 else None
-    return [
-        _simulate(scenario, seed, condition, replicate, False, contacts, False, start)
-        for scenario in scenarios
-    ]
+    if len(scenarios) == 1:
+        return [_simulate(first, seed, condition, replicate, False, contacts, False, None)[0]]
+    require_memory(
+        "runs sharing their draws", run_bytes(first, shared=True), "use fewer robots or steps"
+    )
+    start = draw_start(first, RunStreams.for_run(seed, condition, replicate), _block(first))
+    replaying = not contacts and motion_replayable(first)
+    results = []
+    for index, scenario in enumerate(scenarios):
+        leading = replaying and index == 0
+        result, run = _simulate(
+            scenario, seed, condition, replicate, False, contacts, False, start, leading
+        )
+        if leading:  # the others replay its motion and take its pair counts
+            total = run.acc.total
+            counts = (float(total[ACC_PAIRS]), float(total[ACC_ONSETS]))
+            start = start._replace(motion=run.acc.positions, pair_counts=counts)
+        results.append(result)
+    return results
 
 
 def _check_run(seed: int, condition: int, replicate: int, **flags: Any) -> None:
@@ -194,15 +211,18 @@ def _simulate(
     contacts: bool,
     hop_counts: bool,
     start: RunStart | None,
-) -> RunResult:
+    record_motion: bool = False,
+) -> tuple[RunResult, Run]:
+    """One whole run, and the run itself (its accumulators: the recorded motion)."""
     capacity = contact_capacity(scenario) if contacts else 0
     require_memory("one run", run_bytes(scenario, series, capacity), "use fewer robots or steps")
     while True:
         block = _block(scenario)
         try:
             run = Run(
-                scenario, seed, condition, replicate, series, None, capacity, hop_counts, start
-            )
+                scenario, seed, condition, replicate, series, None, capacity, hop_counts,
+                start, record_motion,
+            )  # fmt: skip
             while run.step < scenario.n_steps:
                 run.advance(block)
         except ContactLogFull:  # the draws are the same every time: repeat with room
@@ -211,12 +231,13 @@ def _simulate(
                 "one run's contact log", run_bytes(scenario, series, capacity), "use fewer robots"
             )
             continue
-        return RunResult(
+        result = RunResult(
             run.metrics(),
             run.series if series else None,
             run.contact_table() if contacts else None,
             run.acc.hop_counts.copy() if hop_counts else None,
         )
+        return result, run
 
 
 def iterate_run(

@@ -63,6 +63,10 @@ class Settings(NamedTuple):
     (the same choices; :func:`~kinetrack.engine.plan.plan_run` decides, for speed alone)
     every_pair : the paper's kernel finds the pairs of a small team by testing every pair
     (:func:`~kinetrack.engine.pairs.visit_every_pair`), without the cell list
+    count_pairs : the window's pair and onset counts are counted; false: they are given
+    (``Accumulators.total`` starts with those of a run over the same motion,
+    :func:`~kinetrack.engine.simulate.simulate_protocols`), and a protocol that needs
+    no pairs then searches none
     """
 
     protocol: int
@@ -93,6 +97,7 @@ class Settings(NamedTuple):
     failures: bool = False
     by_freshness: bool = False
     every_pair: bool = False
+    count_pairs: bool = True
 
 
 def _container(name: str, fields, doc: str):

@@ -79,7 +79,8 @@ def estimate_seconds(study: Study, workers: int = 1) -> float:
 
 def check_study_memory(study: Study, workers: int) -> None:
     """Refuse a study whose bookkeeping or largest runs do not fit in memory."""
-    largest = max(run_bytes(c.scenario) for c in study.check_conditions())
+    shared = len(study.protocols) > 1  # a task's protocols share their draws
+    largest = max(run_bytes(c.scenario, shared=shared) for c in study.check_conditions())
     check_study(study.n_runs, largest, workers)
 
 
