@@ -91,9 +91,9 @@ class RunStart(NamedTuple):
     identically (the protocol draws nothing: :mod:`kinetrack.random`), so they may
     share one (:func:`~kinetrack.engine.simulate.simulate_protocols`). The kernel reads
     ``targets`` and ``turns`` and never writes them; each run steps a copy of ``team``.
-
     Where the robots' paths do not depend on what they know (no rendezvous robots), a
-    first run may record them, and the others replay them instead of walking again:
+    first run may also record them (``motion``, ``pair_counts``), and the others replay
+    them instead of walking again.
 
     targets : the K paths, (K, steps + 1, 2) [m] and [m/s]
     team : the team at t = 0, by robot id
