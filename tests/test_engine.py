@@ -512,6 +512,10 @@ def test_shared_draws_only_for_scenarios_alike_but_in_protocol():
     with pytest.raises(ConfigError, match=r"scenarios\[1\] must differ from scenarios\[0\] only"):
         engine.simulate_protocols([base, base.replace(protocol="none", n_robots=41)])
     assert engine.simulate_protocols([]) == []
+    with pytest.raises(ConfigError, match="scenarios must be a list of scenarios"):
+        engine.simulate_protocols(base)
+    with pytest.raises(ConfigError, match=r"scenarios\[1\] must be a Scenario"):
+        engine.simulate_protocols([base, {"n_robots": 3}])
 
 
 @settings(max_examples=300, deadline=None)

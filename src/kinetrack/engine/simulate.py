@@ -160,6 +160,14 @@ def simulate_protocols(
     True
     """
     _check_run(seed, condition, replicate, contacts=contacts)
+    if isinstance(scenarios, (Scenario, str, bytes)) or not isinstance(scenarios, Sequence):
+        raise ConfigError(f"scenarios must be a list of scenarios (got {type(scenarios).__name__})")
+    for index, scenario in enumerate(scenarios):
+        if not isinstance(scenario, Scenario):
+            raise ConfigError(
+                f"scenarios[{index}] must be a Scenario (make_scenario; got "
+                f"{type(scenario).__name__})"
+            )
     if not scenarios:
         return []
     first = scenarios[0]
