@@ -108,3 +108,18 @@ def test_the_docs_name_the_studies_that_study_list_lists(cli):
     assert numbers[count] == len(EXTENDED_STUDIES)
     for name in EXTENDED_STUDIES:
         assert f"`{name}`" in page, name
+
+
+@pytest.mark.parametrize("console", [True, False])
+def test_the_console_script_skips_the_last_collection_a_caller_keeps_its_own(console):
+    """At the console script's end the heap is frozen, so the interpreter's last
+    collection need not walk it; ``main(argv)`` called from Python leaves the collector
+    as it was."""
+    call = "sys.argv = ['kinetrack', '--version']; main()" if console else "main(['--version'])"
+    code = (
+        "import atexit, gc, sys\nfrom kinetrack.cli import main\n"
+        "atexit.register(lambda: print('frozen', gc.get_freeze_count() > 0))\n" + call
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == f"frozen {console}"

@@ -225,3 +225,29 @@ def test_a_worker_loads_the_sections_with_the_collector_paused_and_back_on():
     frozen = gc.get_freeze_count()
     load_sections()
     assert gc.isenabled() and gc.get_freeze_count() == frozen
+
+
+def _note_the_collector() -> None:
+    import gc
+    from pathlib import Path
+
+    (Path(os.environ["KINETRACK_TEST_PREPARED"]) / "collector").write_text(str(gc.isenabled()))
+
+
+def _collector_state() -> tuple[bool, bool]:
+    import gc
+
+    return gc.isenabled(), gc.get_freeze_count() > 0
+
+
+def test_a_kept_worker_prepares_with_the_collector_paused_and_back_on(tmp_path, monkeypatch):
+    """``prepare`` runs with the collector paused; the worker's tasks find it on again,
+    with what prepare loaded frozen."""
+    from kinetrack.studies.executors import LocalExecutor
+
+    monkeypatch.setenv("KINETRACK_TEST_PREPARED", str(tmp_path))
+    with LocalExecutor(2, keep_alive=True, prepare=f"{__name__}:_note_the_collector") as executor:
+        state = executor.process_pool().submit(_collector_state).result(timeout=120)
+    assert (tmp_path / "collector").read_text() == "False"
+    assert state == (True, True)
+

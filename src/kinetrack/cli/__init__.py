@@ -6,6 +6,7 @@ Bad input anywhere gives one line ``error: ...`` on stderr and exit status 2, no
 
 from __future__ import annotations
 
+import gc
 import importlib
 import os
 import sys
@@ -130,6 +131,10 @@ def main(argv: list[str] | None = None) -> None:
             raise
         click.echo(f"error: {exc} (a kinetrack bug: please report it)", err=True)
         sys.exit(1)
+    if argv is None:
+        # The console script ends now: its last collection need not walk a heap that the
+        # report's analyses filled (a fifth of a second of teardown).
+        gc.freeze()
     sys.exit(code if isinstance(code, int) else 0)
 
 

@@ -14,6 +14,7 @@ that only hands jobs to workers never loads matplotlib or the analyses.
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
@@ -111,30 +112,21 @@ SECTION_MODULES = (
 
 def load_sections() -> None:
     """Import every section module (:data:`SECTION_MODULES`; a worker's first act, before
-    its first job).
-
-    In a worker process the garbage collector is paused while they load (its passes over
-    the growing heap were a fifth of the loading time) and what they made is frozen,
-    kept out of later passes; a process that is not a worker is left as it was."""
-    import gc
+    its first job). In a worker process the garbage collector is paused while they load
+    (:func:`~kinetrack.studies.executors.collector_paused`); a process that is not a
+    worker is left as it was."""
     import importlib
     import multiprocessing
+
+    from kinetrack.studies.executors import collector_paused
 
     missing = [name for name in SECTION_MODULES if name not in sys.modules]
     if not missing:
         return
     worker = multiprocessing.parent_process() is not None
-    paused = worker and gc.isenabled()
-    if paused:
-        gc.disable()
-    try:
+    with collector_paused() if worker else contextlib.nullcontext():
         for name in missing:
             importlib.import_module(name)
-    finally:
-        if worker:
-            gc.freeze()
-        if paused:
-            gc.enable()
 
 
 # ---- the jobs --------------------------------------------------------------------------

@@ -8,6 +8,8 @@ any order; the runner makes the final table independent of that order. At most
 from __future__ import annotations
 
 import atexit
+import contextlib
+import gc
 import multiprocessing
 import os
 import signal
@@ -184,7 +186,23 @@ def worker_init(parent_pid: int, prepare: str | None = None) -> None:
 
     threading.Thread(target=watch, name="kinetrack-parent-watch", daemon=True).start()
     if prepare is not None:
-        _run_prepare(prepare)
+        with collector_paused():
+            _run_prepare(prepare)
+
+
+@contextlib.contextmanager
+def collector_paused() -> Iterator[None]:
+    """Pause the garbage collector while a worker process loads its modules, then freeze
+    what they made (kept out of every later pass). Its passes over the growing heap were
+    a quarter of a report worker's start; nothing it made then is garbage."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        if enabled:
+            gc.enable()
 
 
 def _run_prepare(prepare: str) -> None:
