@@ -5,6 +5,7 @@ report whether the jobs ran in worker processes or here."""
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 import time
 
@@ -251,3 +252,15 @@ def test_a_kept_worker_prepares_with_the_collector_paused_and_back_on(tmp_path, 
     assert (tmp_path / "collector").read_text() == "False"
     assert state == (True, True)
 
+
+def test_the_sections_load_without_the_engine():
+    """A report worker that runs no study (``reproduce`` on a complete store) loads
+    neither numba nor the engine: the analyses read the metrics' names alone."""
+    code = (
+        "import sys\nfrom kinetrack.report.jobs import load_sections\nload_sections()\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'numba' "
+        "or m.startswith(('kinetrack.engine', 'kinetrack.metrics', 'kinetrack.models'))))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip().splitlines()[-1] == "[]"

@@ -14,7 +14,6 @@ import math
 import numpy as np
 import pandas as pd
 
-from kinetrack.models.exchange import contacts_delivered
 from kinetrack.random import link_key
 
 
@@ -48,6 +47,8 @@ def effective_encounters(runs: pd.DataFrame, contacts: pd.DataFrame) -> pd.DataF
     ``rate_predicted`` and ``rate_measured`` [1/s per robot, as ``encounter_rate``],
     and ``delivered_fraction_predicted`` / ``_measured``.
     """
+    from kinetrack.models.exchange import contacts_delivered  # compiled: loaded when used
+
     by_run = dict(tuple(contacts.groupby("run_id", sort=False)))
     rows = []
     for _, run in runs.iterrows():

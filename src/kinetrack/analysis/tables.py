@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from kinetrack.config import FIELD_NAMES
-from kinetrack.metrics import METRIC_NAMES, metric_columns, metric_unit
+from kinetrack.metric_names import METRIC_NAMES, metric_columns, metric_unit
 
 SUMMARY_COLUMNS = (
     "group",

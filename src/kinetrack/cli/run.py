@@ -220,7 +220,7 @@ def replay_payload(
 ) -> dict[str, Any]:
     """What ``tracks --json`` says: only what applies to a replay."""
     from kinetrack._version import __version__
-    from kinetrack.metrics import METRIC_UNITS
+    from kinetrack.metric_names import METRIC_UNITS
 
     metrics = result.metrics
     units = {**METRIC_UNITS, "present_fraction": "1"}
@@ -270,7 +270,7 @@ def print_replay(path: Path, scenario: Scenario, result: Any, tracks: Any, given
     from rich.console import Console
     from rich.table import Table
 
-    from kinetrack.metrics import METRIC_UNITS
+    from kinetrack.metric_names import METRIC_UNITS
     from kinetrack.replay.outputs import replay_title
 
     console = Console()

@@ -26,11 +26,11 @@ from kinetrack.engine.state import (
 from kinetrack.engine.storage import SORT_EVERY, Reorder
 from kinetrack.engine.targets import target_trajectories
 from kinetrack.errors import EngineError
+from kinetrack.metric_names import SERIES_NAMES
 from kinetrack.metrics import (
     ACC_ONSETS,
     ACC_PAIRS,
     ACC_SIZE,
-    SERIES_NAMES,
     Accumulators,
     fresh_steps,
     summarize,

@@ -38,7 +38,8 @@ from kinetrack.engine.run import (  # noqa: F401  (EngineError: public here too)
     draw_start,
 )
 from kinetrack.memory import NOISE_DRAWS_PER_BLOCK, require_memory
-from kinetrack.metrics import ACC_ONSETS, ACC_PAIRS, SERIES_NAMES
+from kinetrack.metric_names import SERIES_NAMES
+from kinetrack.metrics import ACC_ONSETS, ACC_PAIRS
 from kinetrack.random import RunStreams, seed_key
 
 DRAWS_PER_BLOCK = NOISE_DRAWS_PER_BLOCK  # one source: the memory estimate counts the same blocks

@@ -31,7 +31,7 @@ import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 
 from kinetrack.config import PARAMETER_UNITS  # noqa: E402
-from kinetrack.metrics import METRIC_UNITS  # noqa: E402
+from kinetrack.metric_names import METRIC_UNITS  # noqa: E402
 from kinetrack.outputs import atomic_file  # noqa: E402
 
 OKABE_ITO = ("#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442", "#000000")
@@ -78,7 +78,7 @@ QUANTITIES: dict[str, tuple[str, str]] = {
 }
 """The words and the paper's symbol (TeX, without ``$``) of each quantity a figure may
 show; units come from :data:`~kinetrack.config.PARAMETER_UNITS` and
-:data:`~kinetrack.metrics.METRIC_UNITS`."""
+:data:`~kinetrack.metric_names.METRIC_UNITS`."""
 
 _COUNT_UNITS = {"1", "robots", "targets", "seed", "hops", "onsets", "estimates/step"}
 

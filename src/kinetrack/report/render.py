@@ -14,7 +14,7 @@ import pandas as pd
 
 from kinetrack.analysis import paper
 from kinetrack.config import FIELD_NAMES, PARAMETER_UNITS
-from kinetrack.metrics import METRIC_UNITS
+from kinetrack.metric_names import METRIC_UNITS
 from kinetrack.outputs import write_csv, write_text
 from kinetrack.studies.catalog import PAPER_STUDIES
 
