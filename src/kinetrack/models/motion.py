@@ -9,7 +9,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from kinetrack.codes import RobotMotionCode, TargetMotionCode
 from kinetrack.models.routes import follow_guide
@@ -159,33 +161,46 @@ def rendezvous_move_map(
     )
 
 
+@intrinsic
+def _fused_multiply_add(typingctx, a, b, c):
+    """``a * b + c`` with one rounding (LLVM's ``llvm.fma``: one instruction where the
+    processor has it, else the C library's ``fma``, which is exact too)."""
+    signature = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, sig, args):
+        double = ir.DoubleType()
+        fma = builder.module.declare_intrinsic(
+            "llvm.fma", [double], ir.FunctionType(double, [double, double, double])
+        )
+        return builder.call(fma, args)
+
+    return signature, codegen
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def floor_divmod(a, b):
     """``(a // b, a % b)`` of Python's floats, bit for bit, for ``0 < a < 2**40 b`` and
     ``b > 0`` (outside that, zeros of either sign included, Python's own operators).
 
-    By binary long division: ``b`` doubled (exactly) up to ``a``, then subtracted where it
-    fits while halved back; each subtraction ``a - m`` has ``m <= a < 2 m``, so it is exact
-    (Sterbenz), and the remainder is the exact ``fmod``. Compiled ``%`` and ``//`` call the
-    C library's ``fmod``: a tenth of a lawnmower run's time, two calls per robot and step.
+    The quotient ``q`` is the rounded ``a / b`` truncated. Rounding is monotonic and the
+    true floor ``f`` is a double (under 2**40), so ``q`` is ``f`` or, where ``a / b``
+    rounded up to the next integer, ``f + 1``: then the remainder ``a - q b`` is negative,
+    and ``q`` steps back by one. The remainder is computed with one rounding (a fused
+    multiply-add), so it is exact: ``a - f b`` is the exact ``fmod``, which a double
+    always holds. Compiled ``%`` and ``//``
+    call the C library's ``fmod``, a tenth of a lawnmower run's time (two calls per robot
+    and step), and an exact long division took half of that.
     """
     if not (a > 0.0 and b > 0.0 and a < b * 1099511627776.0):  # NaN fails too
         return a // b, a % b
-    quotient = 0.0
     if a < b:
-        return quotient, a
-    multiple = b
-    scale = 1.0
-    while multiple <= a * 0.5:
-        multiple *= 2.0
-        scale *= 2.0
-    while scale >= 1.0:
-        if a >= multiple:
-            a -= multiple
-            quotient += scale
-        multiple *= 0.5
-        scale *= 0.5
-    return quotient, a
+        return 0.0, a
+    quotient = float(int(a / b))
+    remainder = _fused_multiply_add(-quotient, b, a)
+    if remainder < 0.0:
+        quotient -= 1.0
+        remainder = _fused_multiply_add(-quotient, b, a)
+    return quotient, remainder
 
 
 @njit(cache=True, error_model="numpy", inline="always")
