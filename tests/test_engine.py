@@ -563,3 +563,15 @@ def test_compiled_normals_take_numpys_slow_paths():
     drawn = standard_normal(np.random.default_rng(11), (400_000,))
     np.testing.assert_array_equal(drawn, np.random.default_rng(11).standard_normal(400_000))
     assert np.count_nonzero(np.abs(drawn) > 3.6541528853610088) >= 20
+
+
+@pytest.mark.parametrize("offset", [-1, 0])
+def test_normals_either_side_of_the_compiled_draws_are_numpys(offset):
+    """Below :data:`~kinetrack.engine.noise.COMPILED_DRAWS` numpy draws, from it on the
+    compiled fill: the same values and the same generator state either way."""
+    from kinetrack.engine.noise import COMPILED_DRAWS
+
+    shape = (COMPILED_DRAWS + offset, 1)
+    ours, theirs = np.random.default_rng(3), np.random.default_rng(3)
+    np.testing.assert_array_equal(standard_normal(ours, shape), theirs.standard_normal(shape))
+    assert ours.bit_generator.state == theirs.bit_generator.state

@@ -155,3 +155,69 @@ def test_the_field_list_is_the_containers():
     sorted_fields = {f.name for f in TEAM_FIELDS if f.sorted}
     assert "pos" in sorted_fields and "prev_pos" not in sorted_fields
     assert np.dtype(next(f for f in TEAM_FIELDS if f.name == "robot_id").dtype) == np.int64
+
+
+# ---- what a scenario's runs share (kinetrack.engine.memo) ------------------------------
+
+BLANK_CASES = [
+    {},
+    {"robot_motion": "lawnmower", "prior": "uniform"},
+    {"groups": GROUPS, "n_targets": 2, "link_success": 0.7},
+    {"map_name": "cave", "prior": "briefed"},
+]
+
+
+@pytest.mark.parametrize("fields", BLANK_CASES, ids=[str(f)[:40] for f in BLANK_CASES])
+def test_a_run_after_others_of_its_scenario_is_the_run_alone(fields):
+    """Later runs of a scenario start from copies of its first run's blank arrays: a run
+    that follows others (which wrote into their own arrays) gives exactly what the same
+    run gives on a scenario object of its own, its arrays built afresh."""
+    from kinetrack import simulate_run
+
+    sc = make_scenario({"duration": 3.0, **fields})
+    for replicate in (1, 2):
+        simulate_run(sc, seed=5, replicate=replicate)
+    again = simulate_run(sc, seed=5, replicate=1).metrics
+    alone = simulate_run(make_scenario({"duration": 3.0, **fields}), seed=5, replicate=1)
+    assert list(again) == list(alone.metrics)
+    for name, value in alone.metrics.items():
+        assert again[name] == value or (np.isnan(again[name]) and np.isnan(value)), name
+
+
+def test_fresh_arrays_are_new_copies_of_one_blank_per_scenario_and_key():
+    from kinetrack.engine.memo import BLANK_ENTRIES, fresh_arrays
+
+    builds = []
+
+    def build(size=3):
+        builds.append(size)
+        return {"a": np.arange(size, dtype=np.int64), "b": np.zeros((size, 2))}
+
+    sc, other = make_scenario(), make_scenario()
+    first = fresh_arrays(sc, ("test",), 3, build)
+    first["a"][:] = -7  # a run writes into its arrays
+    second = fresh_arrays(sc, ("test",), 3, build)
+    np.testing.assert_array_equal(second["a"], np.arange(3))
+    assert second["b"].shape == (3, 2) and second["b"].dtype == np.float64
+    assert second["a"] is not first["a"] and len(builds) == 1
+    fresh_arrays(other, ("test",), 3, build)  # another scenario object: its own blank
+    fresh_arrays(sc, ("test", 2), 3, build)  # another key
+    assert len(builds) == 3
+    big = BLANK_ENTRIES + 1
+    fresh_arrays(sc, ("big",), big, lambda: build(big))
+    fresh_arrays(sc, ("big",), big, lambda: build(big))  # large teams keep no blank
+    assert builds[3:] == [big, big]
+
+
+def test_the_memo_forgets_the_least_recently_used():
+    from kinetrack.engine.memo import ScenarioMemo
+
+    memo = ScenarioMemo(2)
+    scenarios = [make_scenario() for _ in range(3)]
+    built = []
+    value = lambda i: lambda: built.append(i) or i  # noqa: E731
+    for i, sc in enumerate(scenarios):
+        assert memo.get(sc, ("k",), value(i)) == i
+    assert memo.get(scenarios[2], ("k",), value(9)) == 2  # kept
+    assert memo.get(scenarios[0], ("k",), value(0)) == 0  # forgotten, built again
+    assert built == [0, 1, 2, 0]

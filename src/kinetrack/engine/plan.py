@@ -9,16 +9,15 @@ memory estimate (:func:`run_bytes`) all read the plan; nothing else decides.
 
 from __future__ import annotations
 
-import collections
 import enum
 import math
-import threading
 from dataclasses import dataclass
 
 from kinetrack.codes import RobotMotionCode, code
 from kinetrack.config import Scenario
 from kinetrack.engine import kernels
 from kinetrack.engine.fields import robot_bytes
+from kinetrack.engine.memo import ScenarioMemo
 from kinetrack.engine.storage import SORT_THRESHOLD, skin_width
 from kinetrack.memory import (
     BYTES_PER_CONTACT,
@@ -29,10 +28,7 @@ from kinetrack.memory import (
     NOISE_DRAWS_PER_BLOCK,
     require_memory,
 )
-from kinetrack.models.motion import MIXED_MOTION, ROBOT_CRW, ROBOT_REPLAY
-
-WALKING_MOTIONS = ("crw", "rendezvous")
-"""Robot motions that draw heading noise (the rest follow lanes, routes or logs)."""
+from kinetrack.models.motion import MIXED_MOTION, ROBOT_CRW, ROBOT_REPLAY, WALKING_MOTIONS
 
 SKIN_IN_HAND = 0.99
 """Share of the skin the kernel may use: 1% in hand against rounding."""
@@ -149,24 +145,13 @@ def plan_run(
     """
     k = scenario.n_targets if n_targets is None else n_targets
     n = scenario.n_robots if n_robots is None else n_robots
-    key = (id(scenario), k, contacts > 0, replay, n, SORT_THRESHOLD)
-    with _PLANS_LOCK:  # simulate's threads share the memo
-        known = _PLANS.get(key)
-        if known is not None and known[0] is scenario:  # a study's runs share their plan
-            _PLANS.move_to_end(key)
-            return known[1]
-    plan = _plan(scenario, k, contacts > 0, replay, n, SORT_THRESHOLD)
-    with _PLANS_LOCK:
-        _PLANS[key] = (scenario, plan)  # held, so that its id is not reused while cached
-        if len(_PLANS) > PLANS_KEPT:
-            _PLANS.popitem(last=False)
-    return plan
+    key = (k, contacts > 0, replay, n, SORT_THRESHOLD)  # a study's runs share their plan
+    return _PLANS.get(scenario, key, lambda: _plan(scenario, *key))
 
 
 PLANS_KEPT = 256
 """Plans :func:`plan_run` remembers, by scenario object (the most recently used)."""
-_PLANS: collections.OrderedDict = collections.OrderedDict()
-_PLANS_LOCK = threading.Lock()
+_PLANS = ScenarioMemo(PLANS_KEPT)
 
 
 def _plan(

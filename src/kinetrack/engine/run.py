@@ -10,9 +10,10 @@ import numpy as np
 
 from kinetrack.codes import EstimatorCode, ProtocolCode, code
 from kinetrack.config import Scenario
+from kinetrack.engine.memo import ScenarioMemo
 from kinetrack.engine.noise import standard_normal
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_LOG_FULL, build_cells, visit_pairs
-from kinetrack.engine.plan import plan_run
+from kinetrack.engine.plan import PLANS_KEPT, KernelPlan, plan_run
 from kinetrack.engine.state import (
     ContactLog,
     Draws,
@@ -138,6 +139,64 @@ def contact_capacity(scenario: Scenario) -> int:
     return int(min(1.5 * pairs * (start + rate * scenario.duration) + 1024, 2**40))
 
 
+def run_settings(scenario: Scenario, plan: KernelPlan) -> Settings:
+    """The :class:`~kinetrack.engine.state.Settings` of a run of ``scenario`` under
+    ``plan``, made once per scenario and plan: a run of lossy links sets its own
+    ``link_key``, and one given its pair counts sets ``count_pairs`` false."""
+    key = ("settings", id(plan))
+    return _RUN_FACTS.get(scenario, key, lambda: (plan, _settings(scenario, plan)))[1]
+
+
+def _settings(sc: Scenario, plan: KernelPlan) -> Settings:
+    """:func:`run_settings`, made."""
+    radii = {g.comm_radius for g in sc.team_groups}
+    meet_x, meet_y = sc.meeting_point
+    return Settings(
+        protocol=code(ProtocolCode, sc.protocol),
+        estimator=code(EstimatorCode, sc.estimator),
+        team_motion=plan.team_motion,
+        side=sc.arena_side,
+        d_max=sc.d_max,
+        dt=sc.dt,
+        turn_noise=sc.turn_noise,
+        uninformed_error=sc.uninformed_error,
+        obs_noise=sc.obs_noise,
+        # Ages never exceed n_steps, so a longer threshold is the same (and fits int64).
+        fresh_steps=min(fresh_steps(sc.fresh_threshold, sc.dt), sc.n_steps + 1),
+        window_first=sc.n_steps - sc.window_steps + 1,
+        cell_size=plan.cell_size,
+        cells_per_side=plan.cells_per_side,
+        uniform_comm=len(radii) == 1,
+        comm_radius=float(max(radii)),
+        link_success=sc.link_success,
+        link_key=np.uint64(0),
+        bandwidth=sc.bandwidth or 0,
+        meet_x=float(meet_x),
+        meet_y=float(meet_y),
+        sorted_storage=plan.sorting,
+        has_map=sc.occupancy is not None,
+        line_of_sight=sc.line_of_sight and sc.occupancy is not None,
+        map_resolution=sc.occupancy.resolution if sc.occupancy is not None else 1.0,
+        skin=plan.skin,
+        failures=plan.failures,
+        by_freshness=plan.by_freshness,
+        every_pair=plan.every_pair,
+        count_pairs=True,
+    )
+
+
+def _summary_facts(sc: Scenario, k: int) -> tuple:
+    """What :func:`~kinetrack.metrics.summarize` reads of a scenario of ``k`` targets."""
+    groups = tuple((g.name, g.count) for g in sc.groups) if sc.groups is not None else ()
+    d_max = sc.d_max if sc.occupancy is not None else None
+    return (sc.n_robots, sc.dt, sc.target_speed, sc.arena_side, sc.coverage, k, groups, d_max)
+
+
+_RUN_FACTS = ScenarioMemo(PLANS_KEPT)
+"""A scenario's settings under each plan (each entry holds its plan, so that its id is
+kept) and what its metrics read."""
+
+
 class Run:
     """One run: its containers (:mod:`kinetrack.engine.state`) and draws.
 
@@ -184,40 +243,11 @@ class Run:
             self.team.prev_pos[:] = replay.robot_pos[0]
         self._sorted_at = 0
         self._reorder = Reorder()
-        radii = {g.comm_radius for g in sc.team_groups}
-        meet_x, meet_y = sc.meeting_point
-        self.settings = Settings(
-            protocol=code(ProtocolCode, sc.protocol),
-            estimator=code(EstimatorCode, sc.estimator),
-            team_motion=plan.team_motion,
-            side=sc.arena_side,
-            d_max=sc.d_max,
-            dt=sc.dt,
-            turn_noise=sc.turn_noise,
-            uninformed_error=sc.uninformed_error,
-            obs_noise=sc.obs_noise,
-            # Ages never exceed n_steps, so a longer threshold is the same (and fits int64).
-            fresh_steps=min(fresh_steps(sc.fresh_threshold, sc.dt), sc.n_steps + 1),
-            window_first=sc.n_steps - sc.window_steps + 1,
-            cell_size=plan.cell_size,
-            cells_per_side=plan.cells_per_side,
-            uniform_comm=len(radii) == 1,
-            comm_radius=float(max(radii)),
-            link_success=sc.link_success,
-            link_key=self.streams.link_key() if sc.link_success < 1.0 else np.uint64(0),
-            bandwidth=sc.bandwidth or 0,
-            meet_x=float(meet_x),
-            meet_y=float(meet_y),
-            sorted_storage=plan.sorting,
-            has_map=sc.occupancy is not None,
-            line_of_sight=sc.line_of_sight and sc.occupancy is not None,
-            map_resolution=sc.occupancy.resolution if sc.occupancy is not None else 1.0,
-            skin=plan.skin,
-            failures=plan.failures,
-            by_freshness=plan.by_freshness,
-            every_pair=plan.every_pair,
-            count_pairs=start is None or start.pair_counts is None,
-        )
+        self.settings = run_settings(sc, plan)
+        if sc.link_success < 1.0:
+            self.settings = self.settings._replace(link_key=self.streams.link_key())
+        if start is not None and start.pair_counts is not None:
+            self.settings = self.settings._replace(count_pairs=False)
         self.work = workspace(sc, k, plan.cells_per_side, self.team, plan.sorting)
         first = self.work.route_first
         if first.shape[0] > 1:  # mowers on a map start where their routes do
@@ -367,13 +397,9 @@ class Run:
     # ---- results -----------------------------------------------------------------------
     def metrics(self) -> dict[str, float]:
         """The run's metrics (docs/model.md section 6) from the window so far."""
-        sc = self.scenario
-        groups = tuple((g.name, g.count) for g in sc.groups) if sc.groups is not None else ()
-        return summarize(
-            self.acc, sc.n_robots, sc.dt, sc.target_speed, sc.arena_side, sc.coverage,
-            self.targets.pos.shape[0], groups, sc.d_max if sc.occupancy is not None else None,
-            failures=self.plan.failures,
-        )  # fmt: skip
+        sc, k, failures = self.scenario, self.targets.pos.shape[0], self.plan.failures
+        facts = _RUN_FACTS.get(sc, ("summary", k, failures), lambda: _summary_facts(sc, k))
+        return summarize(self.acc, *facts, failures=failures)
 
     def contact_table(self) -> pd.DataFrame:
         """The contact log: robots ``i < j``, ``start`` and ``end`` [s] (``end`` NaN when

@@ -27,10 +27,10 @@ from kinetrack.engine.fields import (
     group_values,
     needed,
 )
+from kinetrack.engine.memo import fresh_arrays
 from kinetrack.models.motion import (
-    ROBOT_CRW,
     ROBOT_LAWNMOWER,
-    ROBOT_RENDEZVOUS,
+    WALKING_MOTIONS,
     lawnmower_cycle_length,
     lawnmower_positions,
 )
@@ -226,7 +226,15 @@ NO_CONTACTS = ContactLog(*(np.zeros(shape, dtype=np.int64) for shape in ((0, 2),
 
 def _group_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
     """The team's arrays at their defaults, those a group sets (speed, radii, motion)
-    group by group and the group index, robots numbered group by group."""
+    group by group and the group index, robots numbered group by group (new arrays,
+    from the scenario's blank: :func:`~kinetrack.engine.memo.fresh_arrays`)."""
+    return fresh_arrays(
+        scenario, ("team",), scenario.n_robots, lambda: _build_group_arrays(scenario)
+    )
+
+
+def _build_group_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
+    """:func:`_group_arrays`, built field by field."""
     n = scenario.n_robots
     drawn = ("pos", "prev_pos", "robot_id", "slot_of", "fail_step")  # initial_team's
     arrays = {field.name: field.allocate(n) for field in TEAM_FIELDS if field.name not in drawn}
@@ -257,15 +265,15 @@ def initial_team(scenario: Scenario, streams: RunStreams) -> Team:
     side = scenario.arena_side
     team = _group_arrays(scenario)
     motion = team["motion"]
+    motions = {g.robot_motion for g in scenario.team_groups}
     rng = streams.robot_init
     pos = np.zeros((n, 2))
-    walkers = (motion == ROBOT_CRW) | (motion == ROBOT_RENDEZVOUS)
-    if walkers.any():
+    if motions & WALKING_MOTIONS:
         grid = scenario.occupancy
         pos = rng.uniform(0.0, side, (n, 2)) if grid is None else grid.sample_free(rng, n)
         team["heading"] = rng.uniform(0.0, 2.0 * math.pi, n)
-    mowers = motion == ROBOT_LAWNMOWER
-    if mowers.any():
+    if "lawnmower" in motions:
+        mowers = motion == ROBOT_LAWNMOWER
         spacing = 2.0 * team["sense_radius"]
         axis = team["lane_axis"] = rng.integers(0, 2, n).astype(np.int64)
         offset = team["lane_offset"] = rng.uniform(0.0, np.minimum(spacing, side), n)
@@ -292,7 +300,12 @@ def initial_team(scenario: Scenario, streams: RunStreams) -> Team:
 def initial_estimates(scenario: Scenario, streams: RunStreams, targets: Targets) -> Estimates:
     """Each robot's prior of each target (docs/model.md section 3, ``prior``)."""
     n, k = scenario.n_robots, targets.pos.shape[0]
-    held = {field.name: field.allocate(n, k) for field in ESTIMATE_FIELDS}
+    held = fresh_arrays(
+        scenario,
+        ("estimates", k),
+        n * k,
+        lambda: {field.name: field.allocate(n, k) for field in ESTIMATE_FIELDS},
+    )
     value, stamp = held["value"], held["stamp"]
     if scenario.prior == "briefed":
         value[:, :, 0:2] = targets.pos[:, 0][:, None]
@@ -336,20 +349,14 @@ def workspace(
     ``n_targets`` targets, and the map's arrays (mower routes for ``team``, in id order);
     ``sorting``: the robots are kept in cell order."""
     n, k = scenario.n_robots if n_robots is None else n_robots, n_targets
-    ints = lambda *shape: np.zeros(shape, dtype=np.int64)  # noqa: E731
-    scratch = {}
-    for field in WORKSPACE_FIELDS:
-        if not needed(field, groups=scenario.groups is not None, sorting=sorting):
-            scratch[field.name] = np.empty(0, dtype=field.dtype)
-        elif field.per_target and field.width > 1:  # gather lists: (N K, width)
-            scratch[field.name] = field.allocate(n, k).reshape(n * k, field.width)
-        else:
-            scratch[field.name] = field.allocate(n, k)
-    scratch["stamp_order"] = np.tile(np.arange(n, dtype=np.int64), (k, 1))  # permutations
+    scratch = fresh_arrays(
+        scenario,
+        ("workspace", n, k, cells_per_side, sorting),
+        n * k,
+        lambda: _scratch(scenario, n, k, cells_per_side, sorting),
+    )
     return Workspace(
-        cell_start=ints(cells_per_side * cells_per_side + 1),
         **scratch,
-        gains=ints(k),
         occupied=(
             np.zeros((0, 0), dtype=np.bool_)
             if scenario.occupancy is None
@@ -360,10 +367,31 @@ def workspace(
             if scenario.occupancy is None
             else np.ascontiguousarray(scenario.occupancy.clearance)
         ),
-        drift=np.zeros(1),
-        searches=ints(2),
         **map_ways(scenario, team),
     )
+
+
+def _scratch(
+    scenario: Scenario, n: int, k: int, cells_per_side: int, sorting: bool
+) -> dict[str, np.ndarray]:
+    """The :class:`Workspace` arrays that a run writes, at their start."""
+    ints = lambda *shape: np.zeros(shape, dtype=np.int64)  # noqa: E731
+    scratch = {}
+    for field in WORKSPACE_FIELDS:
+        if not needed(field, groups=scenario.groups is not None, sorting=sorting):
+            scratch[field.name] = np.empty(0, dtype=field.dtype)
+        elif field.per_target and field.width > 1:  # gather lists: (N K, width)
+            scratch[field.name] = field.allocate(n, k).reshape(n * k, field.width)
+        else:
+            scratch[field.name] = field.allocate(n, k)
+    scratch["stamp_order"] = np.tile(np.arange(n, dtype=np.int64), (k, 1))  # permutations
+    return {
+        **scratch,
+        "cell_start": ints(cells_per_side * cells_per_side + 1),
+        "gains": ints(k),
+        "drift": np.zeros(1),
+        "searches": ints(2),
+    }
 
 
 def map_ways(scenario: Scenario, team: Team | None) -> dict[str, np.ndarray]:
