@@ -398,7 +398,7 @@ class Run:
     def metrics(self) -> dict[str, float]:
         """The run's metrics (docs/model.md section 6) from the window so far."""
         sc, k, failures = self.scenario, self.targets.pos.shape[0], self.plan.failures
-        facts = _RUN_FACTS.get(sc, ("summary", k, failures), lambda: _summary_facts(sc, k))
+        facts = _RUN_FACTS.get(sc, ("summary", k), lambda: _summary_facts(sc, k))
         return summarize(self.acc, *facts, failures=failures)
 
     def contact_table(self) -> pd.DataFrame:
