@@ -99,7 +99,8 @@ def _allocated(run: Run) -> int:
     for name in ("occupied", "clearance", "route_points", "route_arc", "route_first", "guide"):
         work.pop(name)
     arrays += list(work.values())
-    arrays += list(run._reorder.spare.values())
+    if run._reorder is not None:  # robots kept in cell order
+        arrays += list(run._reorder.spare.values())
     return sum(a.nbytes for a in arrays)
 
 
@@ -221,3 +222,99 @@ def test_the_memo_forgets_the_least_recently_used():
     assert memo.get(scenarios[2], ("k",), value(9)) == 2  # kept
     assert memo.get(scenarios[0], ("k",), value(0)) == 0  # forgotten, built again
     assert built == [0, 1, 2, 0]
+
+
+def _by_containers(kernel: Kernel):
+    """A kernel's entry done in Python: its containers made again from their fields."""
+
+    def call(first_step, last_step, block_start, *parts):
+        from kinetrack.engine.kernels import CONTAINERS
+
+        containers, start = [], 0
+        for container in CONTAINERS:
+            end = start + len(container._fields)
+            containers.append(container(*parts[start:end]))
+            start = end
+        assert start == len(parts)
+        return kernel.function(first_step, last_step, block_start, *containers)
+
+    return call
+
+
+ENTRY_CASES = [
+    ({}, 1 << 40, Kernel.LEAN),
+    ({"n_robots": 60}, 1, Kernel.SORTED),
+    ({"n_targets": 2, "link_success": 0.7, "robot_motion": "lawnmower"}, 1 << 40, Kernel.OPTIONS),
+    ({"map_name": "cave", "protocol": "flood"}, 1 << 40, Kernel.MAP),
+]
+
+
+@pytest.mark.parametrize(("fields", "threshold", "kernel"), ENTRY_CASES, ids=lambda c: str(c))
+def test_each_kernels_entry_steps_as_the_kernel_given_its_containers(
+    monkeypatch, fields, threshold, kernel
+):
+    from kinetrack import simulate_run
+
+    monkeypatch.setattr(engine_plan, "SORT_THRESHOLD", threshold)
+    sc = make_scenario({"duration": 8.0, **fields})
+    assert plan_run(sc).kernel is kernel
+    fast = simulate_run(sc, seed=5, series=True)
+    assert kernel.entry.signatures  # the run went through the entry
+    monkeypatch.setattr(Kernel, "entry", property(_by_containers))
+    slow = simulate_run(sc, seed=5, series=True)
+    assert list(fast.metrics) == list(slow.metrics)
+    np.testing.assert_array_equal(list(fast.metrics.values()), list(slow.metrics.values()))
+    np.testing.assert_array_equal(fast.series, slow.series)
+
+
+def test_the_draws_a_run_does_not_make_are_one_placeholder_that_no_run_writes():
+    from kinetrack.engine.memo import BLANK_ENTRIES
+
+    sc = make_scenario(duration=3.0, robot_motion="lawnmower")  # no turns, no sensing noise
+    first, second = Run(sc, 1, 0, 0, False), Run(sc, 1, 0, 1, False)
+    assert first._draws.turns is second._draws.turns
+    assert first._draws.observation is second._draws.observation
+    first.advance(sc.n_steps)
+    assert not first._draws.turns.any() and not first._draws.observation.any()
+    big = sc.replace(n_robots=BLANK_ENTRIES + 1)  # a large team holds no blank
+    assert Run(big, 1, 0, 0, False)._draws.turns is not Run(big, 1, 0, 1, False)._draws.turns
+
+
+@pytest.mark.parametrize(
+    "groups",
+    [
+        None,
+        [
+            {"name": "near", "count": 7, "sense_radius": 3.0, "robot_motion": "lawnmower"},
+            {"name": "far", "count": 5, "sense_radius": 9.0, "robot_motion": "lawnmower"},
+        ],
+    ],
+    ids=["one radius", "two radii"],
+)
+def test_mowers_offsets_are_the_draws_below_each_robots_own_bound(groups):
+    from kinetrack.engine.state import initial_team
+    from kinetrack.random import RunStreams
+
+    sc = make_scenario(robot_motion="lawnmower", n_robots=12, groups=groups)
+    team = initial_team(sc, RunStreams.for_run(7, 1, 2))
+    rng = RunStreams.for_run(7, 1, 2).robot_init
+    rng.integers(0, 2, sc.n_robots)  # the lanes' axes come first
+    bound = np.minimum(2.0 * team.sense_radius, sc.arena_side)
+    np.testing.assert_array_equal(team.lane_offset, rng.uniform(0.0, bound, sc.n_robots))
+
+
+def test_a_summary_before_the_window_is_nan_and_after_it_numbers():
+    import math
+
+    from kinetrack import iterate_run
+
+    sc = make_scenario(duration=10.0, steady_fraction=0.5)
+    for run in iterate_run(sc, seed=1):
+        if run.step == 3:  # the window starts at step 51
+            with np.errstate(invalid="ignore", divide="ignore"):
+                early = run.metrics()
+            assert math.isnan(early["error"]) and math.isnan(early["aoi"]), early
+            assert early["coverage"] == sc.coverage
+    late = run.metrics()
+    assert all(type(value) is float for value in late.values()), late
+    assert 0.0 <= late["error"] <= 1.0

@@ -297,11 +297,11 @@ def summarize(
     :func:`_summarize_failures`; ``alive_fraction`` is the window's mean share of working
     robots (1 without failures). Quantities over an empty set are NaN.
     """
-    total = acc.total
+    total = _sums(acc.total)
     steps = total[ACC_STEPS]
     if failures:
-        return _summarize_failures(acc, n_robots, dt, target_speed, arena_side, coverage,
-                                   groups, d_max)  # fmt: skip
+        return _summarize_failures(acc, total, n_robots, dt, target_speed, arena_side,
+                                   coverage, groups, d_max)  # fmt: skip
     robot_steps = steps * n_robots * n_targets
     window_seconds = steps * dt
     aoi = total[ACC_AGE] * dt / robot_steps
@@ -337,6 +337,7 @@ def summarize(
 
 def _summarize_failures(
     acc: Accumulators,
+    total: list[float] | np.ndarray,
     n_robots: int,
     dt: float,
     target_speed: float,
@@ -349,8 +350,8 @@ def _summarize_failures(
     failures"): the team's means at each step over its working robots, averaged over the
     window (a step with no working robot counts as uninformed for ``error``,
     ``informed_fraction`` and ``fresh_fraction`` and is left out of the others); the
-    ``*_informed``, hop and group columns pool the working robots' steps."""
-    total = acc.total
+    ``*_informed``, hop and group columns pool the working robots' steps. ``total`` is
+    ``acc.total`` as :func:`_sums` gives it."""
     per = _ratio
     steps = total[ACC_STEPS]
     alive_steps = total[ACC_WORKING_STEPS]
@@ -377,6 +378,14 @@ def _summarize_failures(
         metrics[f"aoi_{name}"] = per(acc.by_group[g, BY_AGE] * dt, entries)
         metrics[f"informed_fraction_{name}"] = per(acc.by_group[g, BY_INFORMED], entries)
     return metrics
+
+
+def _sums(total: np.ndarray) -> list[float] | np.ndarray:
+    """The window sums ``total`` as Python floats once a window step is measured: the
+    same IEEE arithmetic as numpy's scalars at a fraction of the cost, and no
+    denominator of a metric is then 0. Before that, numpy's scalars, whose 0/0 gives
+    the NaN of an empty window."""
+    return total.tolist() if total[ACC_STEPS] else total
 
 
 def _shared(total, dt, coverage, target_speed, aoi, arena_side, d_max) -> dict[str, float]:

@@ -36,8 +36,6 @@ target trajectories.
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 N_STREAMS = 5  # streams 0-4 below; children 5 (link) and 6 (failures) have no stream object
@@ -65,6 +63,7 @@ class RunStreams:
 
     def __init__(self, seed: int, condition: int = 0, replicate: int = 0) -> None:
         self.key = (int(seed), int(condition), int(replicate))
+        self._made: list[np.random.Generator | None] = [None] * N_STREAMS
 
     @classmethod
     def for_run(cls, seed: int, condition: int = 0, replicate: int = 0) -> RunStreams:
@@ -72,29 +71,34 @@ class RunStreams:
         return cls(seed, condition, replicate)
 
     def _stream(self, index: int) -> np.random.Generator:
-        return np.random.default_rng(_child(*self.key, index))
+        """Stream ``index``, made on first use (a plain list, not ``cached_property``,
+        whose lock costs a run more than its first steps on Python 3.11)."""
+        made = self._made[index]
+        if made is None:
+            made = self._made[index] = np.random.default_rng(_child(*self.key, index))
+        return made
 
-    @functools.cached_property
+    @property
     def robot_init(self) -> np.random.Generator:
         """Stream 0: the robots' start."""
         return self._stream(0)
 
-    @functools.cached_property
+    @property
     def robot_turn(self) -> np.random.Generator:
         """Stream 1: the robots' heading noise."""
         return self._stream(1)
 
-    @functools.cached_property
+    @property
     def target(self) -> np.random.Generator:
         """Stream 2: the targets' paths."""
         return self._stream(2)
 
-    @functools.cached_property
+    @property
     def prior(self) -> np.random.Generator:
         """Stream 3: uniform prior guesses."""
         return self._stream(3)
 
-    @functools.cached_property
+    @property
     def observation(self) -> np.random.Generator:
         """Stream 4: sensing noise."""
         return self._stream(4)
@@ -109,7 +113,8 @@ class RunStreams:
         sequence's child number ``FAILURE_STREAM``, divided by ``rates`` [1/s] (inf
         where a rate is 0). A new child, so the five streams above draw as without
         failures."""
-        unit = self._stream(FAILURE_STREAM).standard_exponential(len(rates))
+        failure = np.random.default_rng(_child(*self.key, FAILURE_STREAM))
+        unit = failure.standard_exponential(len(rates))
         with np.errstate(divide="ignore"):
             return unit / np.asarray(rates, dtype=np.float64)
 

@@ -10,6 +10,7 @@ the Python wrapper acts on.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 from numba import njit
@@ -24,6 +25,15 @@ from kinetrack.engine.pairs import (
     visit_pairs,
     visit_pairs_lean,
 )
+from kinetrack.engine.state import (
+    ContactLog,
+    Draws,
+    Estimates,
+    Settings,
+    Targets,
+    Team,
+    Workspace,
+)
 from kinetrack.engine.storage import (
     SEARCH_FRESH,
     SEARCH_IN_PLACE,
@@ -37,6 +47,7 @@ from kinetrack.metrics import (
     ACC_MEAN_ONSETS,
     ACC_ONSETS,
     ACC_PAIRS,
+    Accumulators,
     measure_breakdown,
     measure_step,
 )
@@ -190,6 +201,55 @@ def run_steps_sorted(
         False, False, True, first_step, last_step, block_start, settings, team, targets,
         estimates, draws, work, acc, contacts,
     )  # fmt: skip
+
+
+CONTAINERS = (Settings, Team, Targets, Estimates, Draws, Workspace, Accumulators, ContactLog)
+"""The kernels' containers, in the order they take them."""
+
+_ENDS = tuple(itertools.accumulate(len(container._fields) for container in CONTAINERS))
+(_SETTINGS, _TEAM, _TARGETS, _ESTIMATES, _DRAWS, _WORK, _ACC, _CONTACTS) = _ENDS
+
+
+@njit(inline="always")
+def _containers(parts):
+    """The eight containers of :data:`CONTAINERS` again, from their fields in a row."""
+    return (
+        Settings(*parts[0:_SETTINGS]),
+        Team(*parts[_SETTINGS:_TEAM]),
+        Targets(*parts[_TEAM:_TARGETS]),
+        Estimates(*parts[_TARGETS:_ESTIMATES]),
+        Draws(*parts[_ESTIMATES:_DRAWS]),
+        Workspace(*parts[_DRAWS:_WORK]),
+        Accumulators(*parts[_WORK:_ACC]),
+        ContactLog(*parts[_ACC:_CONTACTS]),
+    )
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def run_steps_entry(first_step, last_step, block_start, *parts):
+    """:func:`run_steps`, called with its containers' fields in a row (``parts``: the
+    containers of :data:`CONTAINERS` added up as tuples). Numba types a tuple argument
+    field by field at every call, about 12 us for the eight containers, and a plain
+    argument from a table: called this way a short run starts in half the time."""
+    return run_steps(first_step, last_step, block_start, *_containers(parts))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def run_steps_options_entry(first_step, last_step, block_start, *parts):
+    """:func:`run_steps_options`, called as :func:`run_steps_entry`."""
+    return run_steps_options(first_step, last_step, block_start, *_containers(parts))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def run_steps_map_entry(first_step, last_step, block_start, *parts):
+    """:func:`run_steps_map`, called as :func:`run_steps_entry`."""
+    return run_steps_map(first_step, last_step, block_start, *_containers(parts))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def run_steps_sorted_entry(first_step, last_step, block_start, *parts):
+    """:func:`run_steps_sorted`, called as :func:`run_steps_entry`."""
+    return run_steps_sorted(first_step, last_step, block_start, *_containers(parts))
 
 
 @njit(error_model="numpy", inline="always")

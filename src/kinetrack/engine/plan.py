@@ -64,6 +64,12 @@ class Kernel(enum.Enum):
         """The compiled kernel."""
         return getattr(kernels, self.value)
 
+    @property
+    def entry(self):
+        """The compiled kernel, called with its containers' fields in a row (the
+        ``*_entry`` functions of :mod:`kinetrack.engine.kernels`)."""
+        return getattr(kernels, self.value + "_entry")
+
 
 @dataclass(frozen=True)
 class KernelPlan:
@@ -248,7 +254,14 @@ def run_bytes(
     allocates (:func:`kinetrack.engine.fields.robot_bytes`), the targets' paths, a
     block of noise draws, the log and the series. ``shared``: the run is one of several
     protocols sharing their draws (:func:`~kinetrack.engine.simulate.simulate_protocols`),
-    which also hold the shared team at t = 0 and the recorded motion."""
+    which also hold the shared team at t = 0 and the recorded motion. Worked out once
+    per scenario object and arguments."""
+    key = ("bytes", series, contacts, shared, SORT_THRESHOLD)  # the plan's, too
+    return _PLANS.get(scenario, key, lambda: _run_bytes(scenario, series, contacts, shared))
+
+
+def _run_bytes(scenario: Scenario, series: bool, contacts: int, shared: bool) -> int:
+    """:func:`run_bytes`, worked out."""
     plan = plan_run(scenario, contacts=contacts)
     n, k, steps = scenario.n_robots, scenario.n_targets, scenario.n_steps
     block_rows = max(1, min(steps, NOISE_DRAWS_PER_BLOCK // n))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
@@ -10,7 +11,7 @@ import numpy as np
 
 from kinetrack.codes import EstimatorCode, ProtocolCode, code
 from kinetrack.config import Scenario
-from kinetrack.engine.memo import ScenarioMemo
+from kinetrack.engine.memo import ScenarioMemo, unwritten_arrays
 from kinetrack.engine.noise import standard_normal
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_LOG_FULL, build_cells, visit_pairs
 from kinetrack.engine.plan import PLANS_KEPT, KernelPlan, plan_run
@@ -188,13 +189,24 @@ def _settings(sc: Scenario, plan: KernelPlan) -> Settings:
 def _summary_facts(sc: Scenario, k: int) -> tuple:
     """What :func:`~kinetrack.metrics.summarize` reads of a scenario of ``k`` targets."""
     groups = tuple((g.name, g.count) for g in sc.groups) if sc.groups is not None else ()
-    d_max = sc.d_max if sc.occupancy is not None else None
-    return (sc.n_robots, sc.dt, sc.target_speed, sc.arena_side, sc.coverage, k, groups, d_max)
+    # d_max is the arena's diagonal without a map: given, staleness need not work it out
+    return (sc.n_robots, sc.dt, sc.target_speed, sc.arena_side, sc.coverage, k, groups, sc.d_max)
 
 
 _RUN_FACTS = ScenarioMemo(PLANS_KEPT)
 """A scenario's settings under each plan (each entry holds its plan, so that its id is
 kept) and what its metrics read."""
+
+
+@functools.cache
+def _empty(shape: tuple[int, ...]) -> np.ndarray:
+    """The zero-size float array of ``shape``, one for every run: no run can write it."""
+    return np.zeros(shape)
+
+
+def _zeros(*shape: int) -> np.ndarray:
+    """``np.zeros(shape)``: a new array, or the shared one when it holds nothing."""
+    return np.zeros(shape) if math.prod(shape) else _empty(shape)
 
 
 class Run:
@@ -242,7 +254,7 @@ class Run:
             self.team.pos[:] = replay.robot_pos[0]
             self.team.prev_pos[:] = replay.robot_pos[0]
         self._sorted_at = 0
-        self._reorder = Reorder()
+        self._reorder = Reorder() if plan.sorting else None
         self.settings = run_settings(sc, plan)
         if sc.link_success < 1.0:
             self.settings = self.settings._replace(link_key=self.streams.link_key())
@@ -257,18 +269,20 @@ class Run:
         groups = len(sc.groups) if sc.groups is not None else 0
         self.acc = Accumulators(
             total=np.zeros(ACC_SIZE),
-            by_target=np.zeros((k if k > 1 else 0, 3)),
-            by_group=np.zeros((groups, 4)),
-            hop_counts=np.zeros(sc.n_steps + 1 if hop_counts else 0),
-            series=np.zeros((sc.n_steps if series else 0, len(SERIES_NAMES))),
-            positions=np.zeros((sc.n_steps + 1, n, 2) if record_motion else (0, 0, 2)),
+            by_target=_zeros(k if k > 1 else 0, 3),
+            by_group=_zeros(groups, 4),
+            hop_counts=_zeros(sc.n_steps + 1 if hop_counts else 0),
+            series=_zeros(sc.n_steps if series else 0, len(SERIES_NAMES)),
+            positions=_zeros(*((sc.n_steps + 1, n, 2) if record_motion else (0, 0, 2))),
         )
         if record_motion:
             self.acc.positions[0] = self.team.pos  # by robot id: not yet sorted
         if start is not None and start.pair_counts is not None:
             self.acc.total[ACC_PAIRS], self.acc.total[ACC_ONSETS] = start.pair_counts
         self.contacts = ContactLog.empty(contacts)
-        self._draws = Draws(np.zeros((1, n)), np.zeros((1, n, k, 2)), replay_pos)
+        self._draws = unwritten_arrays(
+            sc, ("no draws", k), n * k, lambda: Draws(_zeros(1, n), _zeros(1, n, k, 2), replay_pos)
+        )._replace(replay=replay_pos)
         self.step = 0
         if contacts:
             self._open_initial_contacts()
@@ -353,19 +367,11 @@ class Run:
                 observation = observation[:, self.team.robot_id]
         if replay.shape[0] > 1:  # logged motion: the block's rows
             replay = replay[first : last + 1]
-        status = self.kernel(
-            first_step=first,
-            last_step=last,
-            block_start=first,
-            settings=self.settings,
-            team=self.team,
-            targets=self.targets,
-            estimates=self.estimates,
-            draws=Draws(turns, observation, replay),
-            work=self.work,
-            acc=self.acc,
-            contacts=self.contacts,
-        )
+        draws = Draws(turns, observation, replay)
+        status = plan.kernel.entry(
+            first, last, first, *self.settings, *self.team, *self.targets, *self.estimates,
+            *draws, *self.work, *self.acc, *self.contacts,
+        )  # fmt: skip
         self._check(status, first, last)
         self.step = last
         if plan.sorting and self._sort_due(rows):

@@ -232,7 +232,8 @@ def _simulate(
                 scenario, seed, condition, replicate, series, None, capacity, hop_counts,
                 start, record_motion,
             )  # fmt: skip
-            while run.step < scenario.n_steps:
+            steps = scenario.n_steps
+            while run.step < steps:
                 run.advance(block)
         except ContactLogFull:  # the draws are the same every time: repeat with room
             capacity *= 4
@@ -383,7 +384,7 @@ def simulate(
         results = [one(r) for r in range(replicates)]
     else:
         # The first run compiles (or loads the cache) once, not in every thread.
-        compiled = plan_run(scenario).kernel.function.signatures
+        compiled = plan_run(scenario).kernel.entry.signatures
         results = [] if compiled else [one(0)]
         with ThreadPoolExecutor(max_workers=workers) as pool:
             results += list(pool.map(one, range(len(results), replicates)))

@@ -225,9 +225,10 @@ NO_CONTACTS = ContactLog(*(np.zeros(shape, dtype=np.int64) for shape in ((0, 2),
 
 
 def _group_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
-    """The team's arrays at their defaults, those a group sets (speed, radii, motion)
-    group by group and the group index, robots numbered group by group (new arrays,
-    from the scenario's blank: :func:`~kinetrack.engine.memo.fresh_arrays`)."""
+    """The team's arrays but its positions: at their defaults (no robot fails), those a
+    group sets (speed, radii, motion) group by group and the group index, robots
+    numbered group by group, and each robot in the slot of its id (new arrays, from the
+    scenario's blank: :func:`~kinetrack.engine.memo.fresh_arrays`)."""
     return fresh_arrays(
         scenario, ("team",), scenario.n_robots, lambda: _build_group_arrays(scenario)
     )
@@ -236,8 +237,10 @@ def _group_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
 def _build_group_arrays(scenario: Scenario) -> dict[str, np.ndarray]:
     """:func:`_group_arrays`, built field by field."""
     n = scenario.n_robots
-    drawn = ("pos", "prev_pos", "robot_id", "slot_of", "fail_step")  # initial_team's
+    drawn = ("pos", "prev_pos")  # initial_team's
     arrays = {field.name: field.allocate(n) for field in TEAM_FIELDS if field.name not in drawn}
+    arrays["robot_id"] = np.arange(n, dtype=np.int64)
+    arrays["slot_of"] = np.arange(n, dtype=np.int64)
     groups = scenario.team_groups
     counts = [g.count for g in groups]
     for field in TEAM_FIELDS:
@@ -267,18 +270,21 @@ def initial_team(scenario: Scenario, streams: RunStreams) -> Team:
     motion = team["motion"]
     motions = {g.robot_motion for g in scenario.team_groups}
     rng = streams.robot_init
-    pos = np.zeros((n, 2))
     if motions & WALKING_MOTIONS:
         grid = scenario.occupancy
         pos = rng.uniform(0.0, side, (n, 2)) if grid is None else grid.sample_free(rng, n)
         team["heading"] = rng.uniform(0.0, 2.0 * math.pi, n)
+    else:
+        pos = np.zeros((n, 2))
     if "lawnmower" in motions:
-        mowers = motion == ROBOT_LAWNMOWER
         spacing = 2.0 * team["sense_radius"]
-        axis = team["lane_axis"] = rng.integers(0, 2, n).astype(np.int64)
-        offset = team["lane_offset"] = rng.uniform(0.0, np.minimum(spacing, side), n)
+        axis = team["lane_axis"] = rng.integers(0, 2, n).astype(np.int64, copy=False)
+        radii = {g.sense_radius for g in scenario.team_groups}
+        # One bound for every robot draws the same values as the array of it, 5x faster
+        bound = min(2.0 * radii.pop(), side) if len(radii) == 1 else np.minimum(spacing, side)
+        offset = team["lane_offset"] = rng.uniform(0.0, bound, n)
         forward = team["lane_forward"] = np.where(rng.integers(0, 2, n) == 1, 1, -1).astype(
-            np.int64
+            np.int64, copy=False
         )
         fraction = rng.random(n)
         count = team["lane_count"] = (np.floor((side - offset) / spacing) + 1).astype(np.int64)
@@ -288,12 +294,16 @@ def initial_team(scenario: Scenario, streams: RunStreams) -> Team:
             mowed, 0.0, axis, offset, forward, count, phase, team["speed"], side,
             team["sense_radius"],
         )  # fmt: skip
-        pos[mowers] = mowed[mowers]  # on a map, the engine puts them on their routes
+        # on a map, the engine puts them on their routes
+        if motions == {"lawnmower"}:
+            pos = mowed
+        else:
+            mowers = motion == ROBOT_LAWNMOWER
+            pos[mowers] = mowed[mowers]
     team["pos"] = pos
     team["prev_pos"] = pos.copy()
-    team["robot_id"] = np.arange(n, dtype=np.int64)
-    team["slot_of"] = np.arange(n, dtype=np.int64)
-    team["fail_step"] = failure_steps(scenario, streams)
+    if any(g.failure_rate > 0.0 for g in scenario.team_groups):  # else no robot fails
+        team["fail_step"] = failure_steps(scenario, streams)
     return Team(**team)
 
 
