@@ -224,47 +224,39 @@ def test_the_memo_forgets_the_least_recently_used():
     assert built == [0, 1, 2, 0]
 
 
-def _by_containers(kernel: Kernel):
-    """A kernel's entry done in Python: its containers made again from their fields."""
+@pytest.mark.parametrize(
+    "fields",
+    [{}, {"n_targets": 3, "groups": GROUPS, "link_success": 0.5}, {"map_name": "cave"}],
+    ids=["base", "targets,groups,links", "cave"],
+)
+def test_a_kernel_makes_again_the_containers_whose_fields_it_is_given(fields):
+    """The kernels take the containers' fields in a row (kernel_arguments) and make the
+    containers again in compiled code (_containers): each field lands where it was."""
+    from numba import njit
 
-    def call(first_step, last_step, block_start, *parts):
-        from kinetrack.engine.kernels import CONTAINERS
+    from kinetrack.engine.kernels import CONTAINERS, _containers, kernel_arguments
+    from kinetrack.engine.state import Draws
 
-        containers, start = [], 0
-        for container in CONTAINERS:
-            end = start + len(container._fields)
-            containers.append(container(*parts[start:end]))
-            start = end
-        assert start == len(parts)
-        return kernel.function(first_step, last_step, block_start, *containers)
+    @njit
+    def made_again(*parts):
+        return _containers(parts)
 
-    return call
-
-
-ENTRY_CASES = [
-    ({}, 1 << 40, Kernel.LEAN),
-    ({"n_robots": 60}, 1, Kernel.SORTED),
-    ({"n_targets": 2, "link_success": 0.7, "robot_motion": "lawnmower"}, 1 << 40, Kernel.OPTIONS),
-    ({"map_name": "cave", "protocol": "flood"}, 1 << 40, Kernel.MAP),
-]
-
-
-@pytest.mark.parametrize(("fields", "threshold", "kernel"), ENTRY_CASES, ids=lambda c: str(c))
-def test_each_kernels_entry_steps_as_the_kernel_given_its_containers(
-    monkeypatch, fields, threshold, kernel
-):
-    from kinetrack import simulate_run
-
-    monkeypatch.setattr(engine_plan, "SORT_THRESHOLD", threshold)
-    sc = make_scenario({"duration": 8.0, **fields})
-    assert plan_run(sc).kernel is kernel
-    fast = simulate_run(sc, seed=5, series=True)
-    assert kernel.entry.signatures  # the run went through the entry
-    monkeypatch.setattr(Kernel, "entry", property(_by_containers))
-    slow = simulate_run(sc, seed=5, series=True)
-    assert list(fast.metrics) == list(slow.metrics)
-    np.testing.assert_array_equal(list(fast.metrics.values()), list(slow.metrics.values()))
-    np.testing.assert_array_equal(fast.series, slow.series)
+    sc = make_scenario({"duration": 2.0, **fields})
+    run = Run(sc, 1, 0, 0, False, contacts=64)
+    draws = Draws(np.arange(2.0 * sc.n_robots).reshape(2, -1), *run._draws[1:])
+    given = (run.settings, run.team, run.targets, run.estimates, draws, run.work, run.acc,
+             run.contacts)  # fmt: skip
+    again = made_again(*kernel_arguments(*given))
+    assert [type(c) for c in again] == list(CONTAINERS) == [type(c) for c in given]
+    for before, after in zip(given, again, strict=True):
+        assert before._fields == after._fields
+        for name, value, copy in zip(before._fields, before, after, strict=True):
+            if isinstance(value, np.ndarray):  # the same memory, not a copy
+                assert copy.shape == value.shape and copy.dtype == value.dtype, name
+                assert np.shares_memory(copy, value) or value.size == 0, name
+                np.testing.assert_array_equal(copy, value, err_msg=name)
+            else:
+                assert copy == value, name
 
 
 def test_the_draws_a_run_does_not_make_are_one_placeholder_that_no_run_writes():

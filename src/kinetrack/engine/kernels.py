@@ -3,9 +3,9 @@
 The pair search (cell list, pairs within range, contacts) is in :mod:`.pairs`, and that
 of robots kept in cell order in :mod:`.storage`.
 
-The kernels take the containers of :mod:`kinetrack.engine.state` and are free of I/O and
-configuration. Trouble is reported through the returned status code (``STATUS_*``), which
-the Python wrapper acts on.
+The kernels take the containers of :mod:`kinetrack.engine.state`, field by field
+(:func:`kernel_arguments`), and are free of I/O and configuration. Trouble is reported
+through the returned status code (``STATUS_*``), which the Python wrapper acts on.
 """
 
 from __future__ import annotations
@@ -144,67 +144,8 @@ def move_mixed(step, row, settings, team, estimates, draws, work):
         team.heading[i] = h
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def run_steps(
-    first_step, last_step, block_start, settings, team, targets, estimates, draws, work, acc,
-    contacts,
-):  # fmt: skip
-    """Advance a run of the paper's model through steps ``first_step .. last_step``
-    (inclusive), with the lean pair loop.
-
-    ``block_start`` is the step whose draws are row 0 of ``draws.turns`` and
-    ``draws.observation``. Containers as in :mod:`kinetrack.engine.state`; ``acc`` is
-    :class:`kinetrack.metrics.Accumulators`. Returns ``STATUS_OK``, ``STATUS_ESCAPED``
-    or ``STATUS_LOG_FULL`` (the run must then be restarted).
-    """
-    return _advance(
-        False, False, False, first_step, last_step, block_start, settings, team, targets,
-        estimates, draws, work, acc, contacts,
-    )  # fmt: skip
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def run_steps_options(
-    first_step, last_step, block_start, settings, team, targets, estimates, draws, work, acc,
-    contacts,
-):  # fmt: skip
-    """:func:`run_steps` for a run with engine options
-    (:func:`~kinetrack.engine.plan.plan_run`) and no map, with the general pair loop."""
-    return _advance(
-        True, False, False, first_step, last_step, block_start, settings, team, targets,
-        estimates, draws, work, acc, contacts,
-    )  # fmt: skip
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def run_steps_map(
-    first_step, last_step, block_start, settings, team, targets, estimates, draws, work, acc,
-    contacts,
-):  # fmt: skip
-    """:func:`run_steps_options` on a map: movers reflect off obstacles, and with
-    ``line_of_sight`` links and fixes need a clear line."""
-    return _advance(
-        True, True, False, first_step, last_step, block_start, settings, team, targets,
-        estimates, draws, work, acc, contacts,
-    )  # fmt: skip
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def run_steps_sorted(
-    first_step, last_step, block_start, settings, team, targets, estimates, draws, work, acc,
-    contacts,
-):  # fmt: skip
-    """:func:`run_steps` for robots kept in cell order (:mod:`kinetrack.engine.storage`):
-    pairs are found on the last sort's cells while no robot can have moved more than
-    half the skin since, on a cell list built afresh otherwise."""
-    return _advance(
-        False, False, True, first_step, last_step, block_start, settings, team, targets,
-        estimates, draws, work, acc, contacts,
-    )  # fmt: skip
-
-
 CONTAINERS = (Settings, Team, Targets, Estimates, Draws, Workspace, Accumulators, ContactLog)
-"""The kernels' containers, in the order they take them."""
+"""The kernels' containers, in the order they take their fields."""
 
 _ENDS = tuple(itertools.accumulate(len(container._fields) for container in CONTAINERS))
 (_SETTINGS, _TEAM, _TARGETS, _ESTIMATES, _DRAWS, _WORK, _ACC, _CONTACTS) = _ENDS
@@ -225,31 +166,65 @@ def _containers(parts):
     )
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def run_steps_entry(first_step, last_step, block_start, *parts):
-    """:func:`run_steps`, called with its containers' fields in a row (``parts``: the
-    containers of :data:`CONTAINERS` added up as tuples). Numba types a tuple argument
-    field by field at every call, about 12 us for the eight containers, and a plain
-    argument from a table: called this way a short run starts in half the time."""
-    return run_steps(first_step, last_step, block_start, *_containers(parts))
+def kernel_arguments(settings, team, targets, estimates, draws, work, acc, contacts) -> tuple:
+    """The containers' fields in a row, as the kernels take them after their three steps
+    (the order of :data:`CONTAINERS`). Numba types a tuple argument field by field at
+    every call, about 12 us for a run's eight containers, and a plain argument from a
+    table: a kernel therefore takes the fields and makes its containers again
+    (:func:`_containers`), in compiled code."""
+    return (*settings, *team, *targets, *estimates, *draws, *work, *acc, *contacts)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def run_steps_options_entry(first_step, last_step, block_start, *parts):
-    """:func:`run_steps_options`, called as :func:`run_steps_entry`."""
-    return run_steps_options(first_step, last_step, block_start, *_containers(parts))
+def run_steps(first_step, last_step, block_start, *parts):
+    """Advance a run of the paper's model through steps ``first_step .. last_step``
+    (inclusive), with the lean pair loop.
+
+    ``block_start`` is the step whose draws are row 0 of ``draws.turns`` and
+    ``draws.observation``. ``parts`` are the fields of the containers of
+    :mod:`kinetrack.engine.state` in a row (:func:`kernel_arguments`); ``acc`` is
+    :class:`kinetrack.metrics.Accumulators`. Returns ``STATUS_OK``, ``STATUS_ESCAPED``
+    or ``STATUS_LOG_FULL`` (the run must then be restarted).
+    """
+    settings, team, targets, estimates, draws, work, acc, contacts = _containers(parts)
+    return _advance(
+        False, False, False, first_step, last_step, block_start, settings, team, targets, estimates,
+        draws, work, acc, contacts,
+    )  # fmt: skip
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def run_steps_map_entry(first_step, last_step, block_start, *parts):
-    """:func:`run_steps_map`, called as :func:`run_steps_entry`."""
-    return run_steps_map(first_step, last_step, block_start, *_containers(parts))
+def run_steps_options(first_step, last_step, block_start, *parts):
+    """:func:`run_steps` for a run with engine options
+    (:func:`~kinetrack.engine.plan.plan_run`) and no map, with the general pair loop."""
+    settings, team, targets, estimates, draws, work, acc, contacts = _containers(parts)
+    return _advance(
+        True, False, False, first_step, last_step, block_start, settings, team, targets, estimates,
+        draws, work, acc, contacts,
+    )  # fmt: skip
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def run_steps_sorted_entry(first_step, last_step, block_start, *parts):
-    """:func:`run_steps_sorted`, called as :func:`run_steps_entry`."""
-    return run_steps_sorted(first_step, last_step, block_start, *_containers(parts))
+def run_steps_map(first_step, last_step, block_start, *parts):
+    """:func:`run_steps_options` on a map: movers reflect off obstacles, and with
+    ``line_of_sight`` links and fixes need a clear line."""
+    settings, team, targets, estimates, draws, work, acc, contacts = _containers(parts)
+    return _advance(
+        True, True, False, first_step, last_step, block_start, settings, team, targets, estimates,
+        draws, work, acc, contacts,
+    )  # fmt: skip
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def run_steps_sorted(first_step, last_step, block_start, *parts):
+    """:func:`run_steps` for robots kept in cell order (:mod:`kinetrack.engine.storage`):
+    pairs are found on the last sort's cells while no robot can have moved more than
+    half the skin since, on a cell list built afresh otherwise."""
+    settings, team, targets, estimates, draws, work, acc, contacts = _containers(parts)
+    return _advance(
+        False, False, True, first_step, last_step, block_start, settings, team, targets, estimates,
+        draws, work, acc, contacts,
+    )  # fmt: skip
 
 
 @njit(error_model="numpy", inline="always")

@@ -64,12 +64,6 @@ class Kernel(enum.Enum):
         """The compiled kernel."""
         return getattr(kernels, self.value)
 
-    @property
-    def entry(self):
-        """The compiled kernel, called with its containers' fields in a row (the
-        ``*_entry`` functions of :mod:`kinetrack.engine.kernels`)."""
-        return getattr(kernels, self.value + "_entry")
-
 
 @dataclass(frozen=True)
 class KernelPlan:

@@ -18,6 +18,7 @@ import numpy as np
 
 from kinetrack import theory
 from kinetrack.config import Scenario
+from kinetrack.engine.kernels import kernel_arguments
 from kinetrack.engine.noise import standard_normal
 from kinetrack.engine.plan import plan_run
 from kinetrack.engine.run import Replay, Run
@@ -241,10 +242,7 @@ def replay_present(
                 if noise is None
                 else np.ascontiguousarray(noise[rows][:, ids])
             )
-            status = plan.kernel.function(
-                first_step=first,
-                last_step=last,
-                block_start=first,
+            arguments = kernel_arguments(
                 settings=settings._replace(
                     cells_per_side=plan.cells_per_side,
                     cell_size=plan.cell_size,
@@ -261,6 +259,7 @@ def replay_present(
                 acc=acc,
                 contacts=run.contacts,
             )
+            status = plan.kernel.function(first, last, first, *arguments)
             run._check(status, first, last)
             for array, part in zip(estimates, held, strict=True):
                 array[:, ids] = part

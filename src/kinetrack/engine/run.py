@@ -11,6 +11,7 @@ import numpy as np
 
 from kinetrack.codes import EstimatorCode, ProtocolCode, code
 from kinetrack.config import Scenario
+from kinetrack.engine.kernels import kernel_arguments
 from kinetrack.engine.memo import ScenarioMemo, unwritten_arrays
 from kinetrack.engine.noise import standard_normal
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_LOG_FULL, build_cells, visit_pairs
@@ -367,10 +368,12 @@ class Run:
                 observation = observation[:, self.team.robot_id]
         if replay.shape[0] > 1:  # logged motion: the block's rows
             replay = replay[first : last + 1]
-        draws = Draws(turns, observation, replay)
-        status = plan.kernel.entry(
-            first, last, first, *self.settings, *self.team, *self.targets, *self.estimates,
-            *draws, *self.work, *self.acc, *self.contacts,
+        status = plan.kernel.function(
+            first, last, first,
+            *kernel_arguments(
+                self.settings, self.team, self.targets, self.estimates,
+                Draws(turns, observation, replay), self.work, self.acc, self.contacts,
+            ),
         )  # fmt: skip
         self._check(status, first, last)
         self.step = last

@@ -384,7 +384,7 @@ def simulate(
         results = [one(r) for r in range(replicates)]
     else:
         # The first run compiles (or loads the cache) once, not in every thread.
-        compiled = plan_run(scenario).kernel.entry.signatures
+        compiled = plan_run(scenario).kernel.function.signatures
         results = [] if compiled else [one(0)]
         with ThreadPoolExecutor(max_workers=workers) as pool:
             results += list(pool.map(one, range(len(results), replicates)))
