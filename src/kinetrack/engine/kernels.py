@@ -167,11 +167,11 @@ def _containers(parts):
 
 
 def kernel_arguments(settings, team, targets, estimates, draws, work, acc, contacts) -> tuple:
-    """The containers' fields in a row, as the kernels take them after their three steps
-    (the order of :data:`CONTAINERS`). Numba types a tuple argument field by field at
-    every call, about 12 us for a run's eight containers, and a plain argument from a
-    table: a kernel therefore takes the fields and makes its containers again
-    (:func:`_containers`), in compiled code."""
+    """The containers' fields in a row, as the kernels take them after ``first_step``,
+    ``last_step`` and ``block_start`` (the order of :data:`CONTAINERS`). Numba types a
+    tuple argument field by field at every call, about 12 us for a run's eight
+    containers, and a plain argument from a table: a kernel therefore takes the fields
+    and makes its containers again (:func:`_containers`), in compiled code."""
     return (*settings, *team, *targets, *estimates, *draws, *work, *acc, *contacts)
 
 

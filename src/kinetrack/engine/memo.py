@@ -66,7 +66,9 @@ def fresh_arrays(
     return {name: array.copy() for name, array in blank.items()}
 
 
-def unwritten_arrays(scenario: Any, key: tuple[Hashable, ...], size: int, build: Callable[[], Any]):
+def unwritten_arrays(
+    scenario: Any, key: tuple[Hashable, ...], size: int, build: Callable[[], Any]
+) -> Any:
     """``build()``'s arrays (a container or a dict) that no run writes, such as the
     placeholders of draws a run does not make: built once per scenario and ``key``, and
     the same objects handed to every run, where ``size`` (robots times targets) is at

@@ -249,7 +249,7 @@ class Run:
         self.estimates = initial_estimates(sc, self.streams, self.targets)
         n, k = sc.n_robots, self.targets.pos.shape[0]
         plan = self.plan = plan_run(sc, k, contacts, replay is not None)
-        replay_pos = np.zeros((1, 1, 2))
+        replay_pos = no_replay = _zeros(1, 1, 2)
         if replay is not None:
             replay_pos = replay.robot_pos
             self.team.pos[:] = replay.robot_pos[0]
@@ -274,15 +274,15 @@ class Run:
             by_group=_zeros(groups, 4),
             hop_counts=_zeros(sc.n_steps + 1 if hop_counts else 0),
             series=_zeros(sc.n_steps if series else 0, len(SERIES_NAMES)),
-            positions=_zeros(*((sc.n_steps + 1, n, 2) if record_motion else (0, 0, 2))),
+            positions=_zeros(sc.n_steps + 1, n, 2) if record_motion else _zeros(0, 0, 2),
         )
         if record_motion:
             self.acc.positions[0] = self.team.pos  # by robot id: not yet sorted
         if start is not None and start.pair_counts is not None:
             self.acc.total[ACC_PAIRS], self.acc.total[ACC_ONSETS] = start.pair_counts
         self.contacts = ContactLog.empty(contacts)
-        self._draws = unwritten_arrays(
-            sc, ("no draws", k), n * k, lambda: Draws(_zeros(1, n), _zeros(1, n, k, 2), replay_pos)
+        self._draws = unwritten_arrays(  # the blank holds no run's logged motion
+            sc, ("no draws", k), n * k, lambda: Draws(_zeros(1, n), _zeros(1, n, k, 2), no_replay)
         )._replace(replay=replay_pos)
         self.step = 0
         if contacts:
