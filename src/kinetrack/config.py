@@ -315,6 +315,11 @@ class Scenario(BaseModel):
         return (RobotGroup(name="team", count=self.n_robots, **values),)
 
     @property
+    def may_fail(self) -> bool:
+        """Whether some robot may fail: some group's ``failure_rate`` is above 0."""
+        return any(g.failure_rate > 0.0 for g in self.team_groups)
+
+    @property
     def max_comm_radius(self) -> float:
         """Largest communication radius in the team [m]."""
         return max(g.comm_radius for g in self.team_groups)

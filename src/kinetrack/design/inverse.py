@@ -317,7 +317,7 @@ def _check_spares(scenario: Scenario, vary: str, over: str | None) -> None:
             f"{', over = ' + over if over else ''})",
             param="spares",
         )
-    if not any(g.failure_rate > 0.0 for g in scenario.team_groups):
+    if not scenario.may_fail:
         raise ConfigError(
             "spares needs robots that fail: failure_rate must be > 0 (got 0)", param="spares"
         )

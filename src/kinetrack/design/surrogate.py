@@ -158,9 +158,9 @@ def working_share(scenario: Scenario) -> float:
     """The expected share of the team still working over the window: each group's
     :func:`~kinetrack.theory.expected_alive_fraction`, weighted by its count (1 when no
     robot can fail)."""
-    groups = scenario.team_groups
-    if not any(g.failure_rate > 0.0 for g in groups):
+    if not scenario.may_fail:
         return 1.0
+    groups = scenario.team_groups
     shares = [
         g.count * float(theory.expected_alive_fraction(
             g.failure_rate, scenario.dt, scenario.n_steps, scenario.window_steps

@@ -159,7 +159,7 @@ def _plan(
 ) -> KernelPlan:
     """:func:`plan_run`'s decision."""
     groups = scenario.team_groups
-    failures = not replay and any(g.failure_rate > 0.0 for g in groups)
+    failures = not replay and scenario.may_fail
     options = (
         len({g.comm_radius for g in groups}) > 1
         or scenario.link_success < 1.0

@@ -302,7 +302,7 @@ def initial_team(scenario: Scenario, streams: RunStreams) -> Team:
             pos[mowers] = mowed[mowers]
     team["pos"] = pos
     team["prev_pos"] = pos.copy()
-    if any(g.failure_rate > 0.0 for g in scenario.team_groups):  # else no robot fails
+    if scenario.may_fail:  # else no robot fails: fail_step stays NEVER
         team["fail_step"] = failure_steps(scenario, streams)
     return Team(**team)
 
@@ -336,7 +336,7 @@ def failure_steps(scenario: Scenario, streams: RunStreams) -> np.ndarray:
     see exactly the draws of a run without the option."""
     n = scenario.n_robots
     groups = scenario.team_groups
-    if not any(g.failure_rate > 0.0 for g in groups):
+    if not scenario.may_fail:
         return np.full(n, NEVER, dtype=np.int64)
     rates = np.repeat([g.failure_rate for g in groups], [g.count for g in groups])
     times = streams.failure_times(rates)
