@@ -2,8 +2,9 @@
 
 Written independently of the compiled engine: all-pairs distance matrices instead of a
 cell list, scipy connected components for ``flood``, ``np.interp`` along explicit polyline
-vertices for the lawnmower. It consumes the same draw plan (``kinetrack.random``), so the
-two implementations fed the same seed must agree to rounding.
+vertices for the lawnmower. It consumes the same draw plan (``kinetrack.random``) from
+numpy's own ``SeedSequence.spawn`` (:class:`NumpyStreams`, not the engine's compiled
+seeding), so the two implementations fed the same seed must agree to rounding.
 """
 
 from __future__ import annotations
@@ -16,7 +17,23 @@ from scipy.sparse.csgraph import connected_components
 
 import naive_maps as walls  # the tests folder is on sys.path (conftest.py)
 from kinetrack.config import Scenario
-from kinetrack.random import RunStreams
+
+
+class NumpyStreams:
+    """The run's streams as docs/model.md section 8 states them: the children of
+    ``SeedSequence(seed, spawn_key=(condition, replicate))``, made by numpy's ``spawn``;
+    each stream a ``default_rng`` of its child, and the link key the first 64-bit word
+    of child 5."""
+
+    def __init__(self, seed: int, condition: int, replicate: int) -> None:
+        children = np.random.SeedSequence(seed, spawn_key=(condition, replicate)).spawn(6)
+        self.robot_init, self.robot_turn, self.target, self.prior, self.observation = (
+            np.random.default_rng(child) for child in children[:5]
+        )
+        self._link = children[5]
+
+    def link_key(self) -> np.uint64:
+        return self._link.generate_state(1, np.uint64)[0]
 
 
 def reflect(pos: np.ndarray, vel: np.ndarray, side: float) -> None:
@@ -187,7 +204,7 @@ def run(sc: Scenario, seed=2026, condition=0, replicate=0, series=False):
 def simulate(sc: Scenario, seed=2026, condition=0, replicate=0) -> dict:
     """One run: ``metrics``, ``series`` (steps, 3), ``contacts`` (list of ``(i, j,
     start_step, end_step)``, end -1 when open) and ``hop_counts`` (window histogram)."""
-    streams = RunStreams.for_run(seed, condition, replicate)
+    streams = NumpyStreams(seed, condition, replicate)
     facts = derived(sc)
     steps = facts["steps"]
     n_targets = sc.n_targets

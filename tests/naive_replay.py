@@ -14,8 +14,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from kinetrack.config import Scenario
-from kinetrack.random import RunStreams
-from naive import derived, freshest, link_draw
+from naive import NumpyStreams, derived, freshest, link_draw
 
 
 def grid_and_presence(samples: dict[str, np.ndarray], target: str, dt: float, max_gap: float):
@@ -72,7 +71,7 @@ def replay(
     tvel[1:] = np.diff(tpos, axis=0) / dt
     tvel[0] = tvel[1]
     pos = np.stack([path(key) for key in robots], axis=1)  # (steps + 1, N, 2)
-    streams = RunStreams.for_run(seed, 0, 0)
+    streams = NumpyStreams(seed, 0, 0)
     facts = derived(sc)
     tau = facts["tau_fresh"]
     est = np.zeros((n, 4))

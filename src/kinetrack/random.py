@@ -37,10 +37,12 @@ target trajectories.
 from __future__ import annotations
 
 import numpy as np
+from numpy.random.bit_generator import ISeedSequence
 
 N_STREAMS = 5  # streams 0-4 below; children 5 (link) and 6 (failures) have no stream object
 LINK_STREAM = 5  # spawn index of the link key's sequence (no generator is made for it)
 FAILURE_STREAM = 6  # spawn index of the failure times' sequence (made only when needed)
+CHILDREN = 7  # the run's children: the streams, the link key's and the failures'
 
 
 def seed_key(seed: int, condition: int, replicate: int) -> str:
@@ -64,6 +66,7 @@ class RunStreams:
     def __init__(self, seed: int, condition: int = 0, replicate: int = 0) -> None:
         self.key = (int(seed), int(condition), int(replicate))
         self._made: list[np.random.Generator | None] = [None] * N_STREAMS
+        self._words: tuple[np.ndarray, np.ndarray] | None = None
 
     @classmethod
     def for_run(cls, seed: int, condition: int = 0, replicate: int = 0) -> RunStreams:
@@ -75,8 +78,22 @@ class RunStreams:
         whose lock costs a run more than its first steps on Python 3.11)."""
         made = self._made[index]
         if made is None:
-            made = self._made[index] = np.random.default_rng(_child(*self.key, index))
+            made = self._made[index] = np.random.Generator(np.random.PCG64(self.child(index)))
         return made
+
+    def child(self, index: int) -> ISeedSequence:
+        """Child ``index`` of the run's sequence: the one ``spawn`` gives, as numpy's
+        ``SeedSequence`` or as its compiled twin (:mod:`kinetrack.seed_sequence`; the
+        pools of all the run's children are mixed at once, on first use), whichever
+        :func:`~kinetrack.seed_sequence.agrees_with_numpy` allows: the same words."""
+        from kinetrack import seed_sequence
+
+        if not seed_sequence.agrees_with_numpy():
+            return _child(*self.key, index)
+        words = self._words
+        if words is None:
+            words = self._words = seed_sequence.run_pools(*self.key, CHILDREN)
+        return seed_sequence.ChildSequence(words[0][index], words[1][index])
 
     @property
     def robot_init(self) -> np.random.Generator:
@@ -106,14 +123,14 @@ class RunStreams:
     def link_key(self) -> np.uint64:
         """The run's 64-bit key for link-success draws: the first word of the state of
         the sequence's child number ``LINK_STREAM``."""
-        return link_key(*self.key)
+        return self.child(LINK_STREAM).generate_state(1, np.uint64)[0]
 
     def failure_times(self, rates: np.ndarray) -> np.ndarray:
         """Each robot's failure time [s], (N,): ``standard_exponential(N)`` of the
         sequence's child number ``FAILURE_STREAM``, divided by ``rates`` [1/s] (inf
         where a rate is 0). A new child, so the five streams above draw as without
         failures."""
-        failure = np.random.default_rng(_child(*self.key, FAILURE_STREAM))
+        failure = np.random.Generator(np.random.PCG64(self.child(FAILURE_STREAM)))
         unit = failure.standard_exponential(len(rates))
         with np.errstate(divide="ignore"):
             return unit / np.asarray(rates, dtype=np.float64)
@@ -121,5 +138,4 @@ class RunStreams:
 
 def link_key(seed: int, condition: int, replicate: int) -> np.uint64:
     """The link key of run ``(condition, replicate)`` (:meth:`RunStreams.link_key`)."""
-    child = _child(int(seed), int(condition), int(replicate), LINK_STREAM)
-    return child.generate_state(1, np.uint64)[0]
+    return RunStreams(seed, condition, replicate).link_key()
