@@ -47,10 +47,24 @@ def test_the_spawned_children_are_those_of_spawn():
     assert np.array_equal(streams.failure_times(rates), [unit[0] / 0.5, np.inf])
 
 
-def test_a_child_refuses_a_dtype_numpy_refuses():
+def test_a_child_refuses_what_numpy_refuses():
     pools, states = seed_sequence.run_pools(1, 0, 0, 1)
     with pytest.raises(ValueError, match="uint32 or uint64"):
         seed_sequence.ChildSequence(pools[0], states[0]).generate_state(2, np.int64)
+    with pytest.raises(ValueError, match="non-negative"):
+        np.random.SeedSequence(1, spawn_key=(-1, 0))
+    with pytest.raises(ValueError, match="non-negative"):
+        seed_sequence.run_pools(1, -1, 0, 1)
+
+
+def test_a_stream_pickles_and_copies_with_its_state():
+    import copy
+    import pickle
+
+    stream = RunStreams(5, 1, 2).target
+    stream.random(5)  # a state away from the seed's
+    for twin in (pickle.loads(pickle.dumps(stream)), copy.deepcopy(stream)):
+        assert np.array_equal(twin.random(3), copy.deepcopy(stream).random(3))
 
 
 def test_the_check_against_numpy_can_fail(monkeypatch):

@@ -37,8 +37,11 @@ STATE_WORDS = 4
 
 def entropy_words(value: int) -> list[int]:
     """``value`` (an int >= 0) as 32-bit words, least significant first, ``[0]`` for 0:
-    how SeedSequence reads an integer of its entropy or spawn key."""
+    how SeedSequence reads an integer of its entropy or spawn key (and, as it does,
+    refuses a negative one: ``ValueError``)."""
     value = int(value)
+    if value < 0:
+        raise ValueError("expected non-negative integer")
     if value < 2**32:
         return [value]
     words = []
