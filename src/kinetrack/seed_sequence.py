@@ -92,8 +92,7 @@ class ChildSequence(ISeedSequence):
             raise ValueError("only support uint32 or uint64")
         if wide == np.dtype(np.uint32):
             return _state_words(self._pool, int(n_words))
-        words = _state_words(self._pool, 2 * int(n_words)).astype(np.uint64)
-        return words[0::2] | (words[1::2] << np.uint64(32))  # little-endian pairs, as numpy
+        return _wide_state_words(self._pool, int(n_words))
 
 
 @functools.cache
@@ -157,9 +156,7 @@ def _mixed_pools(prefix, children):
                 mixer[i_dst] = _mix(mixer[i_dst], hashed)
         for i in range(POOL_SIZE):
             pools[child, i] = mixer[i]
-        words = _state_words(pools[child], 2 * STATE_WORDS)
-        for i in range(STATE_WORDS):  # little-endian pairs, as numpy views them
-            states[child, i] = np.uint64(words[2 * i]) | (np.uint64(words[2 * i + 1]) << 32)
+        states[child] = _wide_state_words(pools[child], STATE_WORDS)
     return pools, states
 
 
@@ -173,4 +170,15 @@ def _state_words(pool, n_words):
         hash_const = (hash_const * MULT_B) & MASK_32
         value = (value * hash_const) & MASK_32
         out[i] = value ^ (value >> XSHIFT)
+    return out
+
+
+@njit(cache=True)
+def _wide_state_words(pool, n_words):
+    """numpy's ``generate_state(n_words, np.uint64)``: twice as many uint32 words, taken
+    in little-endian pairs (numpy views them so on every machine)."""
+    words = _state_words(pool, 2 * n_words)
+    out = np.empty(n_words, dtype=np.uint64)
+    for i in range(n_words):
+        out[i] = np.uint64(words[2 * i]) | (np.uint64(words[2 * i + 1]) << np.uint64(32))
     return out
