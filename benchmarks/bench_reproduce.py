@@ -7,6 +7,8 @@ times another source tree (``DIR/src``, the same environment) case by case in al
 rounds with this one (``--rounds``, default 2), for before/after ratios measured in one
 run, over every case: full, ``--quick``, ``--extended``, ``--quick --extended``, and the
 analysis and figures of a complete store (``reproduce`` again on the full run's store).
+Beside each wall time it prints the CPU time of the process and its workers (user +
+system) and that over the cores: no schedule of the same work on this machine ends sooner.
 
 Targets on the 2-core machine, against the e29cbc2 tree with ``--baseline``: the full
 reproduce at most 0.6x the baseline's; ``--quick`` under 10 s; ``--extended`` under 90 s;
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -36,18 +39,35 @@ ANALYSIS_TARGET = 6.0  # [s], reproduce on a complete store (analysis and figure
 BASELINE_RATIO = 0.6  # the full reproduce against the e29cbc2 tree
 
 
-def run(exe: Path, out: Path, quick: bool, extended: bool, tree: str | None) -> float:
-    """Wall time [s] of one ``reproduce`` into ``out`` (``tree``: another source tree)."""
+def _children_cpu() -> float:
+    """CPU time [s] (user + system) of the finished child processes, their workers included."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def cores() -> int:
+    """The cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def run(exe: Path, out: Path, quick: bool, extended: bool, tree: str | None) -> tuple[float, float]:
+    """Wall and CPU time [s] of one ``reproduce`` into ``out`` (``tree``: another source
+    tree)."""
     command = [str(exe), "reproduce", "--out", str(out), "--quiet"]
     command += ["--quick"] * quick + ["--extended"] * extended
     env = {**os.environ, **({"PYTHONPATH": str(Path(tree) / "src")} if tree else {})}
-    start = time.perf_counter()
+    cpu, start = _children_cpu(), time.perf_counter()
     subprocess.run(command, check=True, capture_output=True, env=env)
-    return time.perf_counter() - start
+    return time.perf_counter() - start, _children_cpu() - cpu
 
 
-def time_case(exe: Path, quick: bool, extended: bool, tree: str | None = None) -> float:
-    """Wall time [s] of one reproduce from an empty store."""
+def time_case(
+    exe: Path, quick: bool, extended: bool, tree: str | None = None
+) -> tuple[float, float]:
+    """Wall and CPU time [s] of one reproduce from an empty store."""
     folder = Path(tempfile.mkdtemp(prefix="kinetrack-reproduce-"))
     try:
         return run(exe, folder / "report", quick, extended, tree)
@@ -55,8 +75,8 @@ def time_case(exe: Path, quick: bool, extended: bool, tree: str | None = None) -
         shutil.rmtree(folder)
 
 
-def time_analysis(exe: Path, tree: str | None = None) -> float:
-    """Wall time [s] of ``reproduce`` on a complete store: analysis and figures only."""
+def time_analysis(exe: Path, tree: str | None = None) -> tuple[float, float]:
+    """Wall and CPU time [s] of ``reproduce`` on a complete store: analysis and figures."""
     folder = Path(tempfile.mkdtemp(prefix="kinetrack-analysis-"))
     try:
         run(exe, folder / "report", False, False, tree)
@@ -100,7 +120,11 @@ def compare(baseline: str, rounds: int, only: list[str] | None = None) -> None:
         ("analysis on a complete store", lambda tree: time_analysis(exe, tree)),
     ]
     print(f"\nbaseline {baseline} against this tree, {rounds} alternating rounds per case")
-    print(f"{'case':<30} {'baseline [s]':>13} {'this [s]':>9} {'ratio':>7} {'target':>16}")
+    print(f"(cpu: this tree's processes, user + system; floor: cpu over {cores()} cores)")
+    print(
+        f"{'case':<30} {'baseline [s]':>13} {'this [s]':>9} {'ratio':>7} {'cpu [s]':>8} "
+        f"{'floor [s]':>9} {'target':>16}"
+    )
     for label, timed in cases:
         if only and not any(label == name for name in only):
             continue
@@ -109,17 +133,18 @@ def compare(baseline: str, rounds: int, only: list[str] | None = None) -> None:
             before = _or_none(timed, baseline)
             after = timed(None)
             pairs.append((before, after))
-        after = statistics.median(p[1] for p in pairs)
+        after = statistics.median(p[1][0] for p in pairs)
+        cpu = statistics.median(p[1][1] for p in pairs)
         if any(p[0] is None for p in pairs):
             before_text, ratio, ratio_text = "n/a", None, "    n/a"
         else:
-            before = statistics.median(p[0] for p in pairs)
-            ratio = statistics.median(p[1] / p[0] for p in pairs)
+            before = statistics.median(p[0][0] for p in pairs)
+            ratio = statistics.median(p[1][0] / p[0][0] for p in pairs)
             before_text, ratio_text = f"{before:.1f}", f"{ratio:>6.2f}x"
         target, met = _target(label, after, ratio)
         print(
-            f"{label:<30} {before_text:>13} {after:>9.1f} {ratio_text} "
-            f"{target:>16} {'met' if met else 'NOT met'}",
+            f"{label:<30} {before_text:>13} {after:>9.1f} {ratio_text} {cpu:>8.1f} "
+            f"{cpu / cores():>9.1f} {target:>16} {'met' if met else 'NOT met'}",
             flush=True,
         )
 
@@ -149,12 +174,15 @@ def main() -> None:
     exe = kinetrack_exe()
     warm_cache()
     cases = [False, True] if args.extended else [False]
-    print(f"\n{'command':<34} {'wall [s]':>9} {'target [s]':>11}")
+    print(f"\n{'command':<34} {'wall [s]':>9} {'cpu [s]':>8} {'floor [s]':>9} {'target [s]':>11}")
     for extended in cases:
-        wall = time_case(exe, args.quick, extended)
+        wall, cpu = time_case(exe, args.quick, extended)
         label = "reproduce" + " --quick" * args.quick + " --extended" * extended
         target = TARGETS[(args.quick, extended)]
-        print(f"{label:<34} {wall:>9.1f} {target:>11} {'met' if wall <= target else 'NOT met'}")
+        print(
+            f"{label:<34} {wall:>9.1f} {cpu:>8.1f} {cpu / cores():>9.1f} {target:>11} "
+            f"{'met' if wall <= target else 'NOT met'}"
+        )
 
 
 if __name__ == "__main__":
