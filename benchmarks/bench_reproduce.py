@@ -28,6 +28,7 @@ import time
 from pathlib import Path
 
 from _common import kinetrack_exe, warm_cache
+from kinetrack.studies.executors import default_workers as cores
 
 TARGETS = {  # (quick, extended) -> target wall time [s]
     (False, False): 180,
@@ -43,14 +44,6 @@ def _children_cpu() -> float:
     """CPU time [s] (user + system) of the finished child processes, their workers included."""
     usage = resource.getrusage(resource.RUSAGE_CHILDREN)
     return usage.ru_utime + usage.ru_stime
-
-
-def cores() -> int:
-    """The cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
 
 
 def run(exe: Path, out: Path, quick: bool, extended: bool, tree: str | None) -> tuple[float, float]:
