@@ -32,7 +32,9 @@ def default_workers() -> int:
 
 
 class LocalExecutor:
-    """Local worker processes (``spawn``ed, so safe with numba and threads).
+    """Local worker processes (``spawn``ed, so safe with numba and threads, and started
+    by pipes alone: a fork server would listen on a socket file outside the output
+    folder; docs/develop.md, "The life of a report").
 
     With ``keep_alive``, the worker processes outlive one :meth:`map_unordered` and serve
     the next (a pipeline running many studies starts them once; starting a pool costs
