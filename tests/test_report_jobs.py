@@ -23,7 +23,7 @@ from kinetrack.report.schedule import ReportJobs
 from kinetrack.studies.catalog import EXTENDED_STUDIES, PAPER_STUDIES
 
 PAPER_JOBS = [
-    "access", "predictive", "staleness", "encounter", "motion", "geometry", "base-sweeps",
+    "access", "predictive and staleness", "encounter", "motion", "geometry", "base-sweeps",
     "coverage-sweep",
 ]  # fmt: skip
 
@@ -82,7 +82,13 @@ def test_jobs_start_as_soon_as_their_studies_are_there(paper_tables, tmp_path):
         assert set(plan[key].studies) <= set(present), key
         needed = [k for k, _ in started[: [k for k, _ in started].index(key)]]
         assert set(plan[key].needs) <= set(needed), key
-    assert [len(f.sections) for f in fragments] == [1] * len(PAPER_JOBS)
+    shared = PAPER_JOBS.index("predictive and staleness")  # one job, both sections in order
+    titles = [s.title for s in fragments[shared].sections]
+    assert len(titles) == 2 and titles[0].startswith("Predictive validation"), titles
+    assert titles[1].startswith("Staleness"), titles
+    assert [len(f.sections) for i, f in enumerate(fragments) if i != shared] == [1] * (
+        len(PAPER_JOBS) - 1
+    )
     motion = fragments[PAPER_JOBS.index("motion")]
     assert motion.sections[0].title == "Robustness to structured search motion"
 

@@ -28,6 +28,7 @@ from kinetrack.analysis.options import AnalysisOptions
 from kinetrack.studies.catalog import EXTENDED_STUDIES, PAPER_STUDIES, READING_NAMES
 
 ACCESS = "access"  # the job whose value is the factorial's access interval
+PREDICTIVE_AND_STALENESS = "predictive and staleness"  # one job: both load scikit-learn
 REFERENCE = "reference"  # the job whose value is the empty-arena, homogeneous band
 
 
@@ -136,7 +137,7 @@ def _factorial_means(inputs: JobInputs) -> pd.DataFrame:
     return condition_means(inputs.tables["factorial"], by=("condition", "protocol"))
 
 
-FACTORIAL = {  # job -> (section title, section function, reads condition means, options)
+FACTORIAL = {  # section -> (section title, section function, reads condition means, options)
     ACCESS: ("Access limit", "access_section", True, True),
     "predictive": ("Predictive validation", "predictive_section", True, True),
     "staleness": ("Staleness", "staleness_section", False, True),
@@ -145,17 +146,28 @@ FACTORIAL = {  # job -> (section title, section function, reads condition means,
 """The factorial's own sections (:mod:`kinetrack.report.sections`), in the report's order:
 each reads the condition means or the runs, and some the analysis options."""
 
+FACTORIAL_JOBS = {
+    ACCESS: (ACCESS,),
+    PREDICTIVE_AND_STALENESS: ("predictive", "staleness"),
+    "encounter": ("encounter",),
+}
+"""The jobs of the factorial's sections (:data:`FACTORIAL`), each making its sections in
+the report's order. Predictive validation and staleness share one: both load
+scikit-learn (0.7 s of CPU time in a process), which two jobs would load in two workers."""
 
-def _factorial(report, inputs: JobInputs, key: str):
-    """One of the factorial's sections; the access section's value is its interval."""
+
+def _factorial(report, inputs: JobInputs, keys: tuple[str, ...]):
+    """Some of the factorial's sections (:data:`FACTORIAL_JOBS`); the access section's
+    value is its interval."""
     from kinetrack.report import sections
     from kinetrack.report.render import guarded
 
-    title, function, by_condition, optioned = FACTORIAL[key]
     mark = inputs.mark("factorial")
-    data = _factorial_means(inputs) if by_condition else inputs.tables["factorial"]
-    arguments = (data, inputs.options) if optioned else (data,)
-    guarded(report, title, mark, getattr(sections, function), *arguments, mark)
+    for key in keys:
+        title, function, by_condition, optioned = FACTORIAL[key]
+        data = _factorial_means(inputs) if by_condition else inputs.tables["factorial"]
+        arguments = (data, inputs.options) if optioned else (data,)
+        guarded(report, title, mark, getattr(sections, function), *arguments, mark)
     return report.access_interval
 
 
@@ -315,7 +327,10 @@ def report_plan(names: Collection[str], contacts: Collection[str] = ()) -> list[
     access = (ACCESS,) if factorial else ()
     jobs: list[Job] = []
     if factorial:
-        jobs += [Job(k, partial(_factorial, key=k), ("factorial",)) for k in FACTORIAL]
+        jobs += [
+            Job(key, partial(_factorial, keys=keys), ("factorial",))
+            for key, keys in FACTORIAL_JOBS.items()
+        ]
     if factorial and "factorial-lawnmower" in present:
         jobs.append(Job("motion", _motion, ("factorial", "factorial-lawnmower"), needs=access))
     if "geometry" in present:
