@@ -28,7 +28,6 @@ from kinetrack.analysis.options import AnalysisOptions
 from kinetrack.studies.catalog import EXTENDED_STUDIES, PAPER_STUDIES, READING_NAMES
 
 ACCESS = "access"  # the job whose value is the factorial's access interval
-PREDICTIVE_AND_STALENESS = "predictive and staleness"  # one job: both load scikit-learn
 REFERENCE = "reference"  # the job whose value is the empty-arena, homogeneous band
 
 
@@ -148,7 +147,7 @@ each reads the condition means or the runs, and some the analysis options."""
 
 FACTORIAL_JOBS = {
     ACCESS: (ACCESS,),
-    PREDICTIVE_AND_STALENESS: ("predictive", "staleness"),
+    "predictive and staleness": ("predictive", "staleness"),
     "encounter": ("encounter",),
 }
 """The jobs of the factorial's sections (:data:`FACTORIAL`), each making its sections in
