@@ -101,6 +101,32 @@ def test_a_full_figure_has_no_mark_and_an_untitled_one_is_refused(tmp_path):
     assert _titles(ids) == ["what it shows"]
 
 
+def _laid_out_figure(title: str):
+    """Two panels with constrained layout, a legend and log ticks (math text)."""
+    fig, axes = plt.subplots(1, 2, figsize=(6, 3), constrained_layout=True)
+    axes[0].plot([1, 10, 100], [0.2, 0.5, 0.4], label="error")
+    axes[0].set_xscale("log")
+    axes[0].legend()
+    axes[1].scatter([0.1, 0.5, 0.9], [1.0, 3.0, 2.0])
+    axes[1].set_ylabel("a long label, to move the layout")
+    fig.suptitle(title)
+    return fig
+
+
+def test_save_lays_a_figure_out_once_and_writes_the_png_savefig_writes(tmp_path):
+    """``save`` lays the figure out once at the PNG's resolution: its PNG is the one a
+    plain ``savefig`` with the layout engine writes, byte for byte."""
+    title = "what it shows"
+    plain = _laid_out_figure(title)
+    plain.savefig(tmp_path / "plain.png", dpi=style.PNG_DPI, metadata={"Title": title})
+    plt.close(plain)
+    fig = _laid_out_figure(title)
+    png, svg = style.save(fig, tmp_path / "saved")
+    assert fig.get_layout_engine() is None
+    assert png.read_bytes() == (tmp_path / "plain.png").read_bytes()
+    assert _titles(_svg_ids(svg)) == [title]
+
+
 def test_a_fit_is_drawn_inside_the_data_and_the_domain_and_sets_no_limits():
     fig, ax = plt.subplots()
     ax.scatter([0.2, 0.4, 0.8], [0.3, 0.5, 0.6])

@@ -270,6 +270,10 @@ def _wrap_suptitle(fig) -> None:
         fig._kinetrack_marks = [p for m in _marks(fig) for p in textwrap.wrap(m, columns)]
 
 
+PNG_DPI = 130
+"""Resolution of every PNG figure [dots per inch]."""
+
+
 def save(fig, stem: Path) -> list[Path]:
     """Write ``stem.png`` and ``stem.svg`` (the title in their metadata) and close the
     figure; return both paths. A figure with no title is refused (``ValueError``): a
@@ -280,13 +284,33 @@ def save(fig, stem: Path) -> list[Path]:
         raise ValueError(f"figure {stem.name!r} has no title: every figure says what it shows")
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
-    save_figure_file(fig, paths[0], dpi=130, metadata={"Title": title})
-    # The SVG keeps the layout the PNG's drawing settled (positions differ by under a
-    # point): laying the figure out again is a fifth of its time.
-    fig.set_layout_engine("none")
+    _settle_layout(fig, PNG_DPI)
+    save_figure_file(fig, paths[0], dpi=PNG_DPI, metadata={"Title": title})
     save_figure_file(fig, paths[1], metadata={"Title": title})
     plt.close(fig)
     return paths
+
+
+def _settle_layout(fig, dpi: float) -> None:
+    """Lay ``fig`` out once, as a save at ``dpi`` would, and take its layout engine away.
+
+    ``savefig`` on a figure with a layout engine draws it twice, once only for the engine
+    to run in; with none, once. Both files then keep the layout settled here (the SVG's
+    positions differ from its own layout's by under a point), and the PNG is the one a
+    plain ``savefig(dpi=dpi)`` writes, byte for byte. Text layout is most of a figure's
+    cost, so this halves what the two files cost.
+    """
+    _wrap_suptitle(fig)
+    engine = fig.get_layout_engine()
+    if engine is not None and fig.axes:
+        saved_dpi = fig.dpi
+        fig.set_dpi(dpi)
+        try:
+            engine.execute(fig)
+        finally:
+            fig.set_dpi(saved_dpi)
+    with plt.rc_context({"figure.autolayout": False, "figure.constrained_layout.use": False}):
+        fig.set_layout_engine(None)  # not "none": its placeholder still costs the extra draw
 
 
 def save_figure_file(fig, path: Path, **options) -> Path:
