@@ -297,8 +297,8 @@ def _settle_layout(fig, dpi: float) -> None:
     ``savefig`` on a figure with a layout engine draws it twice, once only for the engine
     to run in; with none, once. Both files then keep the layout settled here (the SVG's
     positions differ from its own layout's by under a point), and the PNG is the one a
-    plain ``savefig(dpi=dpi)`` writes, byte for byte. Text layout is most of a figure's
-    cost, so this halves what the two files cost.
+    plain ``savefig(dpi=dpi)`` writes, byte for byte. Drawing (text layout above all) is
+    most of a figure's cost: a report's jobs take about an eighth less CPU time.
     """
     _wrap_suptitle(fig)
     engine = fig.get_layout_engine()
