@@ -326,6 +326,6 @@ def plot_design(result: Diagnosis, path: str | Path, scenario: Scenario | None =
         floor_inset(
             ax, grid.occupied, grid.resolution, f"map (free area {grid.free_area:.0f} m²{sight})"
         )
-    plots.save_figure_file(fig, Path(path), dpi=130)
+    plots.save_figure_file(fig, Path(path), dpi=plots.PNG_DPI)
     plt.close(fig)
     return Path(path)

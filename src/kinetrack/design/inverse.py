@@ -174,7 +174,7 @@ def plot_design_curve(result: DesignResult, path: str | Path, title: str | None 
 
     fig, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
     design_curve(pd.DataFrame(result.simulations), result, ax=ax, title=title)
-    plots.save_figure_file(fig, Path(path), dpi=130)
+    plots.save_figure_file(fig, Path(path), dpi=plots.PNG_DPI)
     plt.close(fig)
     return Path(path)
 
@@ -189,7 +189,7 @@ def plot_frontier(rows: list[tuple[float, DesignResult]], over: str, path: str |
 
     fig, ax = plt.subplots(figsize=(6.0, 4.2), constrained_layout=True)
     frontier(frontier_table(rows, over), over, ax=ax)
-    plots.save_figure_file(fig, Path(path), dpi=130)
+    plots.save_figure_file(fig, Path(path), dpi=plots.PNG_DPI)
     plt.close(fig)
     return Path(path)
 

@@ -13,6 +13,7 @@ from kinetrack.plots.style import (
     CMAP,
     ERROR_DOMAIN,
     OKABE_ITO,
+    PNG_DPI,
     axes,
     bars_legend,
     draw_fit,

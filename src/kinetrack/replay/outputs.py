@@ -65,7 +65,7 @@ def plot_replay(scenario: Scenario, result: RunResult, name: str, path: str | Pa
         f"this replay (error {metrics['error']:.2f})",
     )
     fig.suptitle(replay_title(name, scenario), fontsize=11)
-    plots.save_figure_file(fig, Path(path), dpi=130)
+    plots.save_figure_file(fig, Path(path), dpi=plots.PNG_DPI)
     plt.close(fig)
     return Path(path)
 
