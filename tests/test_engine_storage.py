@@ -13,13 +13,13 @@ import kinetrack.engine.plan as engine_plan
 import kinetrack.engine.run as engine_run
 from kinetrack import make_scenario, simulate_run
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_OK
+from kinetrack.engine.plan import skin_width
 from kinetrack.engine.simulate import Run
 from kinetrack.engine.state import Estimates
 from kinetrack.engine.storage import (
     SEARCH_FRESH,
     SEARCH_IN_PLACE,
     Reorder,
-    skin_width,
     track_drift,
 )
 

@@ -45,6 +45,25 @@ def test_the_command_line_loads_no_engine_it_does_not_need(args):
     assert done.stdout.strip().splitlines()[-1] == "[]"
 
 
+def test_a_complete_store_is_reused_without_loading_the_engine(tmp_path):
+    """A second ``run_study`` into a complete store (a report made again) checks memory and
+    plans no task: numba and the compiled kernels stay unloaded in that process."""
+    code = (
+        "import sys\nfrom kinetrack.studies import make_study, run_study\n"
+        "study = make_study({'name': 'tiny', 'seed': 1, 'replicates': 1, "
+        "'protocols': ['none'], 'base': {'duration': 5.0}, 'grid': {'n_robots': [10, 20]}})\n"
+        f"table = run_study(study, {str(tmp_path / 'store')!r}, workers=1, progress=False)\n"
+        "print(len(table), sorted(m for m in sys.modules if m == 'numba' "
+        "or m.startswith(('numba.', 'kinetrack.engine.kernels', 'kinetrack.engine.simulate'))))"
+    )
+    first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    assert first.stdout.split()[0] == "2" and "'numba'" in first.stdout  # it simulated
+    again = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
+    assert again.stdout.strip().splitlines()[-1] == "2 []"
+
+
 def test_every_field_has_a_flag_or_is_a_list_from_a_file(cli):
     assert set(FLAG_FIELDS) | set(FILE_ONLY_FIELDS) == set(FIELD_NAMES)
     assert not set(FLAG_FIELDS) & set(FILE_ONLY_FIELDS)

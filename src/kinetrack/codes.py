@@ -28,7 +28,7 @@ class ProtocolCode(enum.IntEnum):
 
 class RobotMotionCode(enum.IntEnum):
     """Robot motion models (docs/model.md section 2); the engine adds two team codes of
-    its own (``MIXED_MOTION``, ``ROBOT_REPLAY`` in :mod:`kinetrack.models.motion`)."""
+    its own (:data:`ROBOT_REPLAY`, :data:`MIXED_MOTION`)."""
 
     CRW = 0
     LAWNMOWER = 1
@@ -73,3 +73,10 @@ ROBOT_MOTIONS = names(RobotMotionCode)
 TARGET_MOTIONS = names(TargetMotionCode)
 PRIORS = names(PriorCode)
 ESTIMATORS = names(EstimatorCode)
+
+ROBOT_REPLAY = len(RobotMotionCode)
+"""The engine's team motion code for positions copied from logged tracks."""
+MIXED_MOTION = -1
+"""The engine's team motion code for robots that do not all share one motion model."""
+WALKING_MOTIONS = frozenset({"crw", "rendezvous"})
+"""Robot motions that draw heading noise (the rest follow lanes, routes or logs)."""

@@ -15,6 +15,7 @@ import math
 
 from numba import njit
 
+from kinetrack.codes import MIXED_MOTION, ROBOT_REPLAY
 from kinetrack.engine.pairs import (
     STATUS_OK,
     _find,
@@ -64,10 +65,8 @@ from kinetrack.models.exchange import (
 )
 from kinetrack.models.failures import oracle_groups, stop_failed
 from kinetrack.models.motion import (
-    MIXED_MOTION,
     ROBOT_CRW,
     ROBOT_LAWNMOWER,
-    ROBOT_REPLAY,
     crw_move,
     crw_move_map,
     crw_step,

@@ -13,12 +13,16 @@ import enum
 import math
 from dataclasses import dataclass
 
-from kinetrack.codes import RobotMotionCode, code
+from kinetrack.codes import (
+    MIXED_MOTION,
+    ROBOT_REPLAY,
+    WALKING_MOTIONS,
+    RobotMotionCode,
+    code,
+)
 from kinetrack.config import Scenario
-from kinetrack.engine import kernels
 from kinetrack.engine.fields import robot_bytes
 from kinetrack.engine.memo import ScenarioMemo
-from kinetrack.engine.storage import SORT_THRESHOLD, skin_width
 from kinetrack.memory import (
     BYTES_PER_CONTACT,
     BYTES_PER_RECORD,
@@ -28,7 +32,10 @@ from kinetrack.memory import (
     NOISE_DRAWS_PER_BLOCK,
     require_memory,
 )
-from kinetrack.models.motion import MIXED_MOTION, ROBOT_CRW, ROBOT_REPLAY, WALKING_MOTIONS
+
+SORT_THRESHOLD = 1 << 18  # robots from which the engine keeps them in cell order
+SORT_EVERY = 8  # steps between sorts, at most
+SKIN_SHARE = 0.35  # the skin is at most this share of r_c
 
 SKIN_IN_HAND = 0.99
 """Share of the skin the kernel may use: 1% in hand against rounding."""
@@ -62,6 +69,8 @@ class Kernel(enum.Enum):
     @property
     def function(self):
         """The compiled kernel."""
+        from kinetrack.engine import kernels  # numba loads with the first run stepped
+
         return getattr(kernels, self.value)
 
 
@@ -120,6 +129,16 @@ def grid_shape(
     by_count = int(math.ceil(2.0 * math.sqrt(max(n, 1))))
     per_side = max(1, min(by_radius, by_count))
     return per_side, scenario.arena_side / per_side
+
+
+def skin_width(scenario: Scenario) -> float:
+    """The grid's extra cell width [m] for cell-ordered storage
+    (:mod:`~kinetrack.engine.storage`): room for every robot to move for
+    :data:`SORT_EVERY` steps at its speed on either side of a pair, at most
+    :data:`SKIN_SHARE` of the smallest r_c (faster teams sort more often)."""
+    fastest = max(g.robot_speed for g in scenario.team_groups)
+    smallest = min(g.comm_radius for g in scenario.team_groups)
+    return min(2.0 * SORT_EVERY * fastest * scenario.dt, SKIN_SHARE * smallest)
 
 
 def team_motion_code(scenario: Scenario) -> int:
@@ -190,7 +209,7 @@ def _plan(
         team_motion=motion,
         turning=not replay and any(g.robot_motion in WALKING_MOTIONS for g in groups),
         sorting=sorting,
-        turns_by_id=kernel is Kernel.SORTED and motion == ROBOT_CRW,
+        turns_by_id=kernel is Kernel.SORTED and motion == RobotMotionCode.CRW,
         failures=failures,
         cells_per_side=per_side,
         cell_size=cell_size,

@@ -15,7 +15,7 @@ from kinetrack.engine.kernels import kernel_arguments
 from kinetrack.engine.memo import ScenarioMemo, unwritten_arrays
 from kinetrack.engine.noise import standard_normal
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_LOG_FULL, build_cells, visit_pairs
-from kinetrack.engine.plan import PLANS_KEPT, KernelPlan, plan_run
+from kinetrack.engine.plan import PLANS_KEPT, SORT_EVERY, KernelPlan, plan_run
 from kinetrack.engine.state import (
     ContactLog,
     Draws,
@@ -26,7 +26,7 @@ from kinetrack.engine.state import (
     initial_team,
     workspace,
 )
-from kinetrack.engine.storage import SORT_EVERY, Reorder
+from kinetrack.engine.storage import Reorder
 from kinetrack.engine.targets import target_trajectories
 from kinetrack.errors import EngineError
 from kinetrack.metric_names import SERIES_NAMES

@@ -5,7 +5,7 @@ as a struct, so the kernels take ``(settings, team, targets, estimates, draws, w
 acc, contacts)`` rather than dozens of positional arrays. N robots, K targets, G groups.
 
 Robots are stored in *slots*. ``team.robot_id[slot]`` is the robot in a slot; for teams
-below :data:`kinetrack.engine.storage.SORT_THRESHOLD` robots the slots are the ids, above
+below :data:`kinetrack.engine.plan.SORT_THRESHOLD` robots the slots are the ids, above
 it the engine keeps the slots in cell order (:mod:`kinetrack.engine.storage`) so that the
 pair search reads nearby memory. Results never depend on the storage order except through the
 rounding of the error sums, which are added in slot order.
@@ -18,6 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from kinetrack.codes import WALKING_MOTIONS
 from kinetrack.config import Scenario
 from kinetrack.engine.fields import (
     ESTIMATE_FIELDS,
@@ -30,7 +31,6 @@ from kinetrack.engine.fields import (
 from kinetrack.engine.memo import fresh_arrays
 from kinetrack.models.motion import (
     ROBOT_LAWNMOWER,
-    WALKING_MOTIONS,
     lawnmower_cycle_length,
     lawnmower_positions,
 )

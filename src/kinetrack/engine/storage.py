@@ -1,14 +1,14 @@
 """Robots kept in cell order, for large teams (docs/model.md section 14, "Large teams").
 
-From :data:`SORT_THRESHOLD` robots on, the engine stores the robots in the order of the
-neighbour grid's cells, re-sorted every few steps, so that a robot's neighbours sit
-nearby in memory. Between sorts the paper's model does not rebuild the cell list at all:
-the grid's cells are ``r_c + skin`` wide, and while no robot has moved more than
-``skin / 2`` since the sort (:func:`track_drift`), two robots now within ``r_c`` were in
-the same or adjacent cells at the sort, so the sort's cells still find every pair
-(:func:`visit_pairs_sorted`). When a robot might have moved further, the step builds the
-cell list afresh. Either way the same pairs are found, and results never depend on the
-storage order or on when the engine sorts.
+From :data:`~kinetrack.engine.plan.SORT_THRESHOLD` robots on, the engine stores the
+robots in the order of the neighbour grid's cells, re-sorted every few steps, so that a
+robot's neighbours sit nearby in memory. Between sorts the paper's model does not
+rebuild the cell list at all: the grid's cells are ``r_c + skin`` wide, and while no
+robot has moved more than ``skin / 2`` since the sort (:func:`track_drift`), two robots
+now within ``r_c`` were in the same or adjacent cells at the sort, so the sort's cells
+still find every pair (:func:`visit_pairs_sorted`). When a robot might have moved
+further, the step builds the cell list afresh. Either way the same pairs are found, and
+results never depend on the storage order or on when the engine sorts.
 """
 
 from __future__ import annotations
@@ -19,26 +19,13 @@ import numpy as np
 from numba import njit
 
 from kinetrack.codes import RobotMotionCode
-from kinetrack.config import Scenario
 from kinetrack.engine.fields import TEAM_FIELDS
 from kinetrack.engine.pairs import STATUS_ESCAPED, STATUS_OK, lean_pairs
 from kinetrack.engine.state import Estimates, Team
 from kinetrack.models.motion import crw_move
 
-SORT_THRESHOLD = 1 << 18  # robots from which the engine keeps them in cell order
-SORT_EVERY = 8  # steps between sorts, at most
-SKIN_SHARE = 0.35  # the skin is at most this share of r_c
 SEARCH_IN_PLACE = 0  # Workspace.searches: steps searched on the sort's cells
 SEARCH_FRESH = 1  # ... and on a cell list built afresh
-
-
-def skin_width(scenario: Scenario) -> float:
-    """The grid's extra cell width [m] for cell-ordered storage: room for every robot
-    to move for :data:`SORT_EVERY` steps at its speed on either side of a pair, at most
-    :data:`SKIN_SHARE` of the smallest r_c (faster teams sort more often)."""
-    fastest = max(g.robot_speed for g in scenario.team_groups)
-    smallest = min(g.comm_radius for g in scenario.team_groups)
-    return min(2.0 * SORT_EVERY * fastest * scenario.dt, SKIN_SHARE * smallest)
 
 
 @njit(cache=True, error_model="numpy")

@@ -19,10 +19,6 @@ from kinetrack.models.sight import _cell, bounce, segment_clear, surely_clear
 
 TARGET_CRW, TARGET_BILLIARD, TARGET_WAYPOINT = (int(member) for member in TargetMotionCode)
 ROBOT_CRW, ROBOT_LAWNMOWER, ROBOT_RENDEZVOUS = (int(member) for member in RobotMotionCode)
-ROBOT_REPLAY = len(RobotMotionCode)  # positions copied from logged tracks
-MIXED_MOTION = -1  # a team whose robots do not all share one motion model
-WALKING_MOTIONS = frozenset({"crw", "rendezvous"})
-"""Robot motions that draw heading noise (the rest follow lanes, routes or logs)."""
 
 
 @njit(cache=True, error_model="numpy", inline="always")

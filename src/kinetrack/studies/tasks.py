@@ -1,5 +1,6 @@
-"""A study task and the function workers run: kept light (no pandas, no pyarrow), so a
-freshly spawned worker imports only the engine."""
+"""A study task and the function workers run: kept light (no pandas, no pyarrow, and the
+engine only when a task runs), so a freshly spawned worker imports only the engine, and a
+process that plans tasks (or finds none left) never loads numba."""
 
 from __future__ import annotations
 
@@ -8,7 +9,6 @@ from dataclasses import dataclass
 from typing import Any
 
 from kinetrack.config import Scenario
-from kinetrack.engine.simulate import run_record, simulate_protocols
 
 
 def run_id(condition: int, protocol: str, replicate: int) -> str:
@@ -51,6 +51,7 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     The task's runs of one replicate (its protocols, which follow one another) share
     their draws (:func:`~kinetrack.engine.simulate.simulate_protocols`)."""
     from kinetrack._version import __version__
+    from kinetrack.engine.simulate import run_record, simulate_protocols
 
     records = []
     scenarios: dict[str, Any] = {}  # one per protocol: the task's runs share its plan
