@@ -42,6 +42,9 @@ def test_the_plan_keeps_the_reports_order_and_puts_needs_first():
     by_key = {job.key: job for job in plan}
     assert by_key["obstacles"].needs == (REFERENCE,) and by_key["study mine"].needs == (ACCESS,)
     assert by_key["reading flood"].studies == ("factorial-flood",)  # no lawnmower twin here
+    # a reading's job waits for its factorial alone; the readings job reads the twins
+    assert by_key["reading uninformed"].studies == ("factorial",)
+    assert by_key["readings"].studies == ("factorial-lawnmower",)
     assert by_key["readings"].needs == ("reading uninformed", "reading flood")
     # without the factorial nothing needs its band, and a reading gets a section of its own
     alone = report_plan(["heterogeneous", "factorial-flood"])

@@ -25,6 +25,9 @@ def _ordering(scores: dict[str, float]) -> str:
     return " < ".join(sorted(scores, key=scores.get))
 
 
+COLUMNS = ["conclusion", "paper", "ours", "holds"]
+
+
 def conclusions(
     factorial: pd.DataFrame,
     lawnmower: pd.DataFrame | None = None,
@@ -45,7 +48,30 @@ def conclusions(
       error is negative (its 95% interval below 0) and at least as strong as the upper
       end of the paper's interval (-0.576): coverage still orders error under
       structured motion.
+
+    The factorial's rows (:func:`factorial_conclusions`) and the lawnmower's
+    (:func:`lawnmower_conclusion`) are independent of each other: a report computes each
+    as soon as its study is complete.
     """
+    rows = factorial_conclusions(
+        factorial, coverage_threshold=coverage_threshold, n_boot=n_boot, seed=seed
+    )
+    if lawnmower is None:
+        return rows
+    return pd.concat(
+        [rows, lawnmower_conclusion(lawnmower, n_boot=n_boot, seed=seed)], ignore_index=True
+    )
+
+
+def factorial_conclusions(
+    factorial: pd.DataFrame,
+    *,
+    coverage_threshold: float = paper.CONNECTED_THRESHOLD,
+    n_boot: int = 1000,
+    seed: int = 2026,
+) -> pd.DataFrame:
+    """The rows of :func:`conclusions` that the factorial's runs decide: the orderings of
+    Tables 1 and 2, the access band and the best staleness families."""
     means = condition_means(factorial)
     rows = []
     for label, validation, published in (
@@ -80,18 +106,23 @@ def conclusions(
                 gain["best"] == best,
             )
         )
-    if lawnmower is not None:
-        motion = motion_robustness(condition_means(lawnmower), "lawnmower", n_boot, seed=seed)
-        rows.append(
-            (
-                "lawnmower: error falls with Lambda (Spearman rho)",
-                f"{paper.MOTION['rho']:.3f} [{paper.MOTION['rho_lower']:.3f}, "
-                f"{paper.MOTION['rho_upper']:.3f}]",
-                f"{motion.rho:.3f} [{motion.lower:.3f}, {motion.upper:.3f}]",
-                bool(motion.upper < 0 and motion.rho <= paper.MOTION["rho_upper"]),
-            )
-        )
-    return pd.DataFrame(rows, columns=["conclusion", "paper", "ours", "holds"])
+    return pd.DataFrame(rows, columns=COLUMNS)
+
+
+def lawnmower_conclusion(
+    lawnmower: pd.DataFrame, *, n_boot: int = 1000, seed: int = 2026
+) -> pd.DataFrame:
+    """The row of :func:`conclusions` that the lawnmower twin's runs decide: error falls
+    with Lambda under structured motion."""
+    motion = motion_robustness(condition_means(lawnmower), "lawnmower", n_boot, seed=seed)
+    row = (
+        "lawnmower: error falls with Lambda (Spearman rho)",
+        f"{paper.MOTION['rho']:.3f} [{paper.MOTION['rho_lower']:.3f}, "
+        f"{paper.MOTION['rho_upper']:.3f}]",
+        f"{motion.rho:.3f} [{motion.lower:.3f}, {motion.upper:.3f}]",
+        bool(motion.upper < 0 and motion.rho <= paper.MOTION["rho_upper"]),
+    )
+    return pd.DataFrame([row], columns=COLUMNS)
 
 
 def conclusions_by_reading(

@@ -270,18 +270,18 @@ def _readings_mark(inputs: JobInputs) -> str | None:
 
 
 def _reading(report, inputs: JobInputs):
-    """The paper's conclusions under one reading; on partial data, a failure is handed
-    on (the readings section then says what it lacks)."""
-    from kinetrack.analysis.readings import conclusions
+    """The paper's conclusions under one reading that its factorial decides (the
+    lawnmower twin's row is the readings job's: the twin runs later, and its row is
+    quick); on partial data, a failure is handed on (the readings section then says what
+    it lacks)."""
+    from kinetrack.analysis.readings import factorial_conclusions
 
-    names = list(inputs.tables)  # the factorial, then its lawnmower twin if there
-    factorial = inputs.tables[names[0]]
-    lawnmower = inputs.tables[names[1]] if len(names) > 1 else None
+    (factorial,) = inputs.tables.values()
     opts = inputs.options
     try:
-        return conclusions(
-            factorial, lawnmower, coverage_threshold=opts.coverage_threshold,
-            n_boot=opts.n_boot, seed=opts.seed,
+        return factorial_conclusions(
+            factorial, coverage_threshold=opts.coverage_threshold, n_boot=opts.n_boot,
+            seed=opts.seed,
         )  # fmt: skip
     except Exception as exc:  # noqa: BLE001 (re-raised unless the data are partial)
         if _readings_mark(inputs) is None:
@@ -289,23 +289,38 @@ def _reading(report, inputs: JobInputs):
         return exc
 
 
-def _show_readings(report, tables: dict, partial: str | None) -> None:
-    from kinetrack.analysis.readings import stack_readings
+def _show_readings(report, tables: dict, twins: dict, opts, partial: str | None) -> None:
+    """The readings section: each reading's factorial rows (``tables``, reading -> rows
+    or the failure its job handed on), then its lawnmower twin's row where the twin
+    (``twins``, reading -> run table) is there."""
+    import pandas as pd
+
+    from kinetrack.analysis.readings import lawnmower_conclusion, stack_readings
     from kinetrack.report.extended import readings_section
 
-    for table in tables.values():
+    readings = {}
+    for reading, table in tables.items():
         if isinstance(table, Exception):
             raise table
-    readings_section(report, stack_readings(tables), partial)
+        if reading in twins:
+            twin = lawnmower_conclusion(twins[reading], n_boot=opts.n_boot, seed=opts.seed)
+            table = pd.concat([table, twin], ignore_index=True)
+        readings[reading] = table
+    readings_section(report, stack_readings(readings), partial)
 
 
 def _readings(report, inputs: JobInputs) -> None:
     from kinetrack.report.render import guarded
 
     tables = {key.removeprefix("reading "): value for key, value in inputs.values.items()}
+    twins = {
+        reading: inputs.tables[reading_studies(reading)[1]]
+        for reading in tables
+        if reading_studies(reading)[1] in inputs.tables
+    }
     mark = _readings_mark(inputs)
     title = "The paper's conclusions under other model readings"
-    guarded(report, title, mark, _show_readings, tables, mark)
+    guarded(report, title, mark, _show_readings, tables, twins, inputs.options, mark)
 
 
 def _generic(report, inputs: JobInputs) -> None:
@@ -351,9 +366,10 @@ def report_plan(names: Collection[str], contacts: Collection[str] = ()) -> list[
         jobs.append(Job("lineage", _lineage, ("factorial",)))
         readings = [UNINFORMED] + [r for r in READING_NAMES if f"factorial-{r}" in present]
         for reading in readings:
-            studies = tuple(n for n in reading_studies(reading) if n in present)
-            jobs.append(Job(f"reading {reading}", _reading, studies))
-        jobs.append(Job("readings", _readings, (), needs=tuple(f"reading {r}" for r in readings)))
+            jobs.append(Job(f"reading {reading}", _reading, (reading_studies(reading)[0],)))
+        twins = tuple(reading_studies(r)[1] for r in readings if reading_studies(r)[1] in present)
+        needs = tuple(f"reading {r}" for r in readings)
+        jobs.append(Job("readings", _readings, twins, needs=needs))
     for name in names:
         if name not in PAPER_STUDIES + EXTENDED_STUDIES and name not in variants:
             jobs.append(Job(f"study {name}", _generic, (name,), needs=access))
