@@ -293,8 +293,6 @@ def _show_readings(report, tables: dict, twins: dict, opts, partial: str | None)
     """The readings section: each reading's factorial rows (``tables``, reading -> rows
     or the failure its job handed on), then its lawnmower twin's row where the twin
     (``twins``, reading -> run table) is there."""
-    import pandas as pd
-
     from kinetrack.analysis.readings import lawnmower_conclusion, stack_readings
     from kinetrack.report.extended import readings_section
 
