@@ -4,7 +4,9 @@
 the robots are kept in cell order, whether they draw turn noise, and the neighbour grid
 (cells and skin). :class:`~kinetrack.engine.run.Run`, its ``advance``, the warm-up of
 :func:`~kinetrack.engine.simulate.simulate`, the replay of robots that come and go and the
-memory estimate (:func:`run_bytes`) all read the plan; nothing else decides.
+memory estimate (:func:`run_bytes`) all read the plan; nothing else decides. The plan
+loads no numba (the kernels load with the first run stepped), so a process that only
+checks a study's memory or finds its store complete never compiles or loads them.
 """
 
 from __future__ import annotations
