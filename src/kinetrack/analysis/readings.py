@@ -56,11 +56,18 @@ def conclusions(
     rows = factorial_conclusions(
         factorial, coverage_threshold=coverage_threshold, n_boot=n_boot, seed=seed
     )
+    return with_lawnmower(rows, lawnmower, n_boot=n_boot, seed=seed)
+
+
+def with_lawnmower(
+    rows: pd.DataFrame, lawnmower: pd.DataFrame | None, *, n_boot: int = 1000, seed: int = 2026
+) -> pd.DataFrame:
+    """A reading's factorial ``rows`` (:func:`factorial_conclusions`), then its lawnmower
+    twin's row when the twin's runs are given: the table :func:`conclusions` returns."""
     if lawnmower is None:
         return rows
-    return pd.concat(
-        [rows, lawnmower_conclusion(lawnmower, n_boot=n_boot, seed=seed)], ignore_index=True
-    )
+    twin = lawnmower_conclusion(lawnmower, n_boot=n_boot, seed=seed)
+    return pd.concat([rows, twin], ignore_index=True)
 
 
 def factorial_conclusions(

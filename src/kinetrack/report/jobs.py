@@ -293,17 +293,15 @@ def _show_readings(report, tables: dict, twins: dict, opts, partial: str | None)
     """The readings section: each reading's factorial rows (``tables``, reading -> rows
     or the failure its job handed on), then its lawnmower twin's row where the twin
     (``twins``, reading -> run table) is there."""
-    from kinetrack.analysis.readings import lawnmower_conclusion, stack_readings
+    from kinetrack.analysis.readings import stack_readings, with_lawnmower
     from kinetrack.report.extended import readings_section
 
     readings = {}
     for reading, table in tables.items():
         if isinstance(table, Exception):
             raise table
-        if reading in twins:
-            twin = lawnmower_conclusion(twins[reading], n_boot=opts.n_boot, seed=opts.seed)
-            table = pd.concat([table, twin], ignore_index=True)
-        readings[reading] = table
+        twin = twins.get(reading)
+        readings[reading] = with_lawnmower(table, twin, n_boot=opts.n_boot, seed=opts.seed)
     readings_section(report, stack_readings(readings), partial)
 
 
