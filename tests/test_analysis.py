@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pandas as pd
@@ -181,6 +183,35 @@ def test_batched_logistic_fits_are_the_one_by_one_fits():
     np.testing.assert_allclose(fits[1:, 3], one_by_one[:, 3], atol=1e-5)
     np.testing.assert_allclose(fits[1:, 2], one_by_one[:, 2], rtol=1e-4)
     assert abs(full[3] + 0.3) < 0.05 and abs(full[2] - 4.0) < 0.5  # the known curve
+
+
+def test_rank_correlation_is_scipys_spearman_rho_to_the_bit():
+    from scipy.stats import spearmanr
+
+    from kinetrack.analysis.limits import rank_correlation
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        x = rng.integers(0, 8, 30).astype(float)  # ties
+        y = -x + rng.normal(0, 2, 30)
+        assert rank_correlation(x, y) == spearmanr(x, y).statistic
+    assert np.isnan(rank_correlation(np.ones(5), np.arange(5.0)))  # no spread
+    assert np.isnan(rank_correlation(np.array([1.0, np.nan, 2.0]), np.arange(3.0)))
+
+
+def test_motion_robustness_loads_no_scipy_stats():
+    """scipy.stats costs half a second to import; a worker that only ranks needs none."""
+    code = (
+        "import sys, numpy as np, pandas as pd\n"
+        "from kinetrack.analysis.limits import motion_robustness\n"
+        "rng = np.random.default_rng(0)\n"
+        "cov = rng.uniform(0.1, 1, 40)\n"
+        "means = pd.DataFrame({'coverage': cov, 'error': 1 - cov + rng.normal(0, .1, 40)})\n"
+        "r = motion_robustness(means, 'crw', n_boot=50)\n"
+        "print(r.rho < 0, 'scipy.stats' in sys.modules)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["True", "False"]
 
 
 def test_batched_rank_correlations_are_spearmans_rho():

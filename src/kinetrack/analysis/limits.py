@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,11 +90,9 @@ def motion_robustness(
     >>> result.lower <= result.rho <= result.upper < 0  # more coverage, less error
     True
     """
-    from scipy.stats import spearmanr  # a third of a second to import: only where used
-
     x = np.log10(means["coverage"].to_numpy(float))
     y = means["error"].to_numpy(float)
-    rho = float(spearmanr(x, y).statistic)
+    rho = rank_correlation(x, y)
     rng = np.random.default_rng(seed)
     picks = np.array([rng.integers(0, len(x), len(x)) for _ in range(n_boot)], dtype=np.intp)
     boots = rank_correlations(x[picks], y[picks])
@@ -106,14 +105,33 @@ def motion_robustness(
     return MotionRobustness(policy, rho, float(lower), float(upper), medians, len(x))
 
 
+def _average_ranks(values: np.ndarray) -> np.ndarray:
+    """Average ranks (1-based, ties share their mean) along the last axis, the values
+    :func:`scipy.stats.rankdata` gives, by pandas: ``scipy.stats`` takes half a second
+    to import, and a report worker whose jobs fit no scikit-learn model needs it for
+    nothing else."""
+    frame = pd.DataFrame(np.atleast_2d(values))
+    ranks = frame.rank(axis=1, method="average").to_numpy(float, copy=True)
+    return ranks.reshape(np.shape(values))
+
+
+def rank_correlation(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman's rho of ``x`` and ``y`` (n,): the Pearson correlation of their average
+    ranks (``np.corrcoef``), as :func:`scipy.stats.spearmanr` computes it, to the bit;
+    NaN where either does not vary or holds a NaN."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if len(x) < 2 or np.isnan(x).any() or np.isnan(y).any() or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return math.nan
+    ranks = np.column_stack((_average_ranks(x), _average_ranks(y)))
+    return float(np.corrcoef(ranks, rowvar=False)[1, 0])
+
+
 def rank_correlations(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Spearman's rho of each row of ``x`` and ``y`` (B, n) at once: the Pearson
     correlation of their average ranks, as :func:`scipy.stats.spearmanr` computes it
     (NaN for a row whose ranks do not vary)."""
-    from scipy.stats import rankdata
-
-    rank_x = rankdata(x, axis=1)
-    rank_y = rankdata(y, axis=1)
+    rank_x = _average_ranks(x)
+    rank_y = _average_ranks(y)
     rank_x -= rank_x.mean(axis=1, keepdims=True)
     rank_y -= rank_y.mean(axis=1, keepdims=True)
     spread = np.sqrt((rank_x**2).sum(axis=1) * (rank_y**2).sum(axis=1))
