@@ -204,6 +204,27 @@ def test_tracks_says_who_came_and_went(late_log, cli):
     assert "present_fraction" in out and "speeds v_r =" in out and "(measured)" in out
 
 
+def test_tracks_says_where_the_target_itself_pauses(tmp_path, log, cli):
+    times, robots, target = log
+    frame = frame_of(times, robots, target)
+    paused = frame[(frame["id"] != "T") | (frame["t"] < 20.0) | (frame["t"] > 32.5)]
+    path = tmp_path / "paused.csv"
+    paused.to_csv(path, index=False)
+    code, out, err = cli("tracks", path, "--target-id", "T")
+    assert code == 0, err
+    assert (
+        "the target: 1 pause(s) longer than --max-gap (2 s) in its log, the longest 12.7 s "
+        "(from 19.9 to 32.6 s)"
+    ) in out
+    code, out, _ = cli("tracks", path, "--target-id", "T", "--json", "--max-gap", "20")
+    assert code == 0 and json.loads(out)["target_pauses"] == []  # 12.7 s is no pause here
+    code, out, _ = cli("tracks", path, "--target-id", "T", "--json")
+    assert json.loads(out)["target_pauses"] == [pytest.approx([19.9, 32.6])]
+    frame.to_csv(path, index=False)  # the whole log: nothing to say
+    code, out, _ = cli("tracks", path, "--target-id", "T")
+    assert code == 0 and "the target:" not in out
+
+
 def test_tracks_json_lists_presence(late_log, cli):
     code, out, _ = cli("tracks", late_log, "--target-id", "T", "--json", "--max-gap", "10")
     payload = json.loads(out)

@@ -248,6 +248,7 @@ def replay_payload(
         "settings": settings,
         "units": {**{name: PARAMETER_UNITS.get(name, "1") for name in settings}, **units},
         "presence": [dataclasses.asdict(note) for note in tracks.presence],
+        "target_pauses": [list(pause) for pause in tracks.target_pauses],
         "metrics": {
             name: {"value": metrics[name], "unit": units[name]} for name in units if name in metrics
         },
@@ -291,6 +292,9 @@ def print_replay(path: Path, scenario: Scenario, result: Any, tracks: Any, given
             f"map {Path(scenario.map_file).name}: free area {scenario.occupancy.free_area:.4g}"
             " m^2; links and fixes need a clear line of sight"
         )
+    target_note = tracks.target_note()
+    if target_note is not None:
+        click.echo(target_note)
     for note in tracks.presence[:SHOWN_PRESENCE]:
         click.echo(note.describe(scenario.duration))
     hidden = len(tracks.presence) - SHOWN_PRESENCE

@@ -76,7 +76,9 @@ class Tracks:
     :class:`~kinetrack.engine.run.Replay` when every robot is present at every step,
     else a :class:`~kinetrack.engine.replay.PresenceReplay`; ``presence`` one
     :class:`Presence` per robot not present throughout or with samples outside the
-    target's span; ``max_gap`` [s] the longest pause that still counts as present.
+    target's span; ``max_gap`` [s] the longest pause that still counts as present;
+    ``target_pauses`` the target's own pauses longer than ``max_gap``, each its
+    ``(from, to)`` [s] on the replay's clock: the target is interpolated across them.
     """
 
     robot_ids: list[str]
@@ -89,6 +91,22 @@ class Tracks:
     presence: tuple[Presence, ...] = ()
     max_gap: float = MAX_GAP
     name: str = ""
+    target_pauses: tuple[tuple[float, float], ...] = ()
+
+    def target_note(self) -> str | None:
+        """One line for a person when the target's own log pauses for longer than
+        ``max_gap`` (None when it does not): its position there is the straight line
+        between the samples around the pause, and robots sense and are measured against
+        that line."""
+        if not self.target_pauses:
+            return None
+        start, end = max(self.target_pauses, key=lambda pause: pause[1] - pause[0])
+        return (
+            f"the target: {len(self.target_pauses)} pause(s) longer than --max-gap "
+            f"({self.max_gap:g} s) in its log, the longest {end - start:.1f} s (from "
+            f"{start:.1f} to {end:.1f} s); its position there is a straight line between "
+            "its samples"
+        )
 
     @property
     def everyone_present(self) -> bool:
@@ -219,6 +237,8 @@ def resample(
                 outside,
             )
         )
+    stamps = groups[target_id][0]
+    pauses = np.flatnonzero(np.diff(stamps) > max_gap)
     return Tracks(
         robots,
         times,
@@ -230,6 +250,7 @@ def resample(
         tuple(notes),
         max_gap,
         name,
+        tuple((float(stamps[k] - start), float(stamps[k + 1] - start)) for k in pauses),
     )
 
 
