@@ -153,7 +153,8 @@ def _over_values(text: str | None) -> list[float] | None:
     type=COUNT,
     default=DESIGN_MAX_RUNS,
     show_default=True,
-    help="runs one design may spend",
+    help="runs one design's search may spend; the answer found is then run as often as "
+    "the most-run value tried, which may add a few more (the output counts them all)",
 )
 @click.option(
     "--spares",
