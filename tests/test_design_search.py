@@ -160,6 +160,14 @@ def test_frontier_over_radio_range(tmp_path):
         design_frontier(sc, 0.3, "n_robots", "protocol", [1.0])
 
 
+def test_design_that_no_value_reaches_names_the_most_helpful_value_on_a_tie():
+    sc = make_scenario(duration=20.0, n_robots=10)  # too short for any exchange to matter
+    result = design(sc, 0.3, "link_success", replicates=2, seed=1, max_runs=40)
+    (tie,) = {s["statistic"] for s in result.simulations}  # the same error at every p
+    assert result.confirmed_value is None and len(result.simulations) > 1
+    assert f"every value tried simulates to {tie:.4f}, even the most helpful, 1 (" in result.message
+
+
 def test_design_refuses_bad_input():
     sc = make_scenario()
     with pytest.raises(ConfigError, match=r"quantile must be > 0 and < 1 \(got 1.5\)"):

@@ -280,12 +280,20 @@ class SequentialSearch:
         criterion = "mean error" if self.quantile is None else f"{self.quantile:.0%} of runs' error"
         which = "smallest" if self.direction > 0 else "largest"
         if answer is None:
-            best = min(simulations, key=lambda s: s["statistic"])
+            # on a tie, the most helpful value tried (a tie at 1.0 means no run saw the target)
+            best = min(simulations, key=lambda s: (s["statistic"], -self.direction * s["value"]))
+            tied = all(s["statistic"] == best["statistic"] for s in simulations)
             message = (
                 f"no {self.vary} in [{self.low:g}, {self.high:g}] reaches {criterion} <= "
                 f"{self.target:g}: the best value tried, {best['value']:g}, simulates to "
                 f"{best['statistic']:.4f} ({self.spent} runs)"
             )
+            if tied and len(simulations) > 1:
+                message = (
+                    f"no {self.vary} in [{self.low:g}, {self.high:g}] reaches {criterion} <= "
+                    f"{self.target:g}: every value tried simulates to {best['statistic']:.4f}, "
+                    f"even the most helpful, {best['value']:g} ({self.spent} runs)"
+                )
             if best["statistic"] <= self.target:
                 message = (
                     f"{self.vary} = {best['value']:g} simulates to {criterion} "
