@@ -351,6 +351,8 @@ def test_long_values_are_cut_so_the_message_stays_readable():
         ({"name": 5}, "name must be non-empty text (got 5)"),
         ({"name": ""}, "name must be non-empty text"),
         ({"grid": {"n_robots": 5}}, "grid.n_robots must be a non-empty list"),
+        ({"grid": {"n_robots": [5, 6, 5]}}, "grid.n_robots must not repeat a value (got [5, 6,"),
+        ({"sweeps": {"target_speed": [1, 1.0]}}, "sweeps.target_speed must not repeat a value"),
     ],
 )
 def test_study_values_of_the_wrong_kind(data, needle):

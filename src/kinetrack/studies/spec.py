@@ -324,6 +324,10 @@ def _check_scenario_keys(data: dict[str, Any], where: str) -> None:
                 raise ConfigError(
                     f"{where}{table}.{key} must be a non-empty list of values (got {value!r})"
                 )
+            if table in ("grid", "sweeps") and any(v in value[:k] for k, v in enumerate(value)):
+                raise ConfigError(  # a repeated level is the same condition run twice
+                    f"{where}{table}.{key} must not repeat a value (got {value!r})"
+                )
 
 
 def make_study(data: dict[str, Any], where: str = "") -> Study:
