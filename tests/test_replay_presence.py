@@ -316,3 +316,26 @@ def test_a_bag_topic_that_starts_late_is_a_robot_that_comes_late(tmp_path, log):
     _, from_csv, _ = analyze_tracks(csv, "T", {})
     for name in ("aoi", "error", "present_fraction"):
         assert result.metrics[name] == pytest.approx(from_csv.metrics[name], rel=1e-6), name
+
+
+def test_replay_figure_hatches_where_the_target_is_interpolated():
+    import matplotlib.pyplot as plt
+
+    from kinetrack.plots.replay import replay_series
+
+    t = np.arange(1, 101) * 0.1
+    series = pd.DataFrame(
+        {"t": t, "aoi": t, "error": 0.5, "informed_fraction": 0.5, "present_fraction": 1.0}
+    )
+    for pauses in ([], [(2.0, 4.5)]):
+        axes = replay_series(series, 5.0, target_pauses=pauses)
+        for ax in axes:
+            hatched = [p for p in ax.patches if p.get_hatch()]
+            assert len(hatched) == len(pauses)
+            for patch, (start, end) in zip(hatched, pauses, strict=True):
+                corners = patch.get_transform().transform(patch.get_path().vertices)
+                xs = ax.transData.inverted().transform(corners)[:, 0]
+                assert xs.min() == pytest.approx(start) and xs.max() == pytest.approx(end)
+        texts = [text.get_text() for text in axes[0].texts]
+        assert any("interpolated" in text for text in texts) == bool(pauses)
+        plt.close(axes[0].figure)

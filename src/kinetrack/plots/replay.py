@@ -2,16 +2,25 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import pandas as pd
 
 from kinetrack.plots.style import OKABE_ITO, label
 
 
-def replay_series(series: pd.DataFrame, window_start: float, axes=None):
+def replay_series(
+    series: pd.DataFrame,
+    window_start: float,
+    axes=None,
+    target_pauses: Sequence[tuple[float, float]] = (),
+):
     """The team's AoI [s], error [d_max] and informed share, and the share of robots
     present, against replay time ``t`` [s], on three stacked axes; the metric window
-    (from ``window_start`` [s]) is shaded. ``series`` has columns ``t, aoi, error,
-    informed_fraction, present_fraction`` (a gap where nobody is present)."""
+    (from ``window_start`` [s]) is shaded, and each of ``target_pauses`` (``(from, to)``
+    [s]: where the target's own log pauses and its position is interpolated) hatched.
+    ``series`` has columns ``t, aoi, error, informed_fraction, present_fraction`` (a gap
+    where nobody is present)."""
     if axes is None:
         import matplotlib.pyplot as plt
 
@@ -35,4 +44,15 @@ def replay_series(series: pd.DataFrame, window_start: float, axes=None):
         window_start, 1.0, " metric window", transform=ax_aoi.get_xaxis_transform(),
         va="top", fontsize=7, color="#555555",
     )  # fmt: skip
+    for start, end in target_pauses:
+        for ax in axes:
+            ax.axvspan(
+                start, end, facecolor="none", edgecolor="#bbbbbb", hatch="//", lw=0, zorder=0
+            )
+    if target_pauses:
+        start, _ = target_pauses[0]
+        ax_aoi.text(
+            start, 0.02, " target's log pauses: interpolated",
+            transform=ax_aoi.get_xaxis_transform(), va="bottom", fontsize=7, color="#555555",
+        )  # fmt: skip
     return axes

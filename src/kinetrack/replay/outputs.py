@@ -3,6 +3,7 @@ its figure, and :func:`replay_log`, the verb ``kinetrack tracks`` calls."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,9 +34,16 @@ def replay_title(name: str, scenario: Scenario) -> str:
     )
 
 
-def plot_replay(scenario: Scenario, result: RunResult, name: str, path: str | Path) -> Path:
+def plot_replay(
+    scenario: Scenario,
+    result: RunResult,
+    name: str,
+    path: str | Path,
+    target_pauses: Sequence[tuple[float, float]] = (),
+) -> Path:
     """Write the figure of a replay (PNG, PDF or SVG by suffix): its team AoI, error,
-    informed and present shares over time, and its point on the regime map."""
+    informed and present shares over time (the target's ``target_pauses`` [s] hatched),
+    and its point on the regime map."""
     import matplotlib.pyplot as plt
 
     from kinetrack import plots
@@ -48,7 +56,7 @@ def plot_replay(scenario: Scenario, result: RunResult, name: str, path: str | Pa
     left = [fig.add_subplot(grid[0, 0])]
     left += [fig.add_subplot(grid[row, 0], sharex=left[0]) for row in (1, 2)]
     window_start = (scenario.n_steps - scenario.window_steps) * scenario.dt
-    replay_series(series_table(scenario, result), window_start, axes=left)
+    replay_series(series_table(scenario, result), window_start, left, target_pauses)
     regime = fig.add_subplot(grid[:, 1])
     band = Surrogate.load().access_band
     plots.regime_map(
@@ -93,5 +101,5 @@ def replay_log(
     if series_path is not None:
         write_csv(series_table(scenario, result), series_path)
     if plot_path is not None:
-        plot_replay(scenario, result, Path(path).name, plot_path)
+        plot_replay(scenario, result, Path(path).name, plot_path, tracks.target_pauses)
     return scenario, result, tracks
