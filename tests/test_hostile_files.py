@@ -324,6 +324,8 @@ def test_backward_header_stamps_are_refused_as_in_a_csv(storage, tmp_path, cli):
         ("image: [a, b]\nresolution: 0.5\n", "image must be the image file's name"),
         ("image: room.png\nresolution: 0.5\nnegate: maybe\n", "negate must be 0 or 1"),
         ("image: room.png\nresolution: 0.5\nnegate: 2\n", "negate must be 0 or 1"),
+        ("image: room.png\nresolution: 0.5\nmode: raw\n", "mode must be one of 'trinary'"),
+        ("image: room.png\nresolution: 0.5\nmode: [1]\n", "mode must be one of 'trinary'"),
     ],
 )
 def test_map_yaml_refusals(text, needle, tmp_path, cli):

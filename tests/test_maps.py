@@ -196,6 +196,15 @@ def test_ros_map_server_files(tmp_path):
     assert grid.extent == (3.0, 2.0)
     assert grid.occupied[-1].all() and not grid.occupied[0].any()  # flipped: row 0 is y = 0
     assert grid.occupied[1, 2]
+    for mode in ("trinary", "scale"):  # the same free cells
+        (tmp_path / "mode.yaml").write_text(f"image: floor.pgm\nresolution: 0.5\nmode: {mode}\n")
+        assert np.array_equal(load_map(tmp_path / "mode.yaml").occupied, grid.occupied)
+    # thresholds that overlap: map_server marks occupied first (above 0.1), then free
+    (tmp_path / "overlap.yaml").write_text(
+        "image: floor.pgm\nresolution: 0.5\noccupied_thresh: 0.1\nfree_thresh: 0.9\n"
+    )
+    overlap = load_map(tmp_path / "overlap.yaml")  # 205 is occupancy 0.196 > 0.1: occupied
+    assert overlap.occupied[1, 2] and overlap.occupied[-1].all() and not overlap.occupied[0].any()
     (tmp_path / "negated.yaml").write_text("image: floor.pgm\nresolution: 0.5\nnegate: 1\n")
     assert load_map(tmp_path / "negated.yaml").occupied[0].all()
     (tmp_path / "turned.yaml").write_text("image: floor.pgm\nresolution: 1\norigin: [0, 0, 1.5]\n")

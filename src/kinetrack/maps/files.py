@@ -22,7 +22,10 @@ def from_image(pixels: np.ndarray, resolution: float, settings: dict | None = No
     if grey.ndim == 3:
         grey = grey[..., :3].mean(axis=2)
     occupancy = grey / 255.0 if values["negate"] else (255.0 - grey) / 255.0
-    free = occupancy < float(values["free_thresh"])
+    # map_server's order: above occupied_thresh is occupied, whatever free_thresh says
+    free = (occupancy < float(values["free_thresh"])) & ~(
+        occupancy > float(values["occupied_thresh"])
+    )
     return OccupancyMap(np.flipud(~free).copy(), float(resolution))
 
 
@@ -53,6 +56,9 @@ def load_map(path: str | Path, resolution: float | None = None) -> OccupancyMap:
 
 
 NUMBER_KEYS = ("resolution", "occupied_thresh", "free_thresh")
+MAP_MODES = ("trinary", "scale")
+"""map_server modes read: both give the same free cells (they differ only in the shades of
+the cells that are not free, which count as occupied here)."""
 
 
 def _number(value):
@@ -103,6 +109,13 @@ def _load_map(path: Path, resolution: float | None) -> OccupancyMap:
             raise ConfigError(
                 f"map_file {path.name}: image must be the image file's name "
                 f"(got {_show(spec['image'])})"
+            )
+        mode = spec.get("mode", "trinary")
+        if mode not in MAP_MODES:
+            raise ConfigError(
+                f"map_file {path.name}: mode must be one of {', '.join(map(repr, MAP_MODES))} "
+                f"(got {_show(mode)}); a 'raw' map holds occupancy values, not greys: save it "
+                "as a trinary or scale map"
             )
         negate = spec.get("negate", 0)
         if isinstance(negate, bool) or negate not in (0, 1):

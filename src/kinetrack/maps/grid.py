@@ -10,9 +10,11 @@ a rectangle covers any part of its interior (so a wall thinner than a cell still
 Map files: the ROS ``map_server`` YAML (``image``, ``resolution``, ``origin``,
 ``occupied_thresh``, ``free_thresh``, ``negate``) beside a PGM or PNG, or a PNG or NPY
 with a resolution. A pixel's occupancy is ``(255 - p) / 255`` (``p / 255`` with
-``negate``). A cell is free below ``free_thresh`` and occupied above ``occupied_thresh``;
-in between it is unknown, and an unknown cell counts as occupied (*our choice*: a robot
-does not enter what nobody has mapped). Image row 0 is the top of the map. The map's
+``negate``). A cell is occupied above ``occupied_thresh``, else free below
+``free_thresh`` (map_server's order, should the two overlap); in between it is unknown,
+and an unknown cell counts as occupied (*our choice*: a robot does not enter what nobody
+has mapped). A YAML's ``mode`` may be ``trinary`` or ``scale`` (the same free cells);
+``raw`` is refused. Image row 0 is the top of the map. The map's
 lower-left corner is the arena's origin (a ROS ``origin`` is recorded, not applied).
 """
 
