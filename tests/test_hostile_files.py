@@ -280,6 +280,25 @@ def test_the_estimate_respects_ulimit_v(tmp_path):
     assert "memory" in done.stderr and done.stderr.count("\n") == 1
 
 
+def test_a_gif_of_a_million_frames_is_refused_by_its_frames(tmp_path, cli):
+    code, _, err = cli("animate", "--out", tmp_path / "a.gif", "--every", "1", "--duration",
+                       "100000", "--n-robots", "2")  # fmt: skip
+    one_line_refusal(code, err, "the animation (1000000 frames) needs about", "an .mp4")
+    assert not list(tmp_path.iterdir())
+
+
+def test_running_out_of_memory_mid_command_is_one_line(tmp_path, cli, monkeypatch):
+    """What no estimate foresaw still ends in one line and status 2, not a traceback."""
+    import kinetrack.engine.simulate as simulate
+
+    def exhausted(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(simulate, "simulate", exhausted)
+    code, _, err = cli("run", "--replicates", "1", "--duration", "1")
+    one_line_refusal(code, err, "error: out of memory")
+
+
 # ---- one line, not a traceback; no silently ignored option --------------------------------
 def bag(tmp_path: Path, name: str, **kwargs) -> Path:
     from kinetrack.replay.bags import write_bag

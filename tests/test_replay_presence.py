@@ -339,3 +339,23 @@ def test_replay_figure_hatches_where_the_target_is_interpolated():
         texts = [text.get_text() for text in axes[0].texts]
         assert any("interpolated" in text for text in texts) == bool(pauses)
         plt.close(axes[0].figure)
+
+
+def test_animation_links_are_every_pair_in_range_in_order():
+    """The k-d tree's links are the brute-force table's: every pair (a < b) of placed
+    robots within min(r_a, r_b), in (a, b) order; absent (NaN) robots have none."""
+    from kinetrack.animation.simulation import _links
+
+    team = make_scenario(groups=[
+        {"name": "near", "count": 12, "comm_radius": 6.0},
+        {"name": "far", "count": 8, "comm_radius": 25.0},
+    ])  # fmt: skip
+    radius = np.array([6.0] * 12 + [25.0] * 8)
+    rng = np.random.default_rng(3)
+    for draw in range(30):
+        p = rng.uniform(0, 100, (20, 2))
+        p[rng.random(20) < 0.2] = np.nan
+        p[1] = p[0] + [6.0, 0.0]  # at exactly r_c
+        gap = ((p[:, None] - p[None]) ** 2).sum(-1)
+        a, b = np.nonzero(np.triu(gap <= np.minimum.outer(radius, radius) ** 2, 1))
+        assert np.array_equal(_links(team, p), np.stack([p[a], p[b]], axis=1)), draw

@@ -54,12 +54,20 @@ def record_frames(scenario: Scenario, seed: int, every: int) -> dict[str, np.nda
 def _links(scenario: Scenario, p: np.ndarray) -> np.ndarray:
     """(L, 2, 2) segments between robots in range (and, with line of sight, in clear
     sight) at positions ``p`` (N, 2); NaN rows (absent robots) have none."""
+    from scipy.spatial import cKDTree
+
     from kinetrack.models.sight import segments_clear
 
     radius = np.array([g.comm_radius for g in scenario.team_groups for _ in range(g.count)])
     grid = scenario.occupancy
-    reach = np.minimum(radius[:, None], radius[None, :]) ** 2
-    a, b = np.nonzero(np.triu(((p[:, None, :] - p[None, :, :]) ** 2).sum(-1) <= reach, 1))
+    placed = np.flatnonzero(np.isfinite(p).all(axis=1))
+    # candidates from a k-d tree (memory in the pairs, not N^2), a hair wider than the
+    # largest radius; then the exact rule, d^2 <= min(r_i, r_j)^2, in (a, b) order
+    pairs = cKDTree(p[placed]).query_pairs(radius.max() * (1 + 1e-9), output_type="ndarray")
+    a, b = np.sort(placed[pairs], axis=1).T if len(pairs) else (np.zeros(0, int),) * 2
+    keep = ((p[a] - p[b]) ** 2).sum(-1) <= np.minimum(radius[a], radius[b]) ** 2
+    order = np.lexsort((b[keep], a[keep]))
+    a, b = a[keep][order], b[keep][order]
     if scenario.line_of_sight and grid is not None and len(a):
         clear = segments_clear(grid.occupied, grid.resolution, p[a], p[b])
         a, b = a[clear], b[clear]
@@ -67,6 +75,9 @@ def _links(scenario: Scenario, p: np.ndarray) -> np.ndarray:
 
 
 MAX_DEFAULT_FRAMES = 120
+FIGURE_SIZE = (9, 5.2)
+"""An animation's figure [inches]; a GIF keeps every frame, one byte a pixel, until it is
+written."""
 
 
 def animate(
@@ -108,10 +119,12 @@ def animate(
     out = check_output_file(Path(out), ANIMATION_SUFFIXES, "out")
     suffix = out.suffix.lower()
     frames_kept = -(-scenario.n_steps // max(every, 1))
+    width, height = FIGURE_SIZE
+    images = frames_kept * int(width * dpi) * int(height * dpi) if suffix == ".gif" else 0
     require_memory(
-        "the animation",
-        run_bytes(scenario, series=True) + frames_kept * scenario.n_robots * 24,
-        "use fewer robots or a larger `every`",
+        f"the animation ({frames_kept} frames)",
+        run_bytes(scenario, series=True) + frames_kept * scenario.n_robots * 24 + images,
+        "use fewer robots or a larger `every`" + (" (or an .mp4: it streams)" if images else ""),
     )
     if every < 1:
         raise ConfigError(f"every must be >= 1 (got {every})")
@@ -248,7 +261,7 @@ def _figure(
     from matplotlib.patches import Circle, Patch
 
     side = scenario.arena_side
-    fig = plt.figure(figsize=(9, 5.2), dpi=dpi)
+    fig = plt.figure(figsize=FIGURE_SIZE, dpi=dpi)
     grid = fig.add_gridspec(3, 2, width_ratios=(1.2, 1), height_ratios=(1, 1, 0.55))
     arena = fig.add_subplot(grid[:, 0])
     ax_aoi = fig.add_subplot(grid[0, 1])

@@ -124,6 +124,15 @@ def main(argv: list[str] | None = None) -> None:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         sys.exit(CLOSED_PIPE)
+    except MemoryError:
+        # the checks before the work estimate its memory; this catches what they missed
+        click.echo(
+            "error: out of memory: this command asked for more than the machine has; make "
+            "it smaller (fewer robots, a shorter run, a larger step); anything already "
+            "written is kept",
+            err=True,
+        )
+        sys.exit(2)
     except RuntimeError as exc:
         from kinetrack.errors import EngineError
 
