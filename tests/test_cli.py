@@ -185,3 +185,22 @@ def test_library_messages_name_arguments_and_the_cli_names_flags(tmp_path):
         "--target-id applies only with --tracks LOG"
     )
     assert as_flags("raise `max_runs`; `over`", {"over": "--over"}) == "raise --max-runs; --over"
+
+
+def test_a_run_the_cost_model_expects_to_be_long_says_so_first(capsys):
+    from kinetrack import make_scenario
+    from kinetrack.cli.run import LONG_RUN_SECONDS, say_if_long
+    from kinetrack.engine.plan import pairs_in_range, run_seconds
+
+    crowd = make_scenario(n_robots=2_000_000, duration=1.0)
+    assert pairs_in_range(crowd) == pytest.approx(2e6 * (2e6 - 1) / 2 * math.pi * 0.01)
+    assert run_seconds(crowd, 1) > LONG_RUN_SECONDS > run_seconds(make_scenario(), 10, 2)
+    doubled = crowd.replace(n_robots=4_000_000)  # the pairs' work grows as N^2
+    assert run_seconds(doubled, 1) / run_seconds(crowd, 1) == pytest.approx(4, rel=0.01)
+    assert run_seconds(crowd, 4, 2) == pytest.approx(2 * run_seconds(crowd, 1))
+    say_if_long(crowd, 1, 2)
+    err = capsys.readouterr().err
+    assert err.startswith("note: this may take about") and "2e+06 robots" not in err
+    assert "2000000 robots, about 6.28e+10 pairs within radio range" in err
+    say_if_long(make_scenario(), 10, 2)
+    assert capsys.readouterr().err == ""

@@ -118,6 +118,7 @@ def run_command(
     scenario = scenario_from_flags(options)
     if series_path is not None:
         check_output_file(series_path, (".csv",), "series")
+    say_if_long(scenario, replicates, workers)
     result = simulate(scenario, replicates, seed, workers=workers, series=series_path is not None)
     records, series = result if series_path is not None else (result, None)
     summary = replicate_summary(records)
@@ -130,6 +131,28 @@ def run_command(
     print_run_table(scenario, replicates, seed, summary, _regime(summary))
     if series_path is not None:
         click.echo(f"series written to {series_path}")
+
+
+LONG_RUN_SECONDS = 60.0
+"""Runs estimated to take longer than this [s] say so before they start."""
+
+
+def say_if_long(scenario: Scenario, replicates: int, workers: int | None) -> None:
+    """One line on stderr before simulations that the cost model expects to be long (a
+    crowded arena's pairs in range grow as N^2), so that a user can stop and shrink them."""
+    import os
+
+    from kinetrack.engine.plan import pairs_in_range, run_seconds
+
+    seconds = run_seconds(scenario, replicates, workers or os.cpu_count() or 1)
+    if seconds > LONG_RUN_SECONDS:
+        took = f"{seconds / 3600:.2g} h" if seconds >= 3600 else f"{seconds / 60:.2g} min"
+        click.echo(
+            f"note: this may take about {took}: {replicates} x {scenario.n_steps} steps of "
+            f"{scenario.n_robots} robots, about {pairs_in_range(scenario):.3g} pairs within "
+            "radio range a step (Ctrl-C stops it)",
+            err=True,
+        )
 
 
 REPLAY_DEFAULTS = {

@@ -261,6 +261,27 @@ def freshness_pays(scenario: Scenario, n_robots: int) -> bool:
     )
 
 
+NS_PER_ROBOT_STEP = 110.0  # cost model for time estimates (see benchmarks/)
+NS_PER_PAIR = 14.0  # and per pair in range at a step (a crowded arena; measured on 2 cores)
+
+
+def pairs_in_range(scenario: Scenario) -> float:
+    """Expected pairs within the largest radio range at a step, ``N (N - 1) / 2`` times
+    the share of the arena a disk of that radius covers (uniform robots, edges ignored):
+    the exchange's work, which outgrows the robots' in a crowded arena."""
+    n = scenario.n_robots
+    reach = max(group.comm_radius for group in scenario.team_groups)
+    return n * (n - 1) / 2 * min(1.0, math.pi * reach**2 / scenario.arena_side**2)
+
+
+def run_seconds(scenario: Scenario, replicates: int, workers: int = 1) -> float:
+    """Rough wall time [s] of ``replicates`` runs of ``scenario``: the robots' steps and
+    the pairs in range at every step, replicates shared among ``workers``."""
+    per_step = scenario.n_robots * NS_PER_ROBOT_STEP + pairs_in_range(scenario) * NS_PER_PAIR
+    rounds = -(-replicates // max(1, min(workers, replicates)))
+    return scenario.n_steps * per_step * 1e-9 * rounds
+
+
 def run_bytes(
     scenario: Scenario, series: bool = False, contacts: int = 0, shared: bool = False
 ) -> int:

@@ -21,7 +21,7 @@ from typing import Any
 import pandas as pd
 
 from kinetrack.config import require_count
-from kinetrack.engine.plan import run_bytes
+from kinetrack.engine.plan import NS_PER_ROBOT_STEP, run_bytes
 from kinetrack.errors import StudyStopped
 from kinetrack.memory import check_study
 from kinetrack.studies.catalog import get_study
@@ -30,7 +30,6 @@ from kinetrack.studies.spec import Study
 from kinetrack.studies.store import ResultStore, load_results
 from kinetrack.studies.tasks import Task, run_id, run_task
 
-NS_PER_ROBOT_STEP = 110.0  # cost model for time estimates (see benchmarks/)
 RUNS_PER_TASK = 40
 
 
