@@ -118,7 +118,7 @@ def run_command(
     scenario = scenario_from_flags(options)
     if series_path is not None:
         check_output_file(series_path, (".csv",), "series")
-    say_if_long(scenario, replicates, workers)
+    say_if_long(scenario, replicates, workers, series=series_path is not None)
     result = simulate(scenario, replicates, seed, workers=workers, series=series_path is not None)
     records, series = result if series_path is not None else (result, None)
     summary = replicate_summary(records)
@@ -137,14 +137,19 @@ LONG_RUN_SECONDS = 60.0
 """Runs estimated to take longer than this [s] say so before they start."""
 
 
-def say_if_long(scenario: Scenario, replicates: int, workers: int | None) -> None:
+def say_if_long(
+    scenario: Scenario, replicates: int, workers: int | None, series: bool = False
+) -> None:
     """One line on stderr before simulations that the cost model expects to be long (a
-    crowded arena's pairs in range grow as N^2), so that a user can stop and shrink them."""
+    crowded arena's pairs in range grow as N^2), so that a user can stop and shrink them.
+    A simulation that cannot fit is refused first, in its one line, with no note."""
     import os
 
-    from kinetrack.engine.plan import pairs_in_range, run_seconds
+    from kinetrack.engine.plan import check_simulation, pairs_in_range, run_seconds
 
-    seconds = run_seconds(scenario, replicates, workers or os.cpu_count() or 1)
+    threads = workers or os.cpu_count() or 1
+    check_simulation(scenario, replicates, threads, series)
+    seconds = run_seconds(scenario, replicates, threads)
     if seconds > LONG_RUN_SECONDS:
         took = f"{seconds / 3600:.2g} h" if seconds >= 3600 else f"{seconds / 60:.2g} min"
         click.echo(
