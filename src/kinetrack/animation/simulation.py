@@ -64,7 +64,7 @@ def _links(scenario: Scenario, p: np.ndarray) -> np.ndarray:
     # candidates from a k-d tree (memory in the pairs, not N^2), a hair wider than the
     # largest radius; then the exact rule, d^2 <= min(r_i, r_j)^2, in (a, b) order
     pairs = cKDTree(p[placed]).query_pairs(radius.max() * (1 + 1e-9), output_type="ndarray")
-    a, b = np.sort(placed[pairs], axis=1).T if len(pairs) else (np.zeros(0, int),) * 2
+    a, b = placed[pairs].T if len(pairs) else (np.zeros(0, int),) * 2  # each pair i < j
     keep = ((p[a] - p[b]) ** 2).sum(-1) <= np.minimum(radius[a], radius[b]) ** 2
     order = np.lexsort((b[keep], a[keep]))
     a, b = a[keep][order], b[keep][order]
