@@ -145,6 +145,49 @@ def test_diagnose_cli_json_and_plot(cli, tmp_path):
     assert code == 2 and "aoi must be > 0 (got -3" in err
 
 
+def test_diagnose_says_when_the_design_is_outside_the_surrogates_data(cli):
+    from kinetrack.design.surrogate import Surrogate
+
+    surrogate = Surrogate.load()
+    points = surrogate.data["factorial_points"]
+    low, high = min(points["coverage"]), max(points["coverage"])
+    x_low, x_high = min(points["staleness"]), max(points["staleness"])
+    assert surrogate.outside_data(low, x_high) == surrogate.outside_data(high, x_low) == ""
+    below = surrogate.outside_data(low / 2, x_low)
+    assert f"Lambda = {low / 2:.3g} is outside its {low:.3g} to {high:.3g}" in below
+    assert "X =" not in below and "extrapolations" in below
+    assert f"X = {2 * x_high:.3g} is outside" in surrogate.outside_data(1.0, 2 * x_high)
+    code, out, _ = cli("diagnose", "--n-robots", "2", "--arena-side", "100000")
+    assert code == 0 and "note: this design lies outside the surrogate's data" in out
+    assert "--simulate measures them" in out
+    code, out, _ = cli("diagnose", "--json", "--n-robots", "2", "--arena-side", "100000")
+    assert "Lambda = 6.28e-08" in json.loads(out)["outside_data"]
+    code, out, _ = cli("diagnose")
+    assert code == 0 and "outside the surrogate's data" not in out
+
+
+def test_a_design_off_the_regime_map_is_drawn_at_its_edge_and_said():
+    import matplotlib.pyplot as plt
+
+    from kinetrack import plots
+
+    for coverage, staleness, off in ((1e-8, 1e-16, True), (2e3, 0.5, True), (1.0, 0.3, False)):
+        fig, ax = plt.subplots()
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlim(0.01, 50.0)
+        ax.set_ylim(1e-3, 3.0)
+        plots.mark_design(ax, coverage, staleness, "design")
+        assert ax.get_xlim() == (0.01, 50.0) and ax.get_ylim() == (1e-3, 3.0)  # not stretched
+        ((x, y),) = ax.collections[-1].get_offsets()
+        assert 0.01 <= x <= 50.0 and 1e-3 <= y <= 3.0
+        legend = [text.get_text() for text in ax.get_legend().get_texts()]
+        assert legend == ["design (off the map)" if off else "design"]
+        notes = [text.get_text() for text in ax.texts]
+        assert any(f"{coverage:.2g}" in note for note in notes) == off
+        plt.close(fig)
+
+
 # ------------------------------------------------------------------------------- design
 def test_design_says_when_nothing_reaches_the_target(seed):
     result = design(make_scenario(), 0.0005, "comm_radius", replicates=3, seed=seed)

@@ -75,6 +75,8 @@ def diagnose_command(
     )
     if result.error_source != "surrogate":
         click.echo(f"note: {as_flags(result.error_source)}")
+    if result.outside_data:
+        click.echo(f"note: {as_flags(result.outside_data)}")
     if result.simulated_error is not None:
         click.echo(
             f"simulated error = {result.simulated_error:.4f} +- "

@@ -156,6 +156,7 @@ class Diagnosis:
     interventions: list[Intervention] = field(default_factory=list)
     simulated_error: float | None = None
     simulated_error_se: float | None = None
+    outside_data: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -259,6 +260,7 @@ def diagnose(
         reason,
         simulated_error=sim_error,
         simulated_error_se=sim_se,
+        outside_data=surrogate.outside_data(base.coverage, base.staleness),
     )
     for name, spec in INTERVENTIONS.items():
         if not applicable(scenario, name):

@@ -111,6 +111,26 @@ class Surrogate:
         (``interval_low``, ``interval_high``)."""
         return self.data["access_band"]
 
+    def outside_data(self, coverage: float, staleness: float) -> str:
+        """A sentence when (Lambda, X) lies outside the factorial conditions the models
+        were fitted on ("" inside): there Gamma and the error are a quadratic's
+        extrapolation, not a fit to data."""
+        points = self.data["factorial_points"]
+        low, high = min(points["coverage"]), max(points["coverage"])
+        x_low, x_high = min(points["staleness"]), max(points["staleness"])
+        parts = []
+        if not low <= coverage <= high:
+            parts.append(f"Lambda = {coverage:.3g} is outside its {low:.3g} to {high:.3g}")
+        if not x_low <= staleness <= x_high:
+            parts.append(f"X = {staleness:.3g} is outside its {x_low:.3g} to {x_high:.3g}")
+        if not parts:
+            return ""
+        return (
+            f"this design lies outside the surrogate's data ({'; '.join(parts)}): its "
+            "Gamma, AoI, X and error here are extrapolations of a fit, not predictions; "
+            "`simulate` measures them"
+        )
+
     def gamma(self, coverage: float, motion: str = "crw") -> float:
         """Propagation inefficiency Gamma at coverage Lambda for a motion policy."""
         coef = self.data["gamma"][motion]["coef"]

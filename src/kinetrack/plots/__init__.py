@@ -4,6 +4,8 @@ titles, quick marks) live in :mod:`kinetrack.plots.style`."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 
@@ -358,16 +360,38 @@ def encounter_rates(check: pd.DataFrame, ax=None):
 
 
 def mark_design(ax, coverage: float, staleness: float, label: str):
-    """Mark one design on a regime map."""
+    """Mark one design at (Lambda, X) on a regime map. A design outside the map's view is
+    drawn hollow at the nearest edge, and the legend says where it lies: the view is not
+    stretched to reach it (which would crush the map into a corner)."""
+    (x_low, x_high), (y_low, y_high) = ax.get_xlim(), ax.get_ylim()
+
+    def within(value: float, low: float, high: float) -> float:
+        return min(max(value, low), high) if math.isfinite(value) else low
+
+    x, y = within(coverage, x_low, x_high), within(staleness, y_low, y_high)
+    inside = (x, y) == (coverage, staleness)
+    if not inside:
+        label += " (off the map)"
+        right, top = x >= x_high, y >= y_high  # write toward the map's inside
+        ax.annotate(
+            rf"off the map: $\Lambda$ = {coverage:.2g}, $\mathcal{{X}}$ = {staleness:.2g}",
+            (x, y), xytext=(-10 if right else 10, -10 if top else 10),
+            textcoords="offset points", ha="right" if right else "left",
+            va="top" if top else "bottom", fontsize=7, color="#D55E00",
+        )  # fmt: skip
     ax.scatter(
-        [coverage],
-        [staleness],
+        [x],
+        [y],
         marker="*",
         s=260,
-        color="#D55E00",
-        edgecolor="k",
+        color="#D55E00" if inside else "none",
+        edgecolor="k" if inside else "#D55E00",
+        linewidths=1.0 if inside else 1.8,
         zorder=5,
+        clip_on=False,
         label=label,
     )
+    ax.set_xlim(x_low, x_high)
+    ax.set_ylim(y_low, y_high)
     _legend_below(ax)
     return ax
