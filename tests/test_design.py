@@ -166,6 +166,20 @@ def test_diagnose_says_when_the_design_is_outside_the_surrogates_data(cli):
     assert code == 0 and "outside the surrogate's data" not in out
 
 
+def test_diagnose_simulate_says_first_when_its_runs_will_be_long(cli, capsys, monkeypatch):
+    import kinetrack.cli.run as run_cli
+    from kinetrack.design.diagnose import INTERVENTIONS, applicable
+
+    monkeypatch.setattr(run_cli, "LONG_RUN_SECONDS", 0.0)  # every simulation is "long"
+    args = ("diagnose", "--duration", "10", "--replicates", "2")
+    code, _, err = cli(*args)
+    assert code == 0 and "note: this may take" not in err  # the surrogate runs nothing
+    code, _, err = cli(*args, "--simulate")
+    designs = 1 + sum(applicable(make_scenario(duration=10.0), n) for n in INTERVENTIONS)
+    assert code == 0 and err.startswith("note: this may take about")
+    assert f": {2 * designs} x 100 steps of 40 robots" in err  # the design and each change
+
+
 def test_a_design_off_the_regime_map_is_drawn_at_its_edge_and_said():
     import matplotlib.pyplot as plt
 

@@ -26,7 +26,7 @@ from kinetrack.cli.options import (
     scenario_options,
     seed_option,
 )
-from kinetrack.cli.run import log_reading, replay_options
+from kinetrack.cli.run import log_reading, replay_options, say_if_long
 from kinetrack.config import DESIGN_MAX_RUNS, DESIGN_PARAMETERS, ConfigError
 
 
@@ -60,6 +60,11 @@ def diagnose_command(
     scenario = scenario_from_flags(options)
     if plot_path is not None:
         check_output_file(plot_path, (".png",), "plot")
+    if do_simulate:  # the design, then each intervention that applies, on common seeds
+        from kinetrack.design.diagnose import INTERVENTIONS, applicable
+
+        designs = 1 + sum(applicable(scenario, name) for name in INTERVENTIONS)
+        say_if_long(scenario, designs * replicates, None)
     result = diagnose(scenario, aoi=aoi, simulate=do_simulate, replicates=replicates, seed=seed)
     if plot_path is not None:
         plot_design(result, plot_path, scenario)
