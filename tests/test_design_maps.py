@@ -78,6 +78,8 @@ def test_tracks_replay_on_a_map_with_line_of_sight(tmp_path, cli, seed):
         "tracks", str(path), "--target-id", "T", "--map", str(tmp_path / "cave.yaml")
     )
     assert code == 2 and "outside the arena" in err and "origin" in err
+    assert "of the map cave.yaml; are the positions in that map's frame?" in err
+    assert "--arena-side" not in err  # the arena is the map's, not a flag to omit
 
 
 def test_tracks_map_errors_name_the_flags(tmp_path, cli):

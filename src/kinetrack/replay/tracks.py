@@ -145,13 +145,15 @@ def resample(
     name: str = "tracks",
     origin: tuple[float, float] = (0.0, 0.0),
     max_gap: float = MAX_GAP,
+    arena_source: str = "",
 ) -> Tracks:
     """Put every track on the grid of step ``dt`` over the target's span and build the
     replay (docs/model.md section 12).
 
     Without ``arena_side`` the arena is the samples' bounding box; with it, positions
     less ``origin`` [m] (a map's lower-left corner in the world frame) must lie in
-    ``[0, arena_side]``. A robot is present at a grid time between its first and last
+    ``[0, arena_side]`` (``arena_source`` names where that arena came from, e.g. a map, for
+    the refusal). A robot is present at a grid time between its first and last
     samples, except inside a pause longer than ``max_gap`` [s]."""
     target_id = str(target_id)
     groups = samples_by_id(frame)
@@ -188,9 +190,13 @@ def resample(
         high = max(frame["x"].max() - origin[0], frame["y"].max() - origin[1])
         if low < 0 or high > arena_side:
             where = "" if origin == (0.0, 0.0) else f" (after the map's origin {origin})"
+            hint = (
+                "are the positions in that map's frame?" if arena_source
+                else "omit `arena_side` to use the bounding box"
+            )  # fmt: skip
             raise ConfigError(
                 f"{name}: positions span [{low:g}, {high:g}] m{where}, outside the arena "
-                f"[0, {arena_side:g}] m; omit `arena_side` to use the bounding box"
+                f"[0, {arena_side:g}] m{' of ' + arena_source if arena_source else ''}; {hint}"
             )
     shift = np.array(origin)
 
@@ -371,7 +377,8 @@ def load_tracks(
         settings.update(map_file=str(map_file), line_of_sight=True)
         if map_resolution is not None:
             settings["map_resolution"] = map_resolution
-    tracks = resample(frame, target_id, dt, arena_side, name, origin, max_gap)
+    source = f"the map {Path(map_file).name}" if map_file is not None else ""
+    tracks = resample(frame, target_id, dt, arena_side, name, origin, max_gap, source)
     return tracks_scenario(tracks, settings, dt), tracks
 
 
