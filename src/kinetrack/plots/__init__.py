@@ -361,8 +361,9 @@ def encounter_rates(check: pd.DataFrame, ax=None):
 
 def mark_design(ax, coverage: float, staleness: float, label: str):
     """Mark one design at (Lambda, X) on a regime map. A design outside the map's view is
-    drawn hollow at the nearest edge, and the legend says where it lies: the view is not
-    stretched to reach it (which would crush the map into a corner)."""
+    drawn hollow at the nearest edge, with a note beside it of where it lies and "(off the
+    map)" in the legend: the view is not stretched to reach it (which would crush the map
+    into a corner)."""
     (x_low, x_high), (y_low, y_high) = ax.get_xlim(), ax.get_ylim()
 
     def within(value: float, low: float, high: float) -> float:
