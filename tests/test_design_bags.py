@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from kinetrack import make_scenario
+from kinetrack.config import ConfigError
 from kinetrack.engine.simulate import Run
 from kinetrack.replay.bags import read_bag, write_bag
 from kinetrack.replay.tracks import analyze_tracks
@@ -142,3 +143,72 @@ def test_tracks_cli_reads_a_bag(tmp_path, logged, cli):
     assert code == 0, err
     payload = json.loads(out)
     assert payload["n_robots"] == 6 and payload["metrics"]["aoi"]["unit"] == "s"
+
+
+def test_positions_in_different_frames_are_refused_not_mixed(tmp_path, logged, cli):
+    """Each robot's odometry in a frame of its own, or a target in another frame than the
+    robots, has no common origin: refused with one line naming the frames."""
+    times_ns, tracks = logged
+    own = {k: k.strip("/").replace("/odom", "/odom_frame") for k in tracks if "robot" in k}
+    cases = [
+        (own, "Odometry", "sqlite3", "7 different frames"),
+        ({"/target/pose": "world"}, "PoseStamped", "mcap", "2 different frames ('map': "),
+    ]
+    for frames, kind, storage, needle in cases:
+        msgtype = {"Odometry": "nav_msgs/msg/Odometry"}.get(kind, f"geometry_msgs/msg/{kind}")
+        bag = write_bag(tmp_path / f"b{len(frames)}", times_ns, tracks, msgtype, storage,
+                        frames=frames)  # fmt: skip
+        with pytest.raises(ConfigError, match="does not chain transforms") as info:
+            read_bag(bag, ["/robot*/odom"], "/target/pose")
+        assert needle in str(info.value), info.value
+        code, _, err = cli("tracks", bag, "--robots", "/robot*/odom", "--target", "/target/pose")
+        assert code == 2 and needle in err and err.count("\n") == 1, err
+    tf = {k.split("/")[1]: v for k, v in tracks.items()}
+    bag = write_bag(tmp_path / "tf", times_ns, tf, "tf2_msgs/msg/TFMessage", "mcap",
+                    frames={"robot0": "robot0/odom"})  # fmt: skip
+    with pytest.raises(
+        ConfigError, match="'map': robot1, robot2, robot3 ...; 'robot0/odom': robot0"
+    ):
+        read_bag(bag, ["robot*"], "target")
+
+
+def test_a_leading_slash_names_the_same_frame(tmp_path, logged):
+    """ROS 1's '/map' is tf2's 'map': one frame, and the replay is the CSV's."""
+    times_ns, tracks = logged
+    bag = write_bag(tmp_path / "slash.bag", times_ns, tracks, storage="ros1",
+                    frames={"/target/pose": "/map"})  # fmt: skip
+    got = analyze_tracks(
+        bag, None, SETTINGS, 0.1, 100.0, robots=["/robot*/odom"], target="/target/pose"
+    )
+    want = analyze_tracks(_csv(tmp_path, times_ns, tracks), "/target/pose", SETTINGS, 0.1, 100.0)
+    assert got[1].metrics == pytest.approx(want[1].metrics, rel=0, abs=0, nan_ok=True)
+
+
+def test_a_topic_that_changes_frame_is_refused(tmp_path):
+    """A topic whose poses switch from 'map' to 'odom' mid-log is refused, not spliced."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    types, kind = store.types, "geometry_msgs/msg/PoseStamped"
+
+    def pose(t, frame, x):
+        stamp = types["builtin_interfaces/msg/Time"](sec=t, nanosec=0)
+        point = types["geometry_msgs/msg/Point"](x=x, y=1.0, z=0.0)
+        turn = types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+        return types[kind](
+            header=types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame),
+            pose=types["geometry_msgs/msg/Pose"](position=point, orientation=turn),
+        )
+
+    bag = tmp_path / "switch"
+    with Writer(bag, version=9) as writer:
+        robot = writer.add_connection("/robot1/pose", kind, typestore=store)
+        target = writer.add_connection("/target/pose", kind, typestore=store)
+        for t in range(4):
+            frame = "map" if t < 2 else "odom"
+            writer.write(robot, t * 10**9, store.serialize_cdr(pose(t, frame, 2.0 * t), kind))
+            writer.write(target, t * 10**9, store.serialize_cdr(pose(t, "map", 5.0), kind))
+    with pytest.raises(ConfigError, match=r"'/robot1/pose' changes frame during the log "
+                       r"\('map' then 'odom'\)"):  # fmt: skip
+        read_bag(bag, ["/robot*/pose"], "/target/pose")

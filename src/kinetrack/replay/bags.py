@@ -8,6 +8,12 @@ its ``child_frame_id``). Robots and the target are chosen by shell-style pattern
 (``/robot*/odom``) matched against topic names, and against TF frame names for TF topics.
 Times are the message headers' stamps, or the bag's receive times when asked, in seconds
 since the earliest selected sample (computed from integer nanoseconds).
+
+Every selected position must be expressed in one frame (the headers' ``frame_id``, or a
+transform's parent frame; a leading ``/`` is ignored): kinetrack does not chain
+transforms, so robots' poses in frames of their own (``robot1/odom``, ``robot2/odom``) or
+a target in another frame than the robots are refused, naming each frame, rather than
+compared as if they shared one origin.
 """
 
 from __future__ import annotations
@@ -94,6 +100,7 @@ def read_bag(
         raise ConfigError(f"{name}: give the robots' topics or frames (`robots`: a PATTERN)")
     patterns = [*robots, target]
     rows: list[tuple[int, str, float, float]] = []
+    frames: dict[str, list[str]] = {}  # id -> the frames its positions are in, in order
     matched = {p: False for p in patterns}
 
     def role(ident: str) -> str | None:
@@ -134,10 +141,12 @@ def read_bag(
                     when = received if receive_time else _stamp_ns(transform.header)
                     point = transform.transform.translation
                     rows.append((when, frame, float(point.x), float(point.y)))
+                    _note_frame(frames, frame, transform.header.frame_id)
                 continue
             when = received if receive_time else _stamp_ns(message.header)
             point = POSE_TYPES[connection.msgtype](message)
             rows.append((when, connection.topic, float(point.x), float(point.y)))
+            _note_frame(frames, connection.topic, message.header.frame_id)
     finally:
         reader.close()
     shown = ", ".join(topics[:8]) + (" ..." if len(topics) > 8 else "")
@@ -158,6 +167,7 @@ def read_bag(
                 f"{name}: {flag} {pattern!r} matches topics or frames that hold no messages; "
                 "a replay needs positions of the target and of every robot pattern"
             )
+    _check_one_frame(name, frames)
     times = np.array([r[0] for r in rows], dtype=np.int64)
     frame = pd.DataFrame(
         {
@@ -178,6 +188,43 @@ def read_bag(
     return frame.reset_index(drop=True), target_ids[0]
 
 
+def _note_frame(frames: dict[str, list[str]], ident: str, frame_id: str) -> None:
+    """Record that a position of ``ident`` is in ``frame_id`` (``/map`` is ``map``)."""
+    seen = frames.setdefault(ident, [])
+    frame = frame_id.lstrip("/")
+    if not seen or seen[-1] != frame:
+        seen.append(frame)
+
+
+def _shown_frame(frame: str) -> str:
+    return repr(frame) if frame else "no frame_id"
+
+
+def _check_one_frame(name: str, frames: dict[str, list[str]]) -> None:
+    """Refuse positions that are not all in one frame (one line, naming the frames)."""
+    for ident, seen in sorted(frames.items()):
+        if len(set(seen)) > 1:
+            raise ConfigError(
+                f"{name}: {ident!r} changes frame during the log "
+                f"({' then '.join(_shown_frame(f) for f in seen[:3])}); kinetrack does not "
+                "chain transforms: its positions must stay in one frame"
+            )
+    members: dict[str, list[str]] = {}
+    for ident, seen in sorted(frames.items()):
+        members.setdefault(seen[0], []).append(ident)
+    if len(members) > 1:
+        listed = "; ".join(
+            f"{_shown_frame(frame)}: {', '.join(ids[:3])}{' ...' if len(ids) > 3 else ''}"
+            for frame, ids in sorted(members.items())
+        )
+        raise ConfigError(
+            f"{name}: the positions are in {len(members)} different frames ({listed}); "
+            "kinetrack does not chain transforms, so robots and target must be logged in "
+            "one frame (such as map): record them so, or export them in one frame to a CSV "
+            "of t, id, x, y"
+        )
+
+
 def write_bag(
     path: str | Path,
     times_ns: np.ndarray,
@@ -185,13 +232,15 @@ def write_bag(
     msgtype: str = "nav_msgs/msg/Odometry",
     storage: str = "sqlite3",
     stamps_ns: dict[str, np.ndarray] | None = None,
+    frames: dict[str, str] | None = None,
 ) -> Path:
     """Write positions as a bag, one topic per id (or one ``/tf`` topic of frames): for
     tests and examples. ``times_ns`` (steps,) integer nanoseconds; ``positions`` maps a
     topic (or frame) to its (steps, 2) positions [m]; ``storage`` is ``ros1``, ``sqlite3``
     or ``mcap``; a NaN position is a time at which that topic sent nothing (a robot that
     comes late or pauses). ``stamps_ns`` gives a topic header stamps other than its
-    receive times (a clock that runs backwards, in tests).
+    receive times (a clock that runs backwards, in tests). ``frames`` gives a topic (or
+    TF frame) a header ``frame_id`` (a transform's parent frame) other than ``map``.
 
     Examples
     --------
@@ -227,12 +276,14 @@ def write_bag(
         turn = types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
         return types["geometry_msgs/msg/Pose"](position=point, orientation=turn)
 
+    frame_of = {ident: "map" for ident in positions} | dict(frames or {})
+
     def message(t: int, ident: str, x: float, y: float):
         if msgtype == "nav_msgs/msg/Odometry":
             zero = types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
             twist = types["geometry_msgs/msg/Twist"](linear=zero, angular=zero)
             return types[msgtype](
-                header=header(t, "map"),
+                header=header(t, frame_of[ident]),
                 child_frame_id=ident,
                 pose=types["geometry_msgs/msg/PoseWithCovariance"](
                     pose=pose(x, y), covariance=np.zeros(36)
@@ -242,10 +293,10 @@ def write_bag(
                 ),
             )
         if msgtype == "geometry_msgs/msg/PoseStamped":
-            return types[msgtype](header=header(t, "map"), pose=pose(x, y))
+            return types[msgtype](header=header(t, frame_of[ident]), pose=pose(x, y))
         if msgtype == "geometry_msgs/msg/PoseWithCovarianceStamped":
             return types[msgtype](
-                header=header(t, "map"),
+                header=header(t, frame_of[ident]),
                 pose=types["geometry_msgs/msg/PoseWithCovariance"](
                     pose=pose(x, y), covariance=np.zeros(36)
                 ),
@@ -276,7 +327,7 @@ def write_bag(
                     turn = types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
                     transforms.append(
                         types["geometry_msgs/msg/TransformStamped"](
-                            header=header(t, "map"),
+                            header=header(t, frame_of[ident]),
                             child_frame_id=ident,
                             transform=types["geometry_msgs/msg/Transform"](
                                 translation=move, rotation=turn
