@@ -218,6 +218,7 @@ BOMB = textwrap.dedent("""
 def test_a_yaml_alias_bomb_is_refused_at_once(key, tmp_path, cli):
     path = tmp_path / "bomb.yaml"
     path.write_text(BOMB + f"{key}: *h\n")  # 43 million values once expanded
+    cli("run", "--config", path)  # first, untraced: the modules it imports are not counted
     answers = []
     assert peak_bytes(lambda: answers.append(cli("run", "--config", path))) < 32 << 20
     code, _, err = answers[0]
