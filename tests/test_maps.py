@@ -221,6 +221,49 @@ def test_ros_map_server_files(tmp_path):
         load_map(tmp_path / "grid.npy", resolution=-1.0)
 
 
+def _map_server_free(shade: np.ndarray) -> np.ndarray:
+    """map_server's free cells from shades on 0-1 (1 white), thresholds 0.65 and 0.196."""
+    occupancy = 1.0 - shade
+    return (occupancy < 0.196) & ~(occupancy > 0.65)
+
+
+@pytest.mark.parametrize("depth", ["pgm16", "png16", "pgm1000"])
+def test_a_16_bit_map_reads_its_greys_not_clipped_to_white(tmp_path, depth):
+    """An unknown grey (0.7 of full range) or a mid grey of a 16-bit map is not free;
+    read as 8-bit, every value past 255 was white, so unknown space became free."""
+    shade = np.array([[0.0, 0.7, 254 / 255, 1.0], [0.45, 0.5, 0.79, 0.81]])
+    top = 1000 if depth == "pgm1000" else 65535
+    values = np.round(shade * top).astype(">u2")
+    if depth == "png16":
+        Image.fromarray(values.astype(np.uint16)).save(tmp_path / "m.png")
+    else:
+        with open(tmp_path / "m.pgm", "wb") as handle:
+            handle.write(b"P5\n4 2\n%d\n" % top + values.tobytes())
+    image = "m.png" if depth == "png16" else "m.pgm"
+    (tmp_path / "m.yaml").write_text(f"image: {image}\nresolution: 1\n")
+    grid = load_map(tmp_path / "m.yaml")
+    want = _map_server_free(np.round(shade * top) / top)
+    assert np.array_equal(~grid.occupied[::-1], want), (~grid.occupied[::-1], want)
+    assert want.tolist() == [[False, False, True, True], [False, False, False, True]]
+
+
+def test_a_colour_map_is_read_by_the_mean_of_its_channels(tmp_path):
+    """map_server averages red, green and blue (alpha aside): yellow (255, 255, 0) has shade
+    2/3, between the thresholds, so it is not free; by luma it was 0.89 and free."""
+    colours = np.array(
+        [[[255, 255, 0, 255], [255, 255, 255, 0], [0, 255, 0, 255], [250, 250, 250, 255]]],
+        dtype=np.uint8,
+    )
+    for mode, name in (("RGBA", "c.png"), ("RGB", "c3.png"), ("P", "cp.png")):
+        picture = Image.fromarray(colours, "RGBA")
+        picture = picture if mode == "RGBA" else picture.convert("RGB")
+        (picture.quantize() if mode == "P" else picture).save(tmp_path / name)
+        grid = load_map(tmp_path / name, resolution=1.0)
+        want = _map_server_free(colours[..., :3].mean(axis=2) / 255)
+        assert np.array_equal(~grid.occupied[::-1], want), mode
+        assert want.tolist() == [[False, True, False, True]]
+
+
 @pytest.mark.parametrize("radius", [5.0, 10.0, 30.0])
 def test_box_factor_of_an_empty_map_is_the_square_s(radius):
     from kinetrack.theory import finite_box_factor

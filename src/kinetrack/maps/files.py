@@ -16,7 +16,8 @@ ROS_DEFAULTS = {"occupied_thresh": 0.65, "free_thresh": 0.196, "negate": 0}
 
 
 def from_image(pixels: np.ndarray, resolution: float, settings: dict | None = None) -> OccupancyMap:
-    """A map from greyscale ``pixels`` (0-255, row 0 at the top) with the ROS thresholds."""
+    """A map from greyscale ``pixels`` (0-255, row 0 at the top; colour pixels, (rows,
+    cols, 3 or 4), by the mean of red, green and blue) with the ROS thresholds."""
     values = {**ROS_DEFAULTS, **(settings or {})}
     grey = np.asarray(pixels, dtype=float)
     if grey.ndim == 3:
@@ -72,9 +73,17 @@ def _number(value):
     return value
 
 
+SIXTEEN_BIT_MODES = ("I", "I;16", "I;16B", "I;16L", "I;16N")
+"""Pillow's modes of 16-bit grey PNGs and PGMs (a PGM of any maxval above 255 comes
+scaled to 0-65535)."""
+
+
 def read_pixels(image: Path, name: str) -> np.ndarray:
-    """Greyscale pixels of a PNG or PGM, its size checked from the header before a byte
-    of it is decoded (a decompression bomb is refused, not decoded)."""
+    """The shade of each pixel of a PNG or PGM on the 0-255 scale, as map_server reads it
+    (float, row 0 at the top): a grey as it is, a 16-bit grey scaled by 255 / 65535, and a
+    colour (a palette's too) as the mean of its red, green and blue, alpha not read. The
+    size is checked from the header before a byte of it is decoded (a decompression bomb
+    is refused, not decoded)."""
     import warnings
 
     from PIL import Image
@@ -87,7 +96,12 @@ def read_pixels(image: Path, name: str) -> np.ndarray:
             with Image.open(image) as picture:
                 width, height = picture.size
                 require_cells(float(width) * float(height), f"map_file {name}")
-                return np.asarray(picture.convert("L"))
+                if picture.mode in SIXTEEN_BIT_MODES:  # "L" would clip every grey past 255
+                    return np.asarray(picture, dtype=float) * (255.0 / 65535.0)
+                if picture.mode in ("1", "L"):
+                    return np.asarray(picture.convert("L"), dtype=float)
+                # not Pillow's luma (0.299 R + 0.587 G + 0.114 B): yellow would be free
+                return np.asarray(picture.convert("RGB"), dtype=float).mean(axis=2)
         except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
             raise ConfigError(f"map_file {name} is too large to decode ({exc})") from None
 
