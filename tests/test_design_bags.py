@@ -212,3 +212,17 @@ def test_a_topic_that_changes_frame_is_refused(tmp_path):
     with pytest.raises(ConfigError, match=r"'/robot1/pose' changes frame during the log "
                        r"\('map' then 'odom'\)"):  # fmt: skip
         read_bag(bag, ["/robot*/pose"], "/target/pose")
+
+
+@pytest.mark.parametrize("stamp", [0, 1_700_000_000 * 10**9])
+def test_unstamped_headers_are_refused_with_the_receive_times_named(tmp_path, logged, stamp):
+    """Headers left at one stamp (0, unset) collapsed each topic to one sample; the bag's
+    receive times replay it."""
+    times_ns, tracks = logged
+    stamps = {k: np.full_like(times_ns, stamp) for k in tracks if k != "/target/pose"}
+    bag = write_bag(tmp_path / "b", times_ns, tracks, storage="mcap", stamps_ns=stamps)
+    needle = r"all 201 messages of '/robot0/odom' carry one header stamp \((0, unset|1\.7e\+09 s)\)"
+    with pytest.raises(ConfigError, match=needle + "; replay with --receive-time"):
+        read_bag(bag, ["/robot*/odom"], "/target/pose")
+    received, _ = read_bag(bag, ["/robot*/odom"], "/target/pose", receive_time=True)
+    assert received.groupby("id").size().tolist() == [201] * 7

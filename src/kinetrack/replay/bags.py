@@ -169,10 +169,13 @@ def read_bag(
             )
     _check_one_frame(name, frames)
     times = np.array([r[0] for r in rows], dtype=np.int64)
+    ids = [r[1] for r in rows]
+    if not receive_time:
+        _check_stamped(name, times, ids)
     frame = pd.DataFrame(
         {
             "t": (times - times.min()) / 1e9,
-            "id": [r[1] for r in rows],
+            "id": ids,
             "x": [r[2] for r in rows],
             "y": [r[3] for r in rows],
         }
@@ -194,6 +197,22 @@ def _note_frame(frames: dict[str, list[str]], ident: str, frame_id: str) -> None
     frame = frame_id.lstrip("/")
     if not seen or seen[-1] != frame:
         seen.append(frame)
+
+
+def _check_stamped(name: str, times_ns: np.ndarray, ids: list[str]) -> None:
+    """Refuse an id whose messages all carry one header stamp (most often 0: headers left
+    unstamped), which would collapse its log to one sample: the receive times are the
+    clock to use then."""
+    table = pd.DataFrame({"t": times_ns, "id": ids}).groupby("id", sort=True)["t"]
+    counts, distinct, first = table.size(), table.nunique(), table.first()
+    for ident in counts.index[(counts > 1) & (distinct == 1)]:
+        stamp = int(first[ident])
+        what = "0, unset" if stamp == 0 else f"{stamp / 1e9:.9g} s"
+        raise ConfigError(
+            f"{name}: all {counts[ident]} messages of {ident!r} carry one header stamp "
+            f"({what}); replay with --receive-time (`receive_time`) to use the times the "
+            "bag received them"
+        )
 
 
 def _shown_frame(frame: str) -> str:
