@@ -166,6 +166,65 @@ def test_diagnose_says_when_the_design_is_outside_the_surrogates_data(cli):
     assert code == 0 and "outside the surrogate's data" not in out
 
 
+UNSEEN_CHANGES = {
+    "protocol": "none",
+    "n_targets": 3,
+    "bandwidth": 1,
+    "prior": "briefed",
+    "target_motion": "billiard",
+    "obs_noise": 2.0,
+    "uninformed_error": 0.5,
+    "sense_radius": 8.0,
+    "turn_noise": 1.5,
+}
+
+
+def test_the_unseen_fields_are_those_the_surrogate_never_reads():
+    """Each field a diagnosis calls unseen leaves every prediction as it was, bit for bit
+    (a lossy, failing team of groups included), and the list is the whole of it."""
+    from kinetrack.design.surrogate import UNSEEN_FIELDS, Surrogate
+
+    surrogate = Surrogate.load()
+    assert set(UNSEEN_FIELDS) == set(UNSEEN_CHANGES)
+    designs = [
+        make_scenario(),
+        make_scenario(link_success=0.4, failure_rate=0.002, n_robots=30),
+        make_scenario(groups=[{"name": "a", "count": 12}, {"name": "b", "count": 6}]),
+    ]
+    for team in designs:
+        for name, value in UNSEEN_CHANGES.items():
+            if name == "sense_radius" and team.groups is not None:
+                changed = team.replace(
+                    groups=[{**g.model_dump(), "sense_radius": value} for g in team.groups]
+                )
+            else:
+                changed = team.replace(**{name: value})
+            assert surrogate.predict(changed) == surrogate.predict(team), name
+
+
+def test_diagnose_names_the_settings_its_surrogate_cannot_see(cli):
+    """protocol 'none' was predicted as pairwise exchange, silently; each unseen setting is
+    now named with the value the factorial held (read here from the study file)."""
+    import tomllib
+    from importlib import resources
+
+    study = tomllib.loads(
+        (resources.files("kinetrack") / "studies" / "bundled" / "factorial.toml").read_text()
+    )
+    assert study["protocols"] == ["pairwise"] and study["base"]["sense_radius"] == 5.0
+    code, out, _ = cli("diagnose", "--protocol", "none")
+    assert code == 0
+    assert "note: this design sets --protocol 'none' (its data: 'pairwise'): the surrogate " \
+        "does not take that in" in out  # fmt: skip
+    code, out, _ = cli("diagnose", "--n-targets", "3", "--sense-radius", "8", "--json")
+    unseen = json.loads(out)["unseen"]
+    assert "`n_targets` 3 (its data: 1), `sense_radius` 8 (its data: 5)" in unseen
+    assert "take these in" in unseen
+    for args in ((), ("--protocol", "pairwise", "--sense-radius", "5", "--duration", "50")):
+        code, out, _ = cli("diagnose", *args)
+        assert code == 0 and "this design sets" not in out
+
+
 def test_diagnose_simulate_says_first_when_its_runs_will_be_long(cli, capsys, monkeypatch):
     import kinetrack.cli.run as run_cli
     from kinetrack.design.diagnose import INTERVENTIONS, applicable

@@ -82,6 +82,8 @@ def diagnose_command(
         click.echo(f"note: {as_flags(result.error_source)}")
     if result.outside_data:
         click.echo(f"note: {as_flags(result.outside_data)}")
+    if result.unseen:
+        click.echo(f"note: {as_flags(result.unseen)}")
     if result.simulated_error is not None:
         click.echo(
             f"simulated error = {result.simulated_error:.4f} +- "

@@ -157,6 +157,7 @@ class Diagnosis:
     simulated_error: float | None = None
     simulated_error_se: float | None = None
     outside_data: str = ""
+    unseen: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -261,6 +262,7 @@ def diagnose(
         simulated_error=sim_error,
         simulated_error_se=sim_se,
         outside_data=surrogate.outside_data(base.coverage, base.staleness),
+        unseen=surrogate.unseen(scenario),
     )
     for name, spec in INTERVENTIONS.items():
         if not applicable(scenario, name):

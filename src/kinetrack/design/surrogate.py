@@ -131,6 +131,31 @@ class Surrogate:
             "`simulate` measures them"
         )
 
+    def unseen(self, scenario: Scenario) -> str:
+        """A sentence naming the design's settings that the surrogate's data held at
+        other values (:data:`UNSEEN_FIELDS`; "" when it has none): its models cannot see
+        their effect, so its predictions there are those of the fitted setting."""
+        fitted = fitted_settings(self.data["built_from"]["crw"])
+        changed = []
+        for name in UNSEEN_FIELDS:
+            if name == "sense_radius":
+                values = sorted({g.sense_radius for g in scenario.team_groups})
+                value = values[0] if len(values) == 1 else values
+            else:
+                value = getattr(scenario, name)
+            if value != fitted[name]:
+                changed.append((name, value, fitted[name]))
+        if not changed:
+            return ""
+        listed = ", ".join(
+            f"`{name}` {_shown(value)} (its data: {_shown(fit)})" for name, value, fit in changed
+        )
+        return (
+            f"this design sets {listed}: the surrogate does not take "
+            f"{'these' if len(changed) > 1 else 'that'} in, so it predicts as for its data's "
+            "setting; `simulate` measures them"
+        )
+
     def gamma(self, coverage: float, motion: str = "crw") -> float:
         """Propagation inefficiency Gamma at coverage Lambda for a motion policy."""
         coef = self.data["gamma"][motion]["coef"]
@@ -172,6 +197,47 @@ class Surrogate:
         x = float(theory.staleness(scenario.target_speed, aoi, scenario.arena_side, d_max))
         err, low, high = self.error(lam, x, scenario.estimator)
         return Prediction(lam, aoi, x, err, low, high, gamma)
+
+
+UNSEEN_FIELDS = (
+    "protocol",
+    "n_targets",
+    "bandwidth",
+    "prior",
+    "target_motion",
+    "obs_noise",
+    "uninformed_error",
+    "sense_radius",
+    "turn_noise",
+)
+"""Scenario fields that the factorial held at one value and that :meth:`Surrogate.predict`
+never reads: it predicts as for the fitted value whatever the design's. (It does read the
+factorial's varied fields, motion, estimator, groups, lossy links, failures and maps, and
+the run's duration, step and window where they enter: the AoI's cap, lossy contacts and
+the working share.)"""
+
+
+def fitted_settings(study_name: str = "factorial") -> dict[str, Any]:
+    """The values of :data:`UNSEEN_FIELDS` in the runs of the study the surrogate was
+    fitted on (its base scenario, with its one protocol)."""
+    from kinetrack.config import make_scenario
+    from kinetrack.studies.catalog import get_study
+
+    study = get_study(study_name)
+    base = make_scenario(study.base)
+    values = {name: getattr(base, name) for name in UNSEEN_FIELDS}
+    values["protocol"] = study.protocols[0]
+    return values
+
+
+def _shown(value: Any) -> str:
+    if isinstance(value, str):
+        return repr(value)
+    if value is None:
+        return "unlimited"
+    if isinstance(value, list):
+        return "[" + ", ".join(_shown(v) for v in value) + "]"
+    return f"{value:g}"
 
 
 def working_share(scenario: Scenario) -> float:
