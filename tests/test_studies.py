@@ -128,6 +128,30 @@ def test_rerun_resumes_without_duplicates(reference_table, small_study, tmp_path
     pd.testing.assert_frame_equal(reference_table, again)
 
 
+def test_a_complete_store_is_read_not_written_again(reference_table, small_study, tmp_path):
+    """Running a completed study again reads results.parquet, which stays the same file;
+    a part newer than it, a part it lacks, or a table that lost a run is rebuilt."""
+    out = tmp_path / "s"
+    run_study(small_study, out, workers=1, progress=False)
+    final = out / RESULTS_FILE
+    before = final.stat()
+    again = run_study(small_study, out, workers=1, progress=False)
+    pd.testing.assert_frame_equal(reference_table, again)
+    assert (final.stat().st_ino, final.stat().st_mtime_ns) == (before.st_ino, before.st_mtime_ns)
+    part = sorted((out / "parts").glob("part-*.parquet"))[0]
+    os.utime(part, ns=(before.st_mtime_ns + 10**9, before.st_mtime_ns + 10**9))
+    pd.testing.assert_frame_equal(
+        reference_table, run_study(small_study, out, workers=1, progress=False)
+    )
+    assert final.stat().st_ino != before.st_ino  # rewritten: a part was newer
+    short = reference_table.iloc[1:]
+    short.to_parquet(final, index=False)  # newer than every part, but a run short
+    pd.testing.assert_frame_equal(
+        reference_table, run_study(small_study, out, workers=1, progress=False)
+    )
+    assert len(pd.read_parquet(final)) == len(reference_table)
+
+
 def test_mismatched_directory_is_refused(reference_table, tmp_path, small_study):
     other = make_study({**load_study(small_study).canonical(), "seed": 99})
     before = sorted(p.name for p in (tmp_path / "reference").rglob("*"))

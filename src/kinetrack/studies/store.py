@@ -82,6 +82,7 @@ class ResultStore:
         self._next_part = 0
         self._lock_handle = None
         self.quarantined: list[Path] = []
+        self._opened: tuple[int, set[str]] | None = None  # the next part and ids at open
 
     # ---- opening ----------------------------------------------------------------------
     def open(self, study: Study) -> set[str]:
@@ -135,6 +136,7 @@ class ResultStore:
             self.quarantined += [_quarantine(path) for path in bad]
             if self.quarantined:
                 (d / RESULTS_FILE).unlink(missing_ok=True)  # rebuilt from the parts at the end
+            self._opened = (self._next_part, set(ids))
             return set(ids)
         except BaseException:
             self.close()
@@ -213,7 +215,11 @@ class ResultStore:
 
     def finalize(self) -> pd.DataFrame:
         """Write ``results.parquet`` (every run, sorted), and ``contacts.parquet`` when the
-        runs logged contacts, and return the run table."""
+        runs logged contacts, and return the run table. A store that a finalize already
+        completed, and that no part has joined since, is read, not written again."""
+        current = self._finalized()
+        if current is not None:
+            return current
         frame = read_parts(self.directory)
         try:
             if self.contact_parts.is_dir():
@@ -227,6 +233,32 @@ class ResultStore:
                 "run the same command to finish",
                 param="directory",
             ) from None
+        return frame
+
+    def _finalized(self) -> pd.DataFrame | None:
+        """``results.parquet`` as the last finalize wrote it, if it is still the table of
+        the parts: nothing was written or moved since :meth:`open`, it is no older than any
+        part (and ``contacts.parquet`` than any contact part) and it holds exactly the run
+        ids of the parts; else None."""
+        if self._opened is None or self.quarantined or self._next_part != self._opened[0]:
+            return None
+        checks = [
+            (self.directory / RESULTS_FILE, self.parts),
+            (self.directory / CONTACTS_FILE, self.contact_parts),
+        ]
+        try:
+            for final, folder in checks:
+                parts = sorted(folder.glob("part-*.parquet")) if folder.is_dir() else []
+                if not parts and final.name == CONTACTS_FILE:
+                    continue
+                written = final.stat().st_mtime_ns
+                if any(part.stat().st_mtime_ns > written for part in parts):
+                    return None
+            frame = pq.read_table(self.directory / RESULTS_FILE).to_pandas()
+        except (OSError, pa.ArrowException):
+            return None
+        if len(frame) != len(self._opened[1]) or set(frame["run_id"]) != self._opened[1]:
+            return None
         return frame
 
     def done_ids(self) -> list[str]:
