@@ -225,6 +225,32 @@ def test_diagnose_names_the_settings_its_surrogate_cannot_see(cli):
         assert code == 0 and "this design sets" not in out
 
 
+def test_the_diagnosis_map_says_which_settings_its_mark_assumes(tmp_path, monkeypatch):
+    """The star of a design the surrogate cannot see in full is labelled with the
+    settings it stands for, not only its error."""
+    import matplotlib.pyplot as plt
+
+    from kinetrack import plots
+    from kinetrack.design import diagnose as diagnosis
+
+    labels = []
+
+    def keep(fig, path, **options):
+        labels.extend(t.get_text() for ax in fig.axes if ax.get_legend() is not None
+                      for t in ax.get_legend().get_texts())  # fmt: skip
+        plt.close(fig)
+
+    monkeypatch.setattr(plots, "save_figure_file", keep)
+    for scenario in (make_scenario(protocol="none", n_targets=2), make_scenario()):
+        labels.clear()
+        diagnosis.plot_design(diagnose(scenario), tmp_path / "map.png", scenario)
+        (star,) = [label for label in labels if label.startswith("design")]
+        if scenario.protocol == "none":
+            assert star.endswith("as if\nprotocol = pairwise, not none\nn_targets = 1, not 2")
+        else:
+            assert star.startswith("design (error ") and "as if" not in star
+
+
 def test_diagnose_simulate_says_first_when_its_runs_will_be_long(cli, capsys, monkeypatch):
     import kinetrack.cli.run as run_cli
     from kinetrack.design.diagnose import INTERVENTIONS, applicable

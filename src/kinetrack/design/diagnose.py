@@ -315,7 +315,8 @@ def plot_design(result: Diagnosis, path: str | Path, scenario: Scenario | None =
     from kinetrack import plots
     from kinetrack.plots.maps import floor_inset
 
-    band = Surrogate.load().access_band
+    surrogate = Surrogate.load()
+    band = surrogate.access_band
     fig, ax = plt.subplots(figsize=(6, 4.4), constrained_layout=True)
     plots.regime_map(
         regime_points(),
@@ -323,7 +324,13 @@ def plot_design(result: Diagnosis, path: str | Path, scenario: Scenario | None =
         ax=ax,
         title=f"Diagnosis: this design is {result.limit}-limited",
     )
-    plots.mark_design(ax, result.coverage, result.staleness, f"design (error {result.error:.2f})")
+    label = f"design (error {result.error:.2f})"
+    unseen = surrogate.unseen_settings(scenario) if scenario is not None else []
+    if unseen:  # the mark is where the surrogate puts it, not where the design is
+        label = f"design (error {result.error:.2f}) as if\n" + "\n".join(
+            f"{name} = {fit}, not {value}" for name, value, fit in unseen
+        )
+    plots.mark_design(ax, result.coverage, result.staleness, label)
     grid = scenario.occupancy if scenario is not None else None
     if grid is not None:
         sight = ", line of sight" if scenario.line_of_sight else ""

@@ -131,10 +131,9 @@ class Surrogate:
             "`simulate` measures them"
         )
 
-    def unseen(self, scenario: Scenario) -> str:
-        """A sentence naming the design's settings that the surrogate's data held at
-        other values (:data:`UNSEEN_FIELDS`; "" when it has none): its models cannot see
-        their effect, so its predictions there are those of the fitted setting."""
+    def unseen_settings(self, scenario: Scenario) -> list[tuple[str, Any, Any]]:
+        """(field, the design's value, the value in the surrogate's data) of each of
+        :data:`UNSEEN_FIELDS` that the design sets otherwise, in that order."""
         fitted = fitted_settings(self.data["built_from"]["crw"])
         changed = []
         for name in UNSEEN_FIELDS:
@@ -145,6 +144,13 @@ class Surrogate:
                 value = getattr(scenario, name)
             if value != fitted[name]:
                 changed.append((name, value, fitted[name]))
+        return changed
+
+    def unseen(self, scenario: Scenario) -> str:
+        """A sentence naming the design's settings that the surrogate's data held at
+        other values (:meth:`unseen_settings`; "" when it has none): its models cannot
+        see their effect, so its predictions there are those of the fitted setting."""
+        changed = self.unseen_settings(scenario)
         if not changed:
             return ""
         listed = ", ".join(
