@@ -353,6 +353,10 @@ def test_long_values_are_cut_so_the_message_stays_readable():
         ({"grid": {"n_robots": 5}}, "grid.n_robots must be a non-empty list"),
         ({"grid": {"n_robots": [5, 6, 5]}}, "grid.n_robots must not repeat a value (got [5, 6,"),
         ({"sweeps": {"target_speed": [1, 1.0]}}, "sweeps.target_speed must not repeat a value"),
+        (
+            {"conditions": [{"n_robots": 10}, {"n_robots": 20}, {"n_robots": 10.0}]},
+            "conditions[2] must not repeat conditions[0] (got {'n_robots': 10.0})",
+        ),
     ],
 )
 def test_study_values_of_the_wrong_kind(data, needle):

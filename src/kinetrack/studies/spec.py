@@ -328,6 +328,12 @@ def _check_scenario_keys(data: dict[str, Any], where: str) -> None:
                 raise ConfigError(  # a repeated level is the same condition run twice
                     f"{where}{table}.{key} must not repeat a value (got {value!r})"
                 )
+    for index, condition in enumerate(conditions):
+        if condition in conditions[:index]:  # as a repeated level: one condition run twice
+            raise ConfigError(
+                f"{where}conditions[{index}] must not repeat conditions"
+                f"[{conditions.index(condition)}] (got {condition!r})"
+            )
 
 
 def make_study(data: dict[str, Any], where: str = "") -> Study:
