@@ -15,7 +15,7 @@ from test_design import engine_tracks
 def test_animation_and_regime_plot_draw_the_map(tmp_path, cli, seed):
     """On a map, the animation's arena shows the walls and draws only links in sight;
     diagnose --plot puts the floor plan in the corner of the regime map."""
-    from kinetrack.animation.simulation import _figure, record_frames
+    from kinetrack.animation.simulation import _figure, record_frames, run_title
     from kinetrack.models.sight import segments_clear
 
     wall = [[48.0, 0.0, 52.0, 100.0]]
@@ -29,6 +29,10 @@ def test_animation_and_regime_plot_draw_the_map(tmp_path, cli, seed):
             assert segments_clear(grid.occupied, grid.resolution, links[:, 0], links[:, 1]).all()
     fig, _, _ = _figure(sc, frames, dpi=60)
     assert fig.axes[0].get_images(), "the floor plan is drawn under the robots"
+    title = fig._suptitle.get_text()  # says where it ran, and how its error is measured
+    assert "L = 100 m (1 obstacle, line of sight)" in title, title
+    assert any(ax.get_ylabel() == r"team error [$d_{\max}$]" for ax in fig.axes)
+    assert "(cave map)" in run_title(make_scenario(map_name="cave"))
     config = tmp_path / "cave.toml"
     config.write_text('map_name = "cave"\nn_robots = 30\n')
     plot = tmp_path / "cave.png"

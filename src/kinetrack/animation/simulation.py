@@ -238,9 +238,18 @@ class _Mp4Writer:
 
 
 def run_title(scenario: Scenario) -> str:
-    """The heading of a simulated run's animation: its team, arena, radio and target."""
+    """The heading of a simulated run's animation: its team, arena (and map), radio and
+    target."""
+    where = ""
+    if scenario.map_name is not None or scenario.map_file is not None:
+        where = f" ({scenario.map_name or Path(scenario.map_file).name} map"
+    elif scenario.obstacles is not None:
+        count = len(scenario.obstacles)
+        where = f" ({count} obstacle{'' if count == 1 else 's'}"
+    if where:
+        where += ", line of sight)" if scenario.line_of_sight else ")"
     return (
-        f"Simulated run: N = {scenario.n_robots} robots, L = {scenario.arena_side:g} m, "
+        f"Simulated run: N = {scenario.n_robots} robots, L = {scenario.arena_side:g} m{where}, "
         f"r_c = {scenario.comm_radius:g} m, v_t = {scenario.target_speed:g} m/s, "
         f"{scenario.protocol} exchange"
     )
@@ -352,7 +361,10 @@ def _figure(
         fontsize=9,
         bbox={"facecolor": "white", "alpha": 0.8, "lw": 0},
     )
-    for ax, key, label in ((ax_aoi, "aoi", "team AoI [s]"), (ax_err, "error", "team error")):
+    for ax, key, label in (
+        (ax_aoi, "aoi", "team AoI [s]"),
+        (ax_err, "error", r"team error [$d_{\max}$]"),
+    ):
         ax.set_xlim(0, scenario.duration)
         ax.set_ylim(0, max(float(np.nan_to_num(np.nanmax(frames[key]))) * 1.1, 1e-6))
         ax.set_ylabel(label)
