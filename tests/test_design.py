@@ -462,21 +462,18 @@ def test_the_legend_does_not_cover_the_arena(seed):
     assert legends and not any(arena.overlaps(g.get_window_extent()) for g in legends)
 
 
-def test_surrogate_rebuild_command(tmp_path, cli):
-    """The command that rebuilds the shipped surrogate works and its output loads."""
-    out = tmp_path / "surrogate.json"
-    code, stdout, _ = cli(
-        "surrogate",
-        "--out",
-        out,
-        "--store",
-        tmp_path / "store",
-        "--replicates",
-        "1",
-        "--workers",
-        "2",
-    )
+def test_surrogate_rebuild_command(tmp_path, cli, monkeypatch):
+    """The command that rebuilds the shipped surrogate works and its output loads; its
+    studies go beside --out, not into the directory it was started from."""
+    elsewhere = tmp_path / "cwd"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    out = tmp_path / "built" / "surrogate.json"
+    code, stdout, _ = cli("surrogate", "--out", out, "--replicates", "1", "--workers", "2")
     assert code == 0 and "surrogate written" in stdout
+    assert f"its studies in {tmp_path / 'built' / 'surrogate-store'}" in stdout
+    assert (tmp_path / "built" / "surrogate-store" / "factorial" / "results.parquet").exists()
+    assert not list(elsewhere.iterdir())  # nothing written where it was started
     rebuilt = Surrogate.load(out)
     shipped = Surrogate.load()
     assert set(rebuilt.data) == set(shipped.data)

@@ -274,21 +274,24 @@ def animate_command(
 @click.option(
     "--store",
     type=click.Path(file_okay=False, path_type=Path),
-    default=Path("surrogate-store"),
-    show_default=True,
-    help="study stores (reused when present)",
+    default=None,
+    help="study stores, reused when present (default: beside --out, named after it: "
+    "surrogate.json -> surrogate-store)",
 )
 @processes_option
 @click.option("--replicates", type=COUNT, default=None, help="override the factorial's 10")
 @friendly_errors({"out": "--out", "directory": "--store"})
-def surrogate_command(out: Path, store: Path, workers: int | None, replicates: int | None) -> None:
+def surrogate_command(
+    out: Path, store: Path | None, workers: int | None, replicates: int | None
+) -> None:
     """Rebuild the design surrogate from the factorial studies (crw, lawnmower, CV)."""
     from kinetrack.pipelines import build_surrogate
 
+    store = store if store is not None else out.with_name(f"{out.stem}-store")
     payload = build_surrogate(out, store, workers=workers, replicates=replicates)
     gamma = payload["gamma"]
     click.echo(
-        f"surrogate written to {out}: Gamma fit R^2 (log) crw "
+        f"surrogate written to {out} (its studies in {store}): Gamma fit R^2 (log) crw "
         f"{gamma['crw']['r2_log_gamma']:.3f}, lawnmower "
         f"{gamma['lawnmower']['r2_log_gamma']:.3f}; error model CV RMSE "
         f"{payload['error']['crw']['cv_rmse']:.3f}"
