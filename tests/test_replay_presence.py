@@ -225,6 +225,31 @@ def test_tracks_says_where_the_target_itself_pauses(tmp_path, log, cli):
     assert code == 0 and "the target:" not in out
 
 
+def test_tracks_says_when_the_arena_is_too_small_to_measure_anything(tmp_path, log, cli):
+    """Degrees read as metres (a GPS log) make an arena a thousandth of a metre across,
+    inside every radius: every number is trivially perfect. tracks says so."""
+    times, robots, target = log
+    frame = frame_of(times, robots, target)
+    cases = [
+        (1e-5, "sensing radius (5 m)", "every robot senses the target"),
+        (0.15, "communication radius (10 m)", "every pair is linked"),
+    ]
+    for scale, radius, what in cases:
+        shrunk = frame.assign(x=frame["x"] * scale, y=frame["y"] * scale)
+        path = tmp_path / "degrees.csv"
+        shrunk.to_csv(path, index=False)
+        code, out, err = cli("tracks", path, "--target-id", "T")
+        assert code == 0, err
+        assert f"within the {radius}: {what} at every step" in out, out
+        assert "GPS latitude and longitude are degrees" in out
+        code, out, _ = cli("tracks", path, "--target-id", "T", "--json")
+        assert "are x and y in metres" in json.loads(out)["scale_note"]
+    path = tmp_path / "metres.csv"
+    frame.to_csv(path, index=False)
+    code, out, _ = cli("tracks", path, "--target-id", "T", "--json")
+    assert code == 0 and json.loads(out)["scale_note"] is None
+
+
 def test_tracks_json_lists_presence(late_log, cli):
     code, out, _ = cli("tracks", late_log, "--target-id", "T", "--json", "--max-gap", "10")
     payload = json.loads(out)

@@ -249,6 +249,7 @@ def replay_payload(
     """What ``tracks --json`` says: only what applies to a replay."""
     from kinetrack._version import __version__
     from kinetrack.metric_names import METRIC_UNITS
+    from kinetrack.replay.tracks import scale_note
 
     metrics = result.metrics
     units = {**METRIC_UNITS, "present_fraction": "1"}
@@ -277,6 +278,7 @@ def replay_payload(
         "units": {**{name: PARAMETER_UNITS.get(name, "1") for name in settings}, **units},
         "presence": [dataclasses.asdict(note) for note in tracks.presence],
         "target_pauses": [list(pause) for pause in tracks.target_pauses],
+        "scale_note": scale_note(scenario),
         "metrics": {
             name: {"value": metrics[name], "unit": units[name]} for name in units if name in metrics
         },
@@ -301,6 +303,7 @@ def print_replay(path: Path, scenario: Scenario, result: Any, tracks: Any, given
 
     from kinetrack.metric_names import METRIC_UNITS
     from kinetrack.replay.outputs import replay_title
+    from kinetrack.replay.tracks import scale_note
 
     console = Console()
     box = "given" if "arena_side" in given else "the samples' bounding box"
@@ -323,6 +326,9 @@ def print_replay(path: Path, scenario: Scenario, result: Any, tracks: Any, given
     target_note = tracks.target_note()
     if target_note is not None:
         click.echo(target_note)
+    small = scale_note(scenario)
+    if small is not None:
+        click.echo(small)
     for note in tracks.presence[:SHOWN_PRESENCE]:
         click.echo(note.describe(scenario.duration))
     hidden = len(tracks.presence) - SHOWN_PRESENCE

@@ -115,6 +115,33 @@ class Tracks:
         return isinstance(self.replay, Replay)
 
 
+def scale_note(scenario: Scenario) -> str | None:
+    """One line for a person when the arena is so small against the radii that nothing
+    is left to measure (None otherwise): its diagonal within the smallest sensing radius
+    (every robot senses the target at every step) or communication radius (every pair is
+    linked at every step). Most often the positions are not in metres (GPS latitude and
+    longitude are degrees), or the radii are the defaults, not the team's."""
+    diagonal = scenario.arena_side * math.sqrt(2.0)
+    groups = scenario.team_groups
+    reaches = [
+        ("sensing radius", "--sense-radius", "every robot senses the target",
+         min(g.sense_radius for g in groups)),
+        ("communication radius", "--comm-radius", "every pair is linked",
+         min(g.comm_radius for g in groups)),
+    ]  # fmt: skip
+    within = [reach for reach in reaches if diagonal <= reach[3]]
+    if not within:
+        return None
+    what, flag, consequence, radius = within[0]
+    return (
+        f"note: the arena's diagonal is {diagonal:.3g} m, within the {what} ({radius:g} m): "
+        f"{consequence} at every step, so the replay measures nothing of the team; are x "
+        "and y in metres "
+        f"(GPS latitude and longitude are degrees: project them first), and is {flag} your "
+        "team's?"
+    )
+
+
 def _present_steps(
     times: np.ndarray, start: float, dt: float, steps: int, max_gap: float
 ) -> list[tuple[int, int]]:
