@@ -76,7 +76,10 @@ def test_tracks_replay_on_a_map_with_line_of_sight(tmp_path, cli, seed):
         "tracks", str(path), "--target-id", "T", "--map", str(tmp_path / "cave.yaml")
     )
     assert code == 0, err
-    assert "line of sight" in out
+    assert (
+        out.splitlines()[0]
+        == "replay of log.csv: 25 robots, 30 s, dt = 0.1 s, on cave.yaml (line of sight)"
+    )
     write_tracks(path, times, robots, target, "T")  # not shifted: some samples fall off
     code, _, err = cli(
         "tracks", str(path), "--target-id", "T", "--map", str(tmp_path / "cave.yaml")

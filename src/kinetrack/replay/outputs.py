@@ -27,10 +27,15 @@ def series_table(scenario: Scenario, result: RunResult) -> pd.DataFrame:
 
 
 def replay_title(name: str, scenario: Scenario) -> str:
-    """``replay of FILE: N robots, T s, dt = D s``."""
+    """``replay of FILE: N robots, T s, dt = D s``, and ``, on MAP (line of sight)``
+    for a replay on a map."""
+    where = ""
+    if scenario.map_file is not None:
+        where = f", on {Path(scenario.map_file).name}"
+        where += " (line of sight)" if scenario.line_of_sight else ""
     return (
         f"replay of {name}: {scenario.n_robots} robots, {scenario.duration:g} s, "
-        f"dt = {scenario.dt:g} s"
+        f"dt = {scenario.dt:g} s{where}"
     )
 
 
