@@ -247,6 +247,23 @@ def test_study_cli_list_show_run(tmp_path, small_study, cli):
     assert code == 0 and all(name in out for name in BUNDLED)
     code, out, _ = cli("study", "show", "factorial")
     assert code == 0 and "256 conditions, 2560 runs; estimated" in out
+    big = tmp_path / "big.toml"  # 10^6 conditions x 1000 replicates: days, said as days
+    big.write_text(
+        'name = "big"\nreplicates = 1000\n[grid]\n'
+        + "".join(f"{k} = {[i + 1 for i in range(100)]}\n" for k in ("n_robots",))
+        + "".join(f"{k} = {[float(i + 1) for i in range(100)]}\n" for k in ("comm_radius",))
+        + "target_speed = ["
+        + ", ".join(f"{0.01 * (i + 1):g}" for i in range(100))
+        + "]\n"
+    )
+    code, out, _ = cli("study", "show", str(big), "--workers", "2")
+    assert code == 0 and "1000000 conditions, 1000000000 runs; estimated" in out
+    assert " days on 2 cores" in out, out
+    from kinetrack.cli.options import readable_seconds
+
+    assert [readable_seconds(s) for s in (12.4, 264.0, 8640.0, 3.7e6)] == [
+        "12 s", "4.4 min", "2.4 h", "42.8 days"
+    ]  # fmt: skip
     code, out, err = cli(
         "study", "run", str(small_study), "--out", str(tmp_path / "cli"), "--workers", "1"
     )

@@ -311,6 +311,17 @@ def scenario_from_flags(options: dict[str, Any]) -> Scenario:
     return make_scenario(given)
 
 
+def readable_seconds(seconds: float) -> str:
+    """A duration for a person: ``12 s``, ``4.4 min``, ``2.4 h`` or ``43 days``."""
+    if seconds < 60:
+        return f"{seconds:.0f} s"
+    if seconds < 3600:
+        return f"{seconds / 60:.2g} min"
+    if seconds < 2 * 86400:
+        return f"{seconds / 3600:.2g} h"
+    return f"{seconds / 86400:.3g} days"
+
+
 def fmt(value: float | None) -> str:
     """A number for a table cell; ``n/a`` for a missing one."""
     return "n/a" if value is None or value != value else f"{value:.4g}"

@@ -21,6 +21,7 @@ from kinetrack.cli.options import (
     given_flags,
     json_option,
     out_file_option,
+    readable_seconds,
     replicates_option,
     scenario_from_flags,
     scenario_options,
@@ -151,7 +152,7 @@ def say_if_long(
     check_simulation(scenario, replicates, threads, series)
     seconds = run_seconds(scenario, replicates, threads)
     if seconds > LONG_RUN_SECONDS:
-        took = f"{seconds / 3600:.2g} h" if seconds >= 3600 else f"{seconds / 60:.2g} min"
+        took = readable_seconds(seconds)
         click.echo(
             f"note: this may take about {took}: {replicates} x {scenario.n_steps} steps of "
             f"{scenario.n_robots} robots, about {pairs_in_range(scenario):.3g} pairs within "

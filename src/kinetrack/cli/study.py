@@ -17,6 +17,7 @@ from kinetrack.cli.options import (
     override_replicates_option,
     processes_option,
     quiet_option,
+    readable_seconds,
 )
 
 SHOWN_CONDITIONS = 40
@@ -71,7 +72,7 @@ def study_show(study: str, replicates: int | None, workers: int | None, show_all
     )
     click.echo(
         f"{spec.n_conditions} conditions, {spec.n_runs} runs; estimated "
-        f"{estimate_seconds(spec, cores):.0f} s on {cores} cores"
+        f"{readable_seconds(estimate_seconds(spec, cores))} on {cores} cores"
     )
     varied = spec.varied_fields
     click.echo(f"{'#':>4} {'group':<22}" + "".join(f" {k:>13}" for k in varied) + f" {'Lambda':>8}")
