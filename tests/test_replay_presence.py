@@ -384,3 +384,39 @@ def test_animation_links_are_every_pair_in_range_in_order():
         gap = ((p[:, None] - p[None]) ** 2).sum(-1)
         a, b = np.nonzero(np.triu(gap <= np.minimum.outer(radius, radius) ** 2, 1))
         assert np.array_equal(_links(team, p), np.stack([p[a], p[b]], axis=1)), draw
+
+
+def test_tracks_says_when_heights_differ_which_the_plane_does_not_read(tmp_path, log, cli):
+    """A drone team's z is dropped: tracks says how far its heights differ, for a file's
+    z column and for a bag's poses alike, and the numbers are the planar ones."""
+    from kinetrack.replay.bags import write_bag
+
+    times, robots, target = log
+    frame = frame_of(times, robots, target)
+    flat = tmp_path / "flat.csv"
+    frame.to_csv(flat, index=False)
+    raised = tmp_path / "raised.csv"
+    frame.assign(z=np.where(frame["id"] == "T", 0.0, 30.0 + frame["t"] / 8)).to_csv(
+        raised, index=False
+    )
+    code, out, err = cli("tracks", raised, "--target-id", "T")
+    assert code == 0, err
+    spread = 30.0 + frame["t"].max() / 8
+    assert f"the positions' heights (z) span {spread:.3g} m, which the replay does not read" in out
+    payloads = [
+        json.loads(cli("tracks", p, "--target-id", "T", "--json")[1]) for p in (raised, flat)
+    ]
+    assert payloads[0]["z_spread"] == pytest.approx(spread) and payloads[1]["z_spread"] == 0.0
+    assert payloads[0]["metrics"] == payloads[1]["metrics"]  # the plane's numbers
+    ids = sorted(frame["id"].unique())
+    grid = np.array(sorted(frame["t"].unique()))
+    positions = {}
+    for ident in ids:
+        rows = frame[frame["id"] == ident].set_index("t").reindex(grid)
+        z = np.full(len(grid), 0.0 if ident == "T" else 12.5)
+        positions[f"/{ident}/pose"] = np.column_stack([rows["x"], rows["y"], z])
+    stamps = (np.round(grid * 1e9)).astype(np.int64)
+    bag = write_bag(tmp_path / "drones", stamps, positions, "geometry_msgs/msg/PoseStamped")
+    code, out, err = cli("tracks", bag, "--robots", "/r*/pose", "--target", "/T/pose", "--json")
+    assert code == 0, err
+    assert json.loads(out)["z_spread"] == pytest.approx(12.5)

@@ -280,6 +280,7 @@ def replay_payload(
         "presence": [dataclasses.asdict(note) for note in tracks.presence],
         "target_pauses": [list(pause) for pause in tracks.target_pauses],
         "scale_note": scale_note(scenario),
+        "z_spread": tracks.z_spread,
         "metrics": {
             name: {"value": metrics[name], "unit": units[name]} for name in units if name in metrics
         },
@@ -327,9 +328,9 @@ def print_replay(path: Path, scenario: Scenario, result: Any, tracks: Any, given
     target_note = tracks.target_note()
     if target_note is not None:
         click.echo(target_note)
-    small = scale_note(scenario)
-    if small is not None:
-        click.echo(small)
+    for note in (scale_note(scenario), tracks.height_note()):
+        if note is not None:
+            click.echo(note)
     for note in tracks.presence[:SHOWN_PRESENCE]:
         click.echo(note.describe(scenario.duration))
     hidden = len(tracks.presence) - SHOWN_PRESENCE

@@ -72,8 +72,8 @@ def read_bag(
 
     Returns
     -------
-    (frame, target_id) : columns ``t`` [s since the first sample], ``id``, ``x``, ``y``
-    [m]; ``id`` is the topic (or TF frame) name, and ``target_id`` the target's.
+    (frame, target_id) : columns ``t`` [s since the first sample], ``id``, ``x``, ``y``,
+    ``z`` [m]; ``id`` is the topic (or TF frame) name, and ``target_id`` the target's.
 
     Examples
     --------
@@ -99,7 +99,7 @@ def read_bag(
     if not robots:
         raise ConfigError(f"{name}: give the robots' topics or frames (`robots`: a PATTERN)")
     patterns = [*robots, target]
-    rows: list[tuple[int, str, float, float]] = []
+    rows: list[tuple[int, str, float, float, float]] = []
     frames: dict[str, list[str]] = {}  # id -> the frames its positions are in, in order
     matched = {p: False for p in patterns}
 
@@ -140,12 +140,12 @@ def read_bag(
                         continue
                     when = received if receive_time else _stamp_ns(transform.header)
                     point = transform.transform.translation
-                    rows.append((when, frame, float(point.x), float(point.y)))
+                    rows.append((when, frame, float(point.x), float(point.y), float(point.z)))
                     _note_frame(frames, frame, transform.header.frame_id)
                 continue
             when = received if receive_time else _stamp_ns(message.header)
             point = POSE_TYPES[connection.msgtype](message)
-            rows.append((when, connection.topic, float(point.x), float(point.y)))
+            rows.append((when, connection.topic, float(point.x), float(point.y), float(point.z)))
             _note_frame(frames, connection.topic, message.header.frame_id)
     finally:
         reader.close()
@@ -178,6 +178,7 @@ def read_bag(
             "id": ids,
             "x": [r[2] for r in rows],
             "y": [r[3] for r in rows],
+            "z": [r[4] for r in rows],  # not replayed: its spread is reported
         }
     )
     # Message order is kept within each id: stamps that run backwards are refused by the
@@ -255,8 +256,8 @@ def write_bag(
 ) -> Path:
     """Write positions as a bag, one topic per id (or one ``/tf`` topic of frames): for
     tests and examples. ``times_ns`` (steps,) integer nanoseconds; ``positions`` maps a
-    topic (or frame) to its (steps, 2) positions [m]; ``storage`` is ``ros1``, ``sqlite3``
-    or ``mcap``; a NaN position is a time at which that topic sent nothing (a robot that
+    topic (or frame) to its (steps, 2) positions [m] (or (steps, 3), with heights z);
+    ``storage`` is ``ros1``, ``sqlite3`` or ``mcap``; a NaN position is a time at which that topic sent nothing (a robot that
     comes late or pauses). ``stamps_ns`` gives a topic header stamps other than its
     receive times (a clock that runs backwards, in tests). ``frames`` gives a topic (or
     TF frame) a header ``frame_id`` (a transform's parent frame) other than ``map``.
@@ -290,14 +291,17 @@ def write_bag(
             fields["seq"] = 0
         return types["std_msgs/msg/Header"](**fields)
 
-    def pose(x: float, y: float):
-        point = types["geometry_msgs/msg/Point"](x=x, y=y, z=0.0)
+    def pose(x: float, y: float, z: float):
+        point = types["geometry_msgs/msg/Point"](x=x, y=y, z=z)
         turn = types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
         return types["geometry_msgs/msg/Pose"](position=point, orientation=turn)
 
     frame_of = {ident: "map" for ident in positions} | dict(frames or {})
 
-    def message(t: int, ident: str, x: float, y: float):
+    def height(xy: np.ndarray, k: int) -> float:
+        return float(xy[k, 2]) if xy.shape[1] > 2 else 0.0
+
+    def message(t: int, ident: str, x: float, y: float, z: float):
         if msgtype == "nav_msgs/msg/Odometry":
             zero = types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
             twist = types["geometry_msgs/msg/Twist"](linear=zero, angular=zero)
@@ -305,19 +309,19 @@ def write_bag(
                 header=header(t, frame_of[ident]),
                 child_frame_id=ident,
                 pose=types["geometry_msgs/msg/PoseWithCovariance"](
-                    pose=pose(x, y), covariance=np.zeros(36)
+                    pose=pose(x, y, z), covariance=np.zeros(36)
                 ),
                 twist=types["geometry_msgs/msg/TwistWithCovariance"](
                     twist=twist, covariance=np.zeros(36)
                 ),
             )
         if msgtype == "geometry_msgs/msg/PoseStamped":
-            return types[msgtype](header=header(t, frame_of[ident]), pose=pose(x, y))
+            return types[msgtype](header=header(t, frame_of[ident]), pose=pose(x, y, z))
         if msgtype == "geometry_msgs/msg/PoseWithCovarianceStamped":
             return types[msgtype](
                 header=header(t, frame_of[ident]),
                 pose=types["geometry_msgs/msg/PoseWithCovariance"](
-                    pose=pose(x, y), covariance=np.zeros(36)
+                    pose=pose(x, y, z), covariance=np.zeros(36)
                 ),
             )
         raise ConfigError(f"msgtype must be one of {', '.join(SUPPORTED)} (got {msgtype!r})")
@@ -341,7 +345,7 @@ def write_bag(
                     if np.isnan(xy[k]).any():
                         continue
                     move = types["geometry_msgs/msg/Vector3"](
-                        x=float(xy[k, 0]), y=float(xy[k, 1]), z=0.0
+                        x=float(xy[k, 0]), y=float(xy[k, 1]), z=height(xy, k)
                     )
                     turn = types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
                     transforms.append(
@@ -365,6 +369,6 @@ def write_bag(
                 if np.isnan(xy[k]).any():  # not logged at this time
                     continue
                 stamp = int(stamps[ident][k]) if ident in stamps else t
-                value = message(stamp, ident, float(xy[k, 0]), float(xy[k, 1]))
+                value = message(stamp, ident, float(xy[k, 0]), float(xy[k, 1]), height(xy, k))
                 writer.write(connections[ident], t, serialize(value, msgtype))
     return path

@@ -106,14 +106,19 @@ def read_tracks(path: str | Path) -> pd.DataFrame:
 
 
 def check_tracks(frame: pd.DataFrame, name: str) -> pd.DataFrame:
-    """Check a track table (columns ``t, id, x, y``); one clear error per problem."""
+    """Check a track table (columns ``t, id, x, y``); one clear error per problem. A
+    numeric ``z`` column is not kept (the arena is a plane): its spread [m] is, as
+    ``attrs["z_spread"]`` of the table returned."""
     missing = [c for c in REQUIRED if c not in frame.columns]
     if missing:
         raise ConfigError(
             f"{name}: missing column(s) {', '.join(map(repr, missing))} "
             f"(need t, id, x, y; got {', '.join(map(str, frame.columns))})"
         )
+    heights = pd.to_numeric(frame["z"], errors="coerce") if "z" in frame.columns else None
     frame = frame[list(REQUIRED)].copy()
+    if heights is not None and heights.notna().any():
+        frame.attrs["z_spread"] = float(heights.max() - heights.min())
     frame["t"] = _seconds(frame["t"], name)
     for column in ("t", "x", "y"):
         if pd.api.types.is_bool_dtype(frame[column]):

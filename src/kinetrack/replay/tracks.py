@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -78,7 +78,8 @@ class Tracks:
     :class:`Presence` per robot not present throughout or with samples outside the
     target's span; ``max_gap`` [s] the longest pause that still counts as present;
     ``target_pauses`` the target's own pauses longer than ``max_gap``, each its
-    ``(from, to)`` [s] on the replay's clock: the target is interpolated across them.
+    ``(from, to)`` [s] on the replay's clock: the target is interpolated across them;
+    ``z_spread`` [m] how far the log's heights differ (not replayed: the arena is a plane).
     """
 
     robot_ids: list[str]
@@ -92,6 +93,20 @@ class Tracks:
     max_gap: float = MAX_GAP
     name: str = ""
     target_pauses: tuple[tuple[float, float], ...] = ()
+    z_spread: float = 0.0
+
+    def height_note(self) -> str | None:
+        """One line for a person when the log's positions have heights that differ (a
+        ``z`` column, or the z of a bag's poses), which the planar replay does not read:
+        its distances, links and fixes are horizontal (None when they do not differ)."""
+        if not self.z_spread > 0:
+            return None
+        return (
+            f"note: the positions' heights (z) span {self.z_spread:.3g} m, which the replay "
+            "does not read: its arena is a plane, so distances, links and fixes are "
+            "horizontal, and robots at different heights count as close when they are "
+            "above one another"
+        )
 
     def target_note(self) -> str | None:
         """One line for a person when the target's own log pauses for longer than
@@ -406,6 +421,7 @@ def load_tracks(
             settings["map_resolution"] = map_resolution
     source = f"the map {Path(map_file).name}" if map_file is not None else ""
     tracks = resample(frame, target_id, dt, arena_side, name, origin, max_gap, source)
+    tracks = replace(tracks, z_spread=frame.attrs.get("z_spread", 0.0))
     return tracks_scenario(tracks, settings, dt), tracks
 
 
