@@ -257,10 +257,11 @@ def write_bag(
     """Write positions as a bag, one topic per id (or one ``/tf`` topic of frames): for
     tests and examples. ``times_ns`` (steps,) integer nanoseconds; ``positions`` maps a
     topic (or frame) to its (steps, 2) positions [m] (or (steps, 3), with heights z);
-    ``storage`` is ``ros1``, ``sqlite3`` or ``mcap``; a NaN position is a time at which that topic sent nothing (a robot that
-    comes late or pauses). ``stamps_ns`` gives a topic header stamps other than its
-    receive times (a clock that runs backwards, in tests). ``frames`` gives a topic (or
-    TF frame) a header ``frame_id`` (a transform's parent frame) other than ``map``.
+    ``storage`` is ``ros1``, ``sqlite3`` or ``mcap``; a NaN position is a time at which
+    that topic sent nothing (a robot that comes late or pauses). ``stamps_ns`` gives a
+    topic header stamps other than its receive times (a clock that runs backwards, in
+    tests). ``frames`` gives a topic (or TF frame) a header ``frame_id`` (a transform's
+    parent frame) other than ``map``.
 
     Examples
     --------
