@@ -23,7 +23,7 @@ from typing import Any
 
 from kinetrack import theory
 from kinetrack.config import ConfigError, Scenario
-from kinetrack.design.surrogate import Prediction, Surrogate
+from kinetrack.design.surrogate import Prediction, Surrogate, fitted_settings
 
 REASONS = {
     "access": "coverage Lambda = {lam:.3g} is below {edge:.3g}, the upper edge of the access "
@@ -264,15 +264,19 @@ def diagnose(
         outside_data=surrogate.outside_data(base.coverage, base.staleness),
         unseen=surrogate.unseen(scenario),
     )
+    before = surrogate.predict(scenario)  # like for like: both from the Gamma model
+    fitted_sensing = fitted_settings(surrogate.data["built_from"]["crw"])["sense_radius"]
     for name, spec in INTERVENTIONS.items():
         if not applicable(scenario, name):
             continue
         changed = apply_intervention(scenario, name)
         after = surrogate.predict(changed)
-        before = surrogate.predict(scenario)  # like for like: both from the Gamma model
         note = ""
         if "scale" in spec and spec["scale"][0] == "sense_radius":
-            note = "r_s was fixed (5 m) when the surrogate was fitted: it cannot see this gain"
+            note = (
+                f"r_s was fixed ({fitted_sensing:g} m) when the surrogate was fitted: it "
+                "cannot see this gain"
+            )
         item = Intervention(
             name, list(spec["limit"]), after.error, before.error - after.error, note=note
         )
