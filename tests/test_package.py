@@ -3,6 +3,7 @@ for the map fields, and documentation that names the studies ``study list`` list
 
 from __future__ import annotations
 
+import ast
 import importlib.metadata
 import re
 import subprocess
@@ -20,6 +21,44 @@ HEAVY = (
     *("numba", "scipy", "pandas", "sklearn", "matplotlib", "kinetrack.engine"),
     *("kinetrack.maps.bundled", "kinetrack.maps.grid", "kinetrack.maps.files"),
 )
+
+
+def imported_distributions() -> dict[str, set[str]]:
+    """The distributions that provide the top-level modules ``src/kinetrack`` imports
+    (outside the standard library), each with the modules it provides."""
+    providers = importlib.metadata.packages_distributions()
+    found: dict[str, set[str]] = {}
+    for path in (ROOT / "src" / "kinetrack").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            else:
+                continue
+            for name in names:
+                top = name.partition(".")[0]
+                if top in sys.stdlib_module_names or top == "kinetrack":
+                    continue
+                assert top in providers, f"{path.name} imports {top}, which nothing installed"
+                for dist in providers[top]:
+                    found.setdefault(canonical(dist), set()).add(top)
+    return found
+
+
+def canonical(name: str) -> str:
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
+def test_every_module_the_package_imports_is_a_declared_dependency():
+    """.ci/run installs the wheel over the set-up's environment, so this is where a
+    runtime import that only the test extras bring (or a dependency's dependency) shows."""
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = {canonical(re.split(r"[<>=!~;\[ ]", spec)[0]) for spec in project["dependencies"]}
+    imported = imported_distributions()
+    assert {"numpy", "numba", "pillow", "pyyaml", "scikit-learn"} <= set(imported)
+    missing = {dist: sorted(modules) for dist, modules in imported.items() if dist not in declared}
+    assert not missing, f"imported but not in [project] dependencies: {missing}"
 
 
 def test_one_version_from_one_place(cli):

@@ -383,8 +383,9 @@ def simulate(
     if workers == 1:
         results = [one(r) for r in range(replicates)]
     else:
-        # The first run compiles (or loads the cache) once, not in every thread.
-        compiled = plan_run(scenario).kernel.function.signatures
+        # The first run compiles (or loads the cache) once, not in every thread. Under
+        # NUMBA_DISABLE_JIT the kernel is a plain function, with no signatures.
+        compiled = getattr(plan_run(scenario).kernel.function, "signatures", None)
         results = [] if compiled else [one(0)]
         with ThreadPoolExecutor(max_workers=workers) as pool:
             results += list(pool.map(one, range(len(results), replicates)))
