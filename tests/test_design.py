@@ -402,6 +402,16 @@ def test_animate_writes_a_gif(tmp_path, cli):
         assert image.format == "GIF" and image.n_frames == 5
 
 
+def test_animate_refuses_more_steps_per_frame_than_the_run_has(tmp_path, cli):
+    """Frames are drawn every ``every`` steps: past the run's last step there is none."""
+    flags = ["--out", str(tmp_path / "run.png"), "--duration", "5", "--n-robots", "5"]
+    code, _, err = cli("animate", *flags, "--every", "51")
+    assert code == 2 and err == "error: --every must be in [1, 50], the run's steps (got 51)\n"
+    assert not (tmp_path / "run.png").exists()
+    code, _, err = cli("animate", *flags, "--every", "50")
+    assert code == 0, err
+
+
 def test_animate_writes_an_mp4_with_the_bundled_ffmpeg(tmp_path, cli):
     import imageio_ffmpeg
 

@@ -111,6 +111,11 @@ def animate(
     check_seed(seed)
     if every is None:
         every = max(1, -(-scenario.n_steps // MAX_DEFAULT_FRAMES))
+    if not 1 <= every <= scenario.n_steps:  # past the last step, no frame would be drawn
+        raise ConfigError(
+            f"every must be in [1, {scenario.n_steps}], the run's steps (got {every})",
+            param="every",
+        )
     import matplotlib
 
     matplotlib.use("Agg")
@@ -118,7 +123,7 @@ def animate(
 
     out = check_output_file(Path(out), ANIMATION_SUFFIXES, "out")
     suffix = out.suffix.lower()
-    frames_kept = -(-scenario.n_steps // max(every, 1))
+    frames_kept = scenario.n_steps // every
     width, height = FIGURE_SIZE
     images = frames_kept * int(width * dpi) * int(height * dpi) if suffix == ".gif" else 0
     require_memory(
@@ -126,8 +131,6 @@ def animate(
         run_bytes(scenario, series=True) + frames_kept * scenario.n_robots * 24 + images,
         "use fewer robots or a larger `every`" + (" (or an .mp4: it streams)" if images else ""),
     )
-    if every < 1:
-        raise ConfigError(f"every must be >= 1 (got {every})")
     if fps < 1:
         raise ConfigError(f"fps must be >= 1 (got {fps})")
     frames = (record or record_frames)(scenario, seed, every)

@@ -242,7 +242,13 @@ def _progress(show: bool):
 )
 @replay_options(grid=False)
 @friendly_errors(
-    {"out": "--out", "map_file": "--map", "max_gap": "--max-gap", "tracks_path": "--tracks"}
+    {
+        "out": "--out",
+        "map_file": "--map",
+        "max_gap": "--max-gap",
+        "tracks_path": "--tracks",
+        "every": "--every",
+    }
 )
 def animate_command(
     out: Path, seed: int, every: int | None, fps: int, tracks_path: Path | None, **options: Any
