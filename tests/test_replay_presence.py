@@ -204,6 +204,15 @@ def test_tracks_says_who_came_and_went(late_log, cli):
     assert "present_fraction" in out and "speeds v_r =" in out and "(measured)" in out
 
 
+@pytest.mark.parametrize("dt", ["1e-320", "1e-300"])
+def test_a_step_too_small_to_count_is_refused_in_one_line(late_log, cli, dt):
+    """The log's span over a subnormal dt is inf (and past 2**53 for a tiny one): the step
+    count was taken as an int of it, an OverflowError traceback."""
+    code, _, err = cli("tracks", late_log, "--target-id", "T", "--dt", dt)
+    assert code == 2 and err.startswith("error: late.csv: dt=") and err.count("\n") == 1
+    assert "steps, more than 2**53; use a larger --dt" in err
+
+
 def test_tracks_says_where_the_target_itself_pauses(tmp_path, log, cli):
     times, robots, target = log
     frame = frame_of(times, robots, target)

@@ -207,7 +207,13 @@ def resample(
     if len(robots) < 2:
         raise ConfigError(f"{name}: needs at least 2 robots besides the target (got {len(robots)})")
     start, end = float(groups[target_id][0][0]), float(groups[target_id][0][-1])
-    steps = int(np.floor((end - start) / dt + 1e-9))
+    span_steps = (end - start) / dt  # a float: a tiny dt makes more steps than any int
+    if not span_steps < 2**53:
+        raise ConfigError(
+            f"{name}: dt={dt:g} s cuts the target's {end - start:g} s log into "
+            f"{span_steps:.3g} steps, more than 2**53; use a larger `dt`"
+        )
+    steps = int(np.floor(span_steps + 1e-9))
     if steps < 1:
         raise ConfigError(
             f"{name}: the target's log spans less than one step of dt={dt:g} s "
