@@ -213,6 +213,17 @@ def test_a_step_too_small_to_count_is_refused_in_one_line(late_log, cli, dt):
     assert "steps, more than 2**53; use a larger --dt" in err
 
 
+def test_a_bounding_box_past_the_largest_arena_names_the_log_not_a_flag(late_log, cli):
+    """One robot logged in another frame puts the samples' box past 1e9 m. The refusal
+    said "--arena-side must be <= 1e+09", a flag the user never gave."""
+    frame = pd.read_csv(late_log)
+    frame.loc[frame["id"] == "r2", "x"] += 1e12
+    frame.to_csv(late_log, index=False)
+    code, _, err = cli("tracks", late_log, "--target-id", "T")
+    assert code == 2 and "--arena-side" not in err and err.count("\n") == 1
+    assert err.startswith("error: late.csv: the samples' bounding box is 1e+12 m across")
+
+
 def test_tracks_says_where_the_target_itself_pauses(tmp_path, log, cli):
     times, robots, target = log
     frame = frame_of(times, robots, target)

@@ -15,7 +15,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from kinetrack.config import REPLAY_MAX_GAP, ConfigError, Scenario, make_scenario
+from kinetrack.config import (
+    LENGTH_LIMIT,
+    REPLAY_MAX_GAP,
+    ConfigError,
+    Scenario,
+    make_scenario,
+)
 from kinetrack.engine.replay import PresenceReplay, replay_present
 from kinetrack.engine.simulate import Replay, RunResult, replay_run
 from kinetrack.memory import require_memory
@@ -233,6 +239,12 @@ def resample(
         arena_side = float(max(frame["x"].max() - origin[0], frame["y"].max() - origin[1]))
         if arena_side <= 0:
             raise ConfigError(f"{name}: all positions coincide; the arena has no extent")
+        if arena_side > LENGTH_LIMIT:  # else refused as if the user had given --arena-side
+            raise ConfigError(
+                f"{name}: the samples' bounding box is {arena_side:g} m across, more than "
+                f"the largest arena ({LENGTH_LIMIT:g} m); are all positions in metres, "
+                "in one frame?"
+            )
     else:
         low = min(frame["x"].min() - origin[0], frame["y"].min() - origin[1])
         high = max(frame["x"].max() - origin[0], frame["y"].max() - origin[1])
