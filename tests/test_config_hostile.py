@@ -295,6 +295,45 @@ def test_cli_refusals_are_one_line_exit_2(cli, tmp_path, monkeypatch, args, need
     assert not (tmp_path / "r").exists()  # refused before anything was written
 
 
+def required_flags() -> list[tuple[list[str], list[str]]]:
+    """Each command with required options: its words (with a dummy value for each
+    argument) and the flags it cannot run without."""
+    import click
+
+    from kinetrack.cli import cli as group
+
+    found = []
+
+    def walk(command, words):
+        if isinstance(command, click.Group):
+            context = click.Context(command)
+            for name in command.list_commands(context):
+                walk(command.get_command(context, name), [*words, name])
+            return
+        flags = [p.opts[-1] for p in command.params if p.required and isinstance(p, click.Option)]
+        arguments = [a for a in command.params if isinstance(a, click.Argument)]
+        if flags:
+            found.append(([*words, *("x" for _ in arguments)], flags))
+
+    walk(group, [])
+    return found
+
+
+REQUIRED = required_flags()
+
+
+@pytest.mark.parametrize(("words", "flags"), REQUIRED, ids=[" ".join(w) for w, _ in REQUIRED])
+def test_a_missing_required_flag_is_named_as_the_flag(cli, tmp_path, monkeypatch, words, flags):
+    """click 8.3+ takes an explicit ``default=None`` as a default: ``--out`` of animate and
+    surrogate went unchecked, and they failed with a TypeError traceback."""
+    monkeypatch.chdir(tmp_path)
+    code, out, err = cli(*words)
+    assert code == 2, (out, err)
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert any(err.startswith(f"error: missing {flag} (see 'kinetrack ") for flag in flags), err
+    assert not any(tmp_path.iterdir())
+
+
 def test_unwritable_outputs_are_refused_before_the_work(cli, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")

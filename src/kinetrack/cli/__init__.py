@@ -93,7 +93,9 @@ def main(argv: list[str] | None = None) -> None:
             sys.exit(CLOSED_PIPE)  # click caught the closed pipe and chose status 1
         raise exc from None
     except click.MissingParameter as exc:
-        name = exc.param.human_readable_name if exc.param is not None else "an argument"
+        name = "an argument" if exc.param is None else exc.param.human_readable_name
+        if exc.param is not None and exc.param.param_type_name == "option":
+            name = exc.param.opts[-1]  # the flag (--out), not its destination (out)
         click.echo(f"error: missing {name} (see 'kinetrack {_command_of(exc)}--help')", err=True)
         sys.exit(2)
     except click.BadParameter as exc:

@@ -146,8 +146,7 @@ def out_file_option(flag: str, dest: str, help_text: str, required: bool = False
         flag,
         dest,
         type=click.Path(dir_okay=False, path_type=Path),
-        required=required,
-        default=None,
+        required=required,  # with no default given: click 8.3+ reads default=None as one
         help=help_text,
     )
 
