@@ -142,7 +142,7 @@ def test_diagnose_cli_json_and_plot(cli, tmp_path):
     with Image.open(plot) as image:
         assert image.format == "PNG"
     code, _, err = cli("diagnose", "--aoi", "-3")
-    assert code == 2 and "aoi must be > 0 (got -3" in err
+    assert code == 2 and "error: --aoi must be > 0 (got -3" in err
 
 
 def test_diagnose_says_when_the_design_is_outside_the_surrogates_data(cli):

@@ -96,18 +96,19 @@ def main(argv: list[str] | None = None) -> None:
         name = "an argument" if exc.param is None else exc.param.human_readable_name
         if exc.param is not None and exc.param.param_type_name == "option":
             name = exc.param.opts[-1]  # the flag (--out), not its destination (out)
-        click.echo(f"error: missing {name} (see 'kinetrack {_command_of(exc)}--help')", err=True)
+        where = _command_of(exc, args)
+        click.echo(f"error: missing {name} (see 'kinetrack {where}--help')", err=True)
         sys.exit(2)
     except click.BadParameter as exc:
         name = exc.param.opts[-1] if exc.param is not None and exc.param.opts else "value"
         if exc.param is not None and exc.param.param_type_name == "argument":
             name = exc.param.human_readable_name
         message = f"{name} {exc.message}".replace("\n", " ")
-        click.echo(f"error: {message} (see 'kinetrack {_command_of(exc)}--help')", err=True)
+        click.echo(f"error: {message} (see 'kinetrack {_command_of(exc, args)}--help')", err=True)
         sys.exit(2)
     except click.UsageError as exc:
         message = exc.format_message().replace("\n", " ")
-        click.echo(f"error: {message} (see 'kinetrack {_command_of(exc)}--help')", err=True)
+        click.echo(f"error: {message} (see 'kinetrack {_command_of(exc, args)}--help')", err=True)
         sys.exit(2)
     except click.ClickException as exc:
         click.echo(f"error: {exc.format_message()}", err=True)
@@ -149,11 +150,18 @@ def main(argv: list[str] | None = None) -> None:
     sys.exit(code if isinstance(code, int) else 0)
 
 
-def _command_of(exc: click.UsageError) -> str:
+def _command_of(exc: click.UsageError, args: list[str]) -> str:
+    """The command words of the refused line (``study run ``), for its ``--help``."""
     ctx = exc.ctx
-    if ctx is None or ctx.parent is None:
-        return ""
-    return ctx.command_path.split(" ", 1)[1] + " " if " " in ctx.command_path else ""
+    if ctx is not None and ctx.parent is not None:
+        return ctx.command_path.split(" ", 1)[1] + " " if " " in ctx.command_path else ""
+    words, group = [], cli  # a refusal of the command line as a whole carries no context
+    for word in args:
+        if not isinstance(group, click.Group) or word not in group.list_commands(None):
+            break
+        words.append(word)
+        group = group.get_command(None, word)
+    return "".join(f"{word} " for word in words)
 
 
 __all__ = ["cli", "main"]

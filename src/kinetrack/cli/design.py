@@ -43,7 +43,7 @@ from kinetrack.config import DESIGN_MAX_RUNS, DESIGN_PARAMETERS, ConfigError
 @seed_option
 @json_option
 @out_file_option("--plot", "plot_path", "mark the design on the regime map (PNG)")
-@friendly_errors()
+@friendly_errors({"aoi": "--aoi"})
 def diagnose_command(
     aoi: float | None,
     do_simulate: bool,
@@ -176,7 +176,13 @@ def _over_values(text: str | None) -> list[float] | None:
 @json_option
 @out_file_option("--plot", "plot_path", "draw the answer (or the frontier): PNG, PDF or SVG")
 @friendly_errors(
-    {"quantile": "--quantile", "over": "--over", "max_runs": "--max-runs", "spares": "--spares"}
+    {
+        "quantile": "--quantile",
+        "over": "--over",
+        "max_runs": "--max-runs",
+        "spares": "--spares",
+        "target_error": "--target-error",
+    }
 )
 def design_command(
     target_error: float,
