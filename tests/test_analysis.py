@@ -51,6 +51,24 @@ def test_access_band_recovers_a_known_logistic(seed):
     assert set(band.to_frame()["quantity"]) >= {"midpoint", "band_25_75", "bootstrap_95"}
 
 
+@pytest.mark.parametrize("levels", [1, 2, 4])
+def test_access_band_refuses_fewer_coverage_levels_than_it_fits(levels):
+    """Four parameters from fewer than five Lambda values: the fit stayed at its start
+    (slope 5, midpoint the median) and the band looked like an answer. Many conditions
+    at few levels are no better."""
+    from kinetrack.errors import ConfigError
+
+    coverage = np.repeat(np.logspace(-1, 1, levels), 20)
+    error = logistic_drop(np.log10(coverage), 0.05, 0.9, 4.0, math.log10(0.4))
+    means = pd.DataFrame({"coverage": coverage, "error": error})
+    with pytest.raises(ConfigError, match=f"5 or more coverage levels.*got {levels}"):
+        access_band(means, n_boot=20)
+    five = np.repeat(np.logspace(-1, 1, 5), 20)
+    error = logistic_drop(np.log10(five), 0.05, 0.9, 4.0, math.log10(0.4))
+    band = access_band(pd.DataFrame({"coverage": five, "error": error}), n_boot=20)
+    assert band.inflection == pytest.approx(0.4, rel=1e-3)
+
+
 def _grid_means(noise: float, seed: int) -> pd.DataFrame:
     rng = np.random.default_rng(seed)
     rows = []

@@ -17,6 +17,12 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import curve_fit
 
+from kinetrack.errors import ConfigError
+
+MIN_COVERAGE_LEVELS = 5
+"""Distinct Lambda values a logistic fit needs: one more than its four parameters. With
+fewer, the fit stays at its start and returns a band that the data never chose."""
+
 
 def logistic_drop(x, low, high, slope, mid):
     """Falling logistic from ``high`` to ``low`` centred at ``mid`` (``slope`` > 0)."""
@@ -107,6 +113,17 @@ def bootstrap_fits(x: np.ndarray, y: np.ndarray, full, exact: bool = False) -> n
     return fits
 
 
+def require_coverage_levels(x: np.ndarray, what: str = "access_band") -> None:
+    """Refuse (``ConfigError``) a fit to fewer than :data:`MIN_COVERAGE_LEVELS` distinct
+    ``x = log10 Lambda`` values."""
+    levels = np.unique(x[np.isfinite(x)]).size
+    if levels < MIN_COVERAGE_LEVELS:
+        raise ConfigError(
+            f"{what} needs conditions at {MIN_COVERAGE_LEVELS} or more coverage levels, one "
+            f"more than the logistic's 4 parameters (got {levels})"
+        )
+
+
 def _fit(x: np.ndarray, y: np.ndarray, start=None, exact: bool = False) -> np.ndarray:
     """Least-squares logistic; ``exact`` uses the analytic Jacobian (about twice as
     fast; the paper's access band keeps the finite differences it was published with)."""
@@ -161,6 +178,7 @@ def access_band(
     shift = math.log(midpoint_quantile / (1 - midpoint_quantile))
     x = np.log10(means[coverage].to_numpy(float))
     y = means[error].to_numpy(float)
+    require_coverage_levels(x)
     full = _fit(x, y, exact=exact)
     low, high, slope, mid = full
 

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import OptimizeWarning
 
-from kinetrack.analysis.access import _fit, bootstrap_fits
+from kinetrack.analysis.access import _fit, bootstrap_fits, require_coverage_levels
 
 
 def group_counts(runs: pd.DataFrame) -> pd.DataFrame:
@@ -75,6 +75,7 @@ def _split_band(part, split, value, n_boot, tail, rng) -> dict:
     means = part.groupby("condition")[["coverage", "error"]].mean()
     x = np.log10(means["coverage"].to_numpy(float))
     errors = [g["error"].to_numpy(float) for _, g in part.groupby("condition")]
+    require_coverage_levels(x, f"the access band of {split} = {value}")
     full = _fit(x, means["error"].to_numpy(float))
     resampled = np.array(
         [[e[rng.integers(0, len(e), len(e))].mean() for e in errors] for _ in range(n_boot)]
