@@ -237,9 +237,22 @@ def test_dask_matches_local_and_survives_a_killed_worker(reference_table, small_
     pd.testing.assert_frame_equal(reference_table, table)
 
 
-def test_dask_local_cluster_started_when_no_address(reference_table, small_study, tmp_path):
+def test_dask_local_cluster_started_when_no_address(
+    reference_table, small_study, tmp_path, monkeypatch
+):
+    """The LocalCluster's scratch space (dask's locks, its scheduler's and workers'
+    folders) is kept inside the store and removed: dask's default, the system's
+    temporary folder, is outside what the user named."""
+    import tempfile
+
+    system_tmp = tmp_path / "system-tmp"
+    system_tmp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(system_tmp))  # the spawned workers' temporary folder
+    monkeypatch.setattr(tempfile, "tempdir", str(system_tmp))  # and this process's
     table = run_study(small_study, tmp_path / "dask2", "dask", workers=2, progress=False)
     pd.testing.assert_frame_equal(reference_table, table)
+    assert not any(system_tmp.iterdir()), sorted(p.name for p in system_tmp.iterdir())
+    assert not list((tmp_path / "dask2").glob(".kinetrack-dask-*"))
 
 
 def test_study_cli_list_show_run(tmp_path, small_study, cli):

@@ -58,7 +58,9 @@ def reproduce(
     """
     start = time.monotonic()
     options = options or AnalysisOptions()
-    pool = make_executor(executor, workers, scheduler, keep_alive=True, prepare=REPORT_WORKER)
+    pool = make_executor(
+        executor, workers, scheduler, keep_alive=True, prepare=REPORT_WORKER, scratch=out
+    )
     with pool:
         if isinstance(pool, LocalExecutor):
             pool.start()  # at most one worker per core before the memory check

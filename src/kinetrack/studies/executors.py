@@ -12,15 +12,19 @@ import contextlib
 import gc
 import multiprocessing
 import os
+import shutil
 import signal
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
 from typing import Any
 
 from kinetrack.config import ConfigError, require_count
+from kinetrack.outputs import TEMP_PREFIX, refuse_link
 
 
 def default_workers() -> int:
@@ -245,16 +249,24 @@ class DaskExecutor:
     LocalCluster of ``workers`` processes started here when no address is given.
 
     Tasks are retried when a worker dies or fails (``retries``), so a killed worker
-    costs time, never runs.
+    costs time, never runs. A LocalCluster's workers keep their scratch space (dask's
+    locks and worker folders) in a folder made for it inside ``scratch`` (the output
+    folder) and removed when the cluster stops; dask's default is the system's
+    temporary folder, outside what the user named. Its dashboard listens on loopback.
     """
 
     def __init__(
-        self, scheduler: str | None = None, workers: int | None = None, retries: int = 3
+        self,
+        scheduler: str | None = None,
+        workers: int | None = None,
+        retries: int = 3,
+        scratch: str | os.PathLike | None = None,
     ) -> None:
         require_count("workers", workers)
         self.scheduler = probe_scheduler(scheduler) if scheduler is not None else None
         self.workers = workers
         self.retries = retries
+        self.scratch = scratch
 
     def describe(self) -> str:
         return f"dask, scheduler {self.scheduler}" if self.scheduler else "dask, LocalCluster"
@@ -278,12 +290,23 @@ class DaskExecutor:
                 raise ConfigError(
                     f"scheduler {self.scheduler!r} cannot be reached ({exc})", param="scheduler"
                 ) from None
-        cluster = LocalCluster(
-            n_workers=self.workers or default_workers(),
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",  # a free port: two clusters on one machine do not clash
-        )
+        scratch = None
+        if self.scratch is not None:
+            refuse_link(Path(self.scratch), "directory")
+            scratch = Path(tempfile.mkdtemp(prefix=f"{TEMP_PREFIX}dask-", dir=self.scratch))
+        try:
+            cluster = LocalCluster(
+                n_workers=self.workers or default_workers(),
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address="127.0.0.1:0",  # a free port: two clusters do not clash
+                local_directory=scratch,  # the workers' and nannies'
+                scheduler_kwargs={"local_directory": scratch},  # and the scheduler's
+            )
+        except BaseException:
+            _remove_scratch(scratch)
+            raise
+        cluster.kinetrack_scratch = scratch
         return Client(cluster), cluster
 
     def map_unordered(self, func: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
@@ -309,6 +332,13 @@ class DaskExecutor:
             client.close()
             if cluster is not None:
                 cluster.close()
+                _remove_scratch(cluster.kinetrack_scratch)
+
+
+def _remove_scratch(scratch: Path | None) -> None:
+    """Remove the scratch folder a LocalCluster was given (made by this process)."""
+    if scratch is not None and scratch.is_dir() and not scratch.is_symlink():
+        shutil.rmtree(scratch, ignore_errors=True)
 
 
 PROBE_SECONDS = 5.0
@@ -385,10 +415,12 @@ def make_executor(
     scheduler: str | None = None,
     keep_alive: bool = False,
     prepare: str | None = None,
+    scratch: str | os.PathLike | None = None,
 ) -> LocalExecutor | DaskExecutor:
     """Build the executor named ``kind`` (``local`` or ``dask``); ``keep_alive`` keeps
     local workers between studies until the executor is closed, and each local worker
-    runs ``prepare`` as it starts (:class:`LocalExecutor`)."""
+    runs ``prepare`` as it starts (:class:`LocalExecutor`); a dask LocalCluster keeps its
+    scratch space inside ``scratch`` (:class:`DaskExecutor`)."""
     if kind == "local":
         if scheduler is not None:  # even an empty one: it was asked for and would do nothing
             raise ConfigError(
@@ -396,5 +428,5 @@ def make_executor(
             )
         return LocalExecutor(workers, keep_alive=keep_alive, prepare=prepare)
     if kind == "dask":
-        return DaskExecutor(scheduler, workers)
+        return DaskExecutor(scheduler, workers, scratch=scratch)
     raise ConfigError(f"executor must be one of 'local', 'dask' (got {kind!r})")

@@ -219,7 +219,7 @@ def run_study(
     """
     study = resolve_study(study, replicates)
     if isinstance(executor, str):
-        executor = make_executor(executor, workers, scheduler)
+        executor = make_executor(executor, workers, scheduler, scratch=out)
     check_study_memory(study, getattr(executor, "workers", None) or 1)
     store = ResultStore(out)
     with stop_signals():
