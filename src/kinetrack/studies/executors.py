@@ -281,11 +281,13 @@ class DaskExecutor:
         """Nothing to stop: each map connects and disconnects on its own."""
 
     def _client(self):
+        """A client of the scheduler, or of a LocalCluster started now: ``(client,
+        cluster or None, the cluster's scratch folder or None)``."""
         from distributed import Client, LocalCluster
 
         if self.scheduler:
             try:
-                return Client(self.scheduler, timeout="10s"), None
+                return Client(self.scheduler, timeout="10s"), None, None
             except (OSError, TimeoutError) as exc:
                 raise ConfigError(
                     f"scheduler {self.scheduler!r} cannot be reached ({exc})", param="scheduler"
@@ -306,13 +308,12 @@ class DaskExecutor:
         except BaseException:
             _remove_scratch(scratch)
             raise
-        cluster.kinetrack_scratch = scratch
-        return Client(cluster), cluster
+        return Client(cluster), cluster, scratch
 
     def map_unordered(self, func: Callable[[Any], Any], tasks: Iterable[Any]) -> Iterator[Any]:
         from distributed import as_completed
 
-        client, cluster = self._client()
+        client, cluster, scratch = self._client()
         try:
             n_workers = max(1, len(client.scheduler_info().get("workers", {})))
             in_flight = 4 * n_workers
@@ -332,7 +333,7 @@ class DaskExecutor:
             client.close()
             if cluster is not None:
                 cluster.close()
-                _remove_scratch(cluster.kinetrack_scratch)
+                _remove_scratch(scratch)
 
 
 def _remove_scratch(scratch: Path | None) -> None:
