@@ -120,3 +120,16 @@ def test_report_refuses_a_foreign_directory(tmp_path, cli):
     assert code == 2 and "is not a kinetrack report directory" in err
     assert (foreign / "report.html").read_text() == "my own report"
     assert sorted(p.name for p in foreign.iterdir()) == ["report.html"]
+
+
+def test_a_report_with_nothing_to_compare_does_not_say_it_agrees(reference_table, tmp_path, cli):
+    """A study of one's own has no value in the paper: the command said "every compared
+    number agrees with the paper" while the report said nothing was compared."""
+    code, out, err = cli("analyze", tmp_path / "reference", "--out", tmp_path / "report")
+    assert code == 0, err
+    assert "no number here has a value in the paper to compare with" in out
+    assert "agrees" not in out
+    assert (
+        "Nothing in this report has a value in the paper"
+        in (tmp_path / "report" / "report.md").read_text()
+    )

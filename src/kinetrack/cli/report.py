@@ -87,5 +87,9 @@ def print_report_summary(report) -> None:
         click.echo(f"{len(report.differences)} numbers differ from the paper's (both shown):")
         for line in report.differences:
             click.echo(f"  - {line}")
+    elif report.compared == 0:  # none of the paper's studies: nothing to agree with
+        click.echo("no number here has a value in the paper to compare with")
     else:
-        click.echo("every compared number agrees with the paper within tolerance")
+        click.echo(
+            f"every compared number ({report.compared}) agrees with the paper within tolerance"
+        )
