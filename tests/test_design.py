@@ -412,6 +412,30 @@ def test_animate_refuses_more_steps_per_frame_than_the_run_has(tmp_path, cli):
     assert code == 0, err
 
 
+def test_animate_a_simulation_on_a_map_file_and_each_map_flag_named(tmp_path, cli):
+    """animate has two map flags: --map-file (a simulation's map, a scenario field) and
+    --map (a log's map, with --tracks). They shared one destination, so --map-file was
+    taken for --map and refused ("--map applies only with --tracks LOG")."""
+    cells = np.full((50, 50), 254, np.uint8)
+    cells[20:30, 20:30] = 0
+    Image.fromarray(cells).save(tmp_path / "room.pgm")
+    (tmp_path / "room.yaml").write_text("image: room.pgm\nresolution: 2.0\norigin: [0, 0, 0]\n")
+    flags = ["--duration", "3", "--n-robots", "6", "--out", str(tmp_path / "a.png")]
+    code, out, err = cli("animate", *flags, "--map-file", tmp_path / "room.yaml")
+    assert code == 0 and "still (the last frame) written to" in out, err
+    code, _, err = cli("animate", *flags, "--map-file", tmp_path / "nope.yaml")
+    assert code == 2 and err.startswith("error: --map-file ") and "does not exist" in err
+    code, _, err = cli("animate", *flags, "--map", tmp_path / "room.yaml")
+    assert code == 2 and err == "error: --map applies only with --tracks LOG\n"
+    log = tmp_path / "log.csv"
+    log.write_text("t,id,x,y\n0,a,1,1\n1,a,2,2\n0,b,3,3\n1,b,4,4\n0,T,5,5\n1,T,6,6\n")
+    replay = ["--tracks", log, "--target-id", "T", "--out", tmp_path / "r.png"]
+    code, _, err = cli("animate", *replay, "--map-file", tmp_path / "room.yaml")
+    assert code == 2 and "--map-file is a simulation's map: the map of a log is --map" in err
+    code, _, err = cli("animate", *replay, "--map", tmp_path / "nope.yaml")
+    assert code == 2 and err.startswith("error: --map '") and "nope.yaml' does not" in err
+
+
 def test_animate_writes_an_mp4_with_the_bundled_ffmpeg(tmp_path, cli):
     import imageio_ffmpeg
 

@@ -55,14 +55,16 @@ def animate_log(
     target_id: str | None = None,
     settings: dict[str, Any] | None = None,
     config: str | Path | None = None,
-    map_file: str | Path | None = None,
+    log_map: str | Path | None = None,
     max_gap: float = REPLAY_MAX_GAP,
     **reading: Any,
 ) -> Path:
     """Animate a simulation of ``settings`` (and ``config``), or, with ``tracks_path``,
     the replay of that log as :func:`~kinetrack.replay.tracks.analyze_tracks` reads it
     (``settings`` then holds the replay's fields and its ``dt``, ``arena_side`` and
-    ``map_resolution``; ``reading`` the bag options)."""
+    ``map_resolution``; ``reading`` the bag options; ``log_map`` the map the log's
+    positions are on, its ``map_file``). A simulation's own map is ``settings``'
+    ``map_file``."""
     from kinetrack.config import TRACK_SETTINGS, load_scenario, make_scenario
     from kinetrack.replay.tracks import load_tracks
 
@@ -71,7 +73,7 @@ def animate_log(
     if tracks_path is None:
         used = [
             flag
-            for flag, value in (("`target_id`", target_id), ("`map_file`", map_file))
+            for flag, value in (("`target_id`", target_id), ("`log_map`", log_map))
             if value is not None
         ]
         used += ["`robots`"] if reading.get("robots") else []
@@ -96,7 +98,7 @@ def animate_log(
     }
     scenario, tracks = load_tracks(
         tracks_path, target_id, settings, dt=grid.get("dt", 0.1), arena_side=grid.get("arena_side"),
-        map_file=map_file, map_resolution=grid.get("map_resolution"), max_gap=max_gap, **reading,
+        map_file=log_map, map_resolution=grid.get("map_resolution"), max_gap=max_gap, **reading,
     )  # fmt: skip
     from kinetrack.replay.outputs import replay_title
 

@@ -231,6 +231,15 @@ def _progress(show: bool):
         yield lambda runs, text: status.update(f"design: {runs} runs; {text}")
 
 
+ANIMATE_FLAGS = {
+    "out": "--out",
+    "max_gap": "--max-gap",
+    "tracks_path": "--tracks",
+    "every": "--every",
+    "log_map": "--map",  # the replay's map; `map_file` is named by the branch (below)
+}
+
+
 @click.command("animate")
 @scenario_options
 @out_file_option(
@@ -247,15 +256,7 @@ def _progress(show: bool):
     help="animate the replay of this log (CSV, Parquet or a ROS bag) instead of a simulation",
 )
 @replay_options(grid=False)
-@friendly_errors(
-    {
-        "out": "--out",
-        "map_file": "--map",
-        "max_gap": "--max-gap",
-        "tracks_path": "--tracks",
-        "every": "--every",
-    }
-)
+@friendly_errors(ANIMATE_FLAGS)
 def animate_command(
     out: Path, seed: int, every: int | None, fps: int, tracks_path: Path | None, **options: Any
 ) -> None:
@@ -266,9 +267,14 @@ def animate_command(
     from kinetrack.animation.replay import animate_log
 
     target_id, reading = log_reading(options, grid=False)
+    reading["log_map"] = reading.pop("map_file")
     settings = given_flags(options)
     config = options.pop("config", None)
-    path = animate_log(
+    if tracks_path is not None and "map_file" in settings:
+        raise ConfigError("--map-file is a simulation's map: the map of a log is --map")
+    # `map_file` is the replay's --map, or a simulation's --map-file
+    flags = {**ANIMATE_FLAGS, "map_file": "--map" if tracks_path else "--map-file"}
+    path = friendly_errors(flags)(animate_log)(
         out, seed=seed, every=every, fps=fps, tracks_path=tracks_path, target_id=target_id,
         settings=settings, config=config, **reading,
     )  # fmt: skip

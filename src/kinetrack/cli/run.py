@@ -196,7 +196,7 @@ def replay_options(grid: bool = True) -> Callable:
         ),
         click.option(
             "--map",
-            "map_file",
+            "log_map",  # not map_file: that is animate's --map-file, a simulation's map
             type=click.Path(path_type=Path),
             default=None,
             help="replay on this map with line of sight: a ROS map_server YAML, or PNG/PGM/NPY",
@@ -229,7 +229,7 @@ def replay_options(grid: bool = True) -> Callable:
     return wrap
 
 
-LOG_OPTIONS = ("arena_side", "dt", "map_file", "map_resolution", "max_gap", "receive_time")
+LOG_OPTIONS = ("arena_side", "dt", "map_resolution", "max_gap", "receive_time")
 
 
 def log_reading(options: dict[str, Any], grid: bool = True) -> tuple[str | None, dict[str, Any]]:
@@ -237,8 +237,9 @@ def log_reading(options: dict[str, Any], grid: bool = True) -> tuple[str | None,
     keywords of :func:`~kinetrack.replay.tracks.analyze_tracks` that say how to read the
     log."""
     target_id = options.pop("target_id")
-    names = LOG_OPTIONS if grid else ("map_file", "max_gap", "receive_time")
+    names = LOG_OPTIONS if grid else ("max_gap", "receive_time")
     reading = {name: options.pop(name) for name in names}
+    reading["map_file"] = options.pop("log_map")
     reading["robots"] = options.pop("robot_patterns")
     reading["target"] = options.pop("target_pattern")
     return target_id, reading
