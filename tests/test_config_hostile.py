@@ -325,6 +325,31 @@ def required_flags() -> list[tuple[list[str], list[str]]]:
 REQUIRED = required_flags()
 
 
+def test_no_two_options_of_a_command_share_a_flag_or_a_destination():
+    """animate's --map-file (a simulation's map) and --map (a log's) once both wrote
+    ``map_file``: click keeps one value, and the other flag was read as it."""
+    import collections
+
+    import click
+
+    from kinetrack.cli import cli as group
+
+    def leaves(command, words):
+        if isinstance(command, click.Group):
+            context = click.Context(command)
+            for name in command.list_commands(context):
+                yield from leaves(command.get_command(context, name), [*words, name])
+        else:
+            yield " ".join(words), command
+
+    commands = dict(leaves(group, []))
+    assert {"animate", "run", "tracks", "study run", "design"} <= set(commands)
+    for words, command in commands.items():
+        for kind in ([p.name for p in command.params], [o for p in command.params for o in p.opts]):
+            shared = [name for name, count in collections.Counter(kind).items() if count > 1]
+            assert not shared, f"kinetrack {words}: {shared} used twice"
+
+
 @pytest.mark.parametrize(("words", "flags"), REQUIRED, ids=[" ".join(w) for w, _ in REQUIRED])
 def test_a_missing_required_flag_is_named_as_the_flag(cli, tmp_path, monkeypatch, words, flags):
     """click 8.3+ takes an explicit ``default=None`` as a default: ``--out`` of animate and
