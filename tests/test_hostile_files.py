@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from PIL import Image
 
 from kinetrack.config import ConfigError, make_scenario
 
@@ -416,6 +417,32 @@ def test_an_edited_study_json_is_not_reported_complete(tmp_path, tiny_study, cli
     assert code == 0, err
     md = (tmp_path / "r" / "report.md").read_text()
     assert "study tiny is incomplete: 4 of 8 runs" in md
+
+
+def test_a_study_on_a_map_file_does_not_resume_on_an_edited_map(tmp_path, cli):
+    """The study's definition holds the map's path, not the map: after the image was
+    edited, a resume ran the missing runs on the new map beside runs on the old one."""
+    cells = np.full((40, 40), 254, np.uint8)
+    cells[15:25, 15:25] = 0
+    Image.fromarray(cells).save(tmp_path / "floor.pgm")
+    (tmp_path / "floor.yaml").write_text("image: floor.pgm\nresolution: 2.0\norigin: [0, 0, 0]\n")
+    study = tmp_path / "onmap.toml"
+    study.write_text(
+        'name = "onmap"\nreplicates = 2\n[base]\nduration = 4.0\nn_robots = 5\n'
+        f'map_file = "{tmp_path / "floor.yaml"}"\n[grid]\ncomm_radius = [5.0, 10.0]\n'
+    )
+    store = tmp_path / "store"
+    assert cli("study", "run", study, "--out", store, "--workers", "1", "--quiet")[0] == 0
+    parts = sorted((store / "parts").iterdir())
+    original = (tmp_path / "floor.pgm").read_bytes()
+    cells[0:8, 0:8] = 0  # a new wall in the image the YAML names
+    Image.fromarray(cells).save(tmp_path / "floor.pgm")
+    code, _, err = cli("study", "run", study, "--out", store, "--workers", "1", "--quiet")
+    assert code == 2 and err.count("\n") == 1
+    assert "floor.yaml' no longer holds the map the runs in" in err and "nothing was changed" in err
+    assert sorted((store / "parts").iterdir()) == parts
+    (tmp_path / "floor.pgm").write_bytes(original)  # the same map again: it resumes
+    assert cli("study", "run", study, "--out", store, "--workers", "1", "--quiet")[0] == 0
 
 
 def test_a_closed_pipe_ends_quietly():

@@ -106,6 +106,28 @@ def read_pixels(image: Path, name: str) -> np.ndarray:
             raise ConfigError(f"map_file {name} is too large to decode ({exc})") from None
 
 
+def map_file_digest(path: str | Path) -> str:
+    """SHA-256 (hex) of what a ``map_file`` holds: its bytes and, for a ``map_server``
+    YAML, those of the image it names. A file that cannot be read gives "" (the run
+    that loads it says why)."""
+    import hashlib
+
+    from kinetrack.errors import read_yaml
+
+    path = Path(path)
+    digest = hashlib.sha256()
+    try:
+        text = path.read_bytes()
+        digest.update(text)
+        if path.suffix.lower() in (".yaml", ".yml"):
+            spec = read_yaml(text.decode(), f"map_file {path.name}") or {}
+            if isinstance(spec, dict) and isinstance(spec.get("image"), str):
+                digest.update((path.parent / spec["image"]).read_bytes())
+    except (OSError, UnicodeDecodeError, ConfigError):
+        return ""
+    return digest.hexdigest()
+
+
 def _load_map(path: Path, resolution: float | None) -> OccupancyMap:
     from kinetrack.errors import read_yaml
 

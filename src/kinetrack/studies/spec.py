@@ -281,6 +281,14 @@ class Study(BaseModel):
         text = json.dumps(design, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
+    def map_files(self) -> list[str]:
+        """The ``map_file`` values the study's conditions name (base, grid, sweeps and
+        conditions), in order, each once."""
+        found = [self.base.get("map_file")]
+        found += [*self.grid.get("map_file", []), *self.sweeps.get("map_file", [])]
+        found += [condition.get("map_file") for condition in self.conditions]
+        return list(dict.fromkeys(str(f) for f in found if f is not None))
+
     def with_replicates(self, replicates: int | None) -> Study:
         """A copy with another replicate count (None keeps this one)."""
         if replicates is None:

@@ -117,8 +117,11 @@ class ResultStore:
                         f"to run {study.name!r}, nothing was changed",
                         param="directory",
                     )
+                _check_maps(d, json.loads(saved.read_text()).get(MAPS_KEY) or {})
             else:
                 payload = {"fingerprint": study.fingerprint(), "study": study.canonical()}
+                if study.map_files():
+                    payload[MAPS_KEY] = map_digests(study.map_files())
                 _atomic_write_bytes(saved, json.dumps(payload, indent=2).encode(), self.journal)
             remove_journalled(self.journal)  # what a killed write left, and only that
             existing = sorted(self.parts.glob("part-*.parquet"))
@@ -264,6 +267,33 @@ class ResultStore:
     def done_ids(self) -> list[str]:
         """Run ids present in the readable parts."""
         return _read_ids(sorted(self.parts.glob("part-*.parquet")))[0]
+
+
+MAPS_KEY = "map_digests"
+"""The key of ``study.json`` that holds the contents' digest of each ``map_file`` the
+study names, taken when the store was made: the definition holds only their paths."""
+
+
+def map_digests(paths: list[str]) -> dict[str, str]:
+    """Each map file's digest (:func:`~kinetrack.maps.files.map_file_digest`)."""
+    from kinetrack.maps.files import map_file_digest  # only for a study with map files
+
+    return {path: map_file_digest(path) for path in paths}
+
+
+def _check_maps(directory: Path, saved: dict[str, str]) -> None:
+    """Refuse a store whose runs were made on maps that the same paths no longer hold:
+    runs on the edited map would join the others' table silently."""
+    if not isinstance(saved, dict) or not all(isinstance(v, str) for v in saved.values()):
+        raise ConfigError(f"{directory / STUDY_FILE} is damaged: {MAPS_KEY} is not a table")
+    now = map_digests(list(saved))
+    changed = [path for path, digest in saved.items() if now[path] != digest]
+    if changed:
+        raise ConfigError(
+            f"map_file {changed[0]!r} no longer holds the map the runs in "
+            f"{str(directory)!r} were made on (it was edited, or the path now names another "
+            "file); use a new directory, nothing was changed"
+        )
 
 
 def saved_study(directory: str | Path) -> Study:
