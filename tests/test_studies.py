@@ -274,8 +274,8 @@ def test_study_cli_list_show_run(tmp_path, small_study, cli):
     assert " days on 2 cores" in out, out
     from kinetrack.cli.options import readable_seconds
 
-    assert [readable_seconds(s) for s in (12.4, 264.0, 8640.0, 3.7e6)] == [
-        "12 s", "4.4 min", "2.4 h", "42.8 days"
+    assert [readable_seconds(s) for s in (0.04, 12.4, 264.0, 8640.0, 3.7e6)] == [
+        "under 1 s", "12 s", "4.4 min", "2.4 h", "42.8 days"
     ]  # fmt: skip
     code, out, err = cli(
         "study", "run", str(small_study), "--out", str(tmp_path / "cli"), "--workers", "1"

@@ -311,7 +311,10 @@ def scenario_from_flags(options: dict[str, Any]) -> Scenario:
 
 
 def readable_seconds(seconds: float) -> str:
-    """A duration for a person: ``12 s``, ``4.4 min``, ``2.4 h`` or ``43 days``."""
+    """A duration for a person: ``under 1 s``, ``12 s``, ``4.4 min``, ``2.4 h`` or
+    ``43 days``."""
+    if seconds < 0.5:  # not "0 s": a study of a few short runs still takes time
+        return "under 1 s"
     if seconds < 60:
         return f"{seconds:.0f} s"
     if seconds < 3600:
