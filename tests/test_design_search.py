@@ -168,6 +168,21 @@ def test_design_that_no_value_reaches_names_the_most_helpful_value_on_a_tie():
     assert f"every value tried simulates to {tie:.4f}, even the most helpful, 1 (" in result.message
 
 
+def test_a_design_that_no_value_reaches_has_tried_the_range_end_or_says_it_did_not():
+    """From the surrogate's start (p = 0.001) the walk took 12 steps of 1.5x, stopped at
+    p = 0.086, and said "no link_success in [0.001, 1] reaches": a claim about a range it
+    never reached. Its last step is now the range's end; a budget spent before it says so."""
+    sc = make_scenario(duration=20.0)  # 40 robots, too short for 0.3 at any p
+    result = design(sc, 0.3, "link_success", replicates=2, seed=1, max_runs=40)
+    assert result.confirmed_value is None
+    assert 1.0 in {s["value"] for s in result.simulations}
+    assert "no link_success in [0.001, 1] reaches mean error <= 0.3" in result.message
+    short = design(sc, 0.3, "link_success", replicates=2, seed=1, max_runs=8)
+    assert 1.0 not in {s["value"] for s in short.simulations}
+    assert "in [0.001, 1]" not in short.message
+    assert "1, the range's end, was not reached: raise `max_runs`" in short.message
+
+
 def test_design_refuses_bad_input():
     sc = make_scenario()
     with pytest.raises(ConfigError, match=r"quantile must be > 0 and < 1 \(got 1.5\)"):

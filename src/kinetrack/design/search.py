@@ -103,6 +103,11 @@ class SequentialSearch:
             moved = min(max(value + (1 if up else -1), self.low), self.high)
         return moved
 
+    def end(self, helpful: bool) -> float:
+        """The range's most (or least) helpful value."""
+        up = (self.direction > 0) == helpful
+        return _value(self.vary, self.high if up else self.low)
+
     def run(self, start: float | None) -> None:
         if start is None:
             start = math.sqrt(self.low * self.high)
@@ -124,7 +129,7 @@ class SequentialSearch:
     def _bracket(self, value: float) -> tuple[float | None, float | None]:
         """A value that meets the target (by its runs' statistic) and one that misses."""
         good = bad = None
-        for _ in range(MAX_BRACKET):
+        for step in range(MAX_BRACKET):
             value = self.ensure(value, self.replicates)
             meets = self.statistic(value) <= self.target
             if meets:
@@ -136,6 +141,8 @@ class SequentialSearch:
             moved = self.toward(value, helpful=not meets)
             if moved == value:  # the range's end: all of it meets, or none of it does
                 break
+            if step == MAX_BRACKET - 2:  # the walk's last value: the range's end itself
+                moved = self.end(helpful=not meets)
             value = moved
         self._say(f"bracketed {self.vary} by simulation")
         return good, bad
@@ -293,6 +300,15 @@ class SequentialSearch:
                     f"no {self.vary} in [{self.low:g}, {self.high:g}] reaches {criterion} <= "
                     f"{self.target:g}: every value tried simulates to {best['statistic']:.4f}, "
                     f"even the most helpful, {best['value']:g} ({self.spent} runs)"
+                )
+            most = self.end(helpful=True)
+            if most not in self.count:  # the runs ran out before the range's end
+                tried = sorted(self.count)
+                message = (
+                    f"no {self.vary} tried ({tried[0]:g} to {tried[-1]:g}) reaches {criterion} "
+                    f"<= {self.target:g}: the best, {best['value']:g}, simulates to "
+                    f"{best['statistic']:.4f} ({self.spent} runs); {most:g}, the range's end, "
+                    "was not reached: raise `max_runs`"
                 )
             if best["statistic"] <= self.target:
                 message = (
