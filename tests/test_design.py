@@ -157,6 +157,13 @@ def test_diagnose_says_when_the_design_is_outside_the_surrogates_data(cli):
     assert f"Lambda = {low / 2:.3g} is outside its {low:.3g} to {high:.3g}" in below
     assert "X =" not in below and "extrapolations" in below
     assert f"X = {2 * x_high:.3g} is outside" in surrogate.outside_data(1.0, 2 * x_high)
+    # a short run: its start weighs more than in the factorial's 200 s runs (the surrogate
+    # predicted 0.256 for 20 s runs that simulate to about 0.9)
+    assert surrogate.outside_data(low, x_high, 200.0) == surrogate.outside_data(low, x_high, 900.0)
+    short = surrogate.outside_data(low, x_high, 20.0)
+    assert "a run of 20 s is shorter than its runs' 200 s" in short and "Lambda =" not in short
+    code, out, _ = cli("diagnose", "--duration", "20")
+    assert code == 0 and "a run of 20 s is shorter than its runs' 200 s" in out
     code, out, _ = cli("diagnose", "--n-robots", "2", "--arena-side", "100000")
     assert code == 0 and "note: this design lies outside the surrogate's data" in out
     assert "--simulate measures them" in out

@@ -261,7 +261,7 @@ def diagnose(
         reason,
         simulated_error=sim_error,
         simulated_error_se=sim_se,
-        outside_data=surrogate.outside_data(base.coverage, base.staleness),
+        outside_data=surrogate.outside_data(base.coverage, base.staleness, scenario.duration),
         unseen=surrogate.unseen(scenario),
     )
     before = surrogate.predict(scenario)  # like for like: both from the Gamma model

@@ -111,10 +111,11 @@ class Surrogate:
         (``interval_low``, ``interval_high``)."""
         return self.data["access_band"]
 
-    def outside_data(self, coverage: float, staleness: float) -> str:
+    def outside_data(self, coverage: float, staleness: float, duration: float | None = None) -> str:
         """A sentence when (Lambda, X) lies outside the factorial conditions the models
-        were fitted on ("" inside): there Gamma and the error are a quadratic's
-        extrapolation, not a fit to data."""
+        were fitted on, or a run of ``duration`` [s] is shorter than theirs ("" inside):
+        there Gamma and the error are a quadratic's extrapolation, not a fit to data (and
+        a short run's start, before news has spread, weighs more than in theirs)."""
         points = self.data["factorial_points"]
         low, high = min(points["coverage"]), max(points["coverage"])
         x_low, x_high = min(points["staleness"]), max(points["staleness"])
@@ -123,6 +124,12 @@ class Surrogate:
             parts.append(f"Lambda = {coverage:.3g} is outside its {low:.3g} to {high:.3g}")
         if not x_low <= staleness <= x_high:
             parts.append(f"X = {staleness:.3g} is outside its {x_low:.3g} to {x_high:.3g}")
+        fitted = fitted_settings(self.data["built_from"]["crw"])["duration"]
+        if duration is not None and duration < fitted:
+            parts.append(
+                f"a run of {duration:g} s is shorter than its runs' {fitted:g} s, whose "
+                "start, before news has spread, weighs less"
+            )
         if not parts:
             return ""
         return (
@@ -224,8 +231,8 @@ the working share.)"""
 
 
 def fitted_settings(study_name: str = "factorial") -> dict[str, Any]:
-    """The values of :data:`UNSEEN_FIELDS` in the runs of the study the surrogate was
-    fitted on (its base scenario, with its one protocol)."""
+    """The values of :data:`UNSEEN_FIELDS`, and the ``duration``, of the runs of the
+    study the surrogate was fitted on (its base scenario, with its one protocol)."""
     from kinetrack.config import make_scenario
     from kinetrack.studies.catalog import get_study
 
@@ -233,6 +240,7 @@ def fitted_settings(study_name: str = "factorial") -> dict[str, Any]:
     base = make_scenario(study.base)
     values = {name: getattr(base, name) for name in UNSEEN_FIELDS}
     values["protocol"] = study.protocols[0]
+    values["duration"] = base.duration
     return values
 
 
