@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import re
 import tracemalloc
+from typing import Any
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -298,38 +299,8 @@ def test_cli_refusals_are_one_line_exit_2(cli, tmp_path, monkeypatch, args, need
     assert not (tmp_path / "r").exists()  # refused before anything was written
 
 
-def required_flags() -> list[tuple[list[str], list[str]]]:
-    """Each command with required options: its words (with a dummy value for each
-    argument) and the flags it cannot run without."""
-    import click
-
-    from kinetrack.cli import cli as group
-
-    found = []
-
-    def walk(command, words):
-        if isinstance(command, click.Group):
-            context = click.Context(command)
-            for name in command.list_commands(context):
-                walk(command.get_command(context, name), [*words, name])
-            return
-        flags = [p.opts[-1] for p in command.params if p.required and isinstance(p, click.Option)]
-        arguments = [a for a in command.params if isinstance(a, click.Argument)]
-        if flags:
-            found.append(([*words, *("x" for _ in arguments)], flags))
-
-    walk(group, [])
-    return found
-
-
-REQUIRED = required_flags()
-
-
-def test_no_two_options_of_a_command_share_a_flag_or_a_destination():
-    """animate's --map-file (a simulation's map) and --map (a log's) once both wrote
-    ``map_file``: click keeps one value, and the other flag was read as it."""
-    import collections
-
+def leaf_commands() -> dict[str, Any]:
+    """Every command of the command line that runs (not a group), by its words."""
     import click
 
     from kinetrack.cli import cli as group
@@ -342,7 +313,32 @@ def test_no_two_options_of_a_command_share_a_flag_or_a_destination():
         else:
             yield " ".join(words), command
 
-    commands = dict(leaves(group, []))
+    return dict(leaves(group, []))
+
+
+def required_flags() -> list[tuple[list[str], list[str]]]:
+    """Each command with required options: its words (with a dummy value for each
+    argument) and the flags it cannot run without."""
+    import click
+
+    found = []
+    for words, command in leaf_commands().items():
+        flags = [p.opts[-1] for p in command.params if p.required and isinstance(p, click.Option)]
+        arguments = [a for a in command.params if isinstance(a, click.Argument)]
+        if flags:
+            found.append(([*words.split(), *("x" for _ in arguments)], flags))
+    return found
+
+
+REQUIRED = required_flags()
+
+
+def test_no_two_options_of_a_command_share_a_flag_or_a_destination():
+    """animate's --map-file (a simulation's map) and --map (a log's) once both wrote
+    ``map_file``: click keeps one value, and the other flag was read as it."""
+    import collections
+
+    commands = leaf_commands()
     assert {"animate", "run", "tracks", "study run", "design"} <= set(commands)
     for words, command in commands.items():
         for kind in ([p.name for p in command.params], [o for p in command.params for o in p.opts]):
