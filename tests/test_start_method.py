@@ -43,11 +43,13 @@ SCRIPT = textwrap.dedent("""
     import xml.dom.minidom
     sys.path.insert(0, sys.argv[1])
     from probe_module import probe
-    from kinetrack.studies.executors import LocalExecutor, default_workers
+    from kinetrack.studies import executors
+    from kinetrack.studies.executors import LocalExecutor
     from kinetrack.studies.runner import run_study
     from kinetrack.studies.spec import load_study
     from kinetrack.studies.store import ResultStore, load_results
 
+    executors.default_workers = lambda: 2  # two cores, on any machine
     answers = {}
     study = load_study(sys.argv[2])
     store = ResultStore(sys.argv[3] + "/held")
@@ -62,7 +64,7 @@ SCRIPT = textwrap.dedent("""
             answers["parent still locks"] = False
         except BlockingIOError:
             answers["parent still locks"] = True
-    with LocalExecutor(default_workers() + 1, keep_alive=True) as pool:
+    with LocalExecutor(3, keep_alive=True) as pool:
         answers["more workers than cores"] = pool.process_pool().submit(probe).result(120)
     stop = threading.Event()
     thread = threading.Thread(target=stop.wait)
