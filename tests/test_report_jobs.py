@@ -125,16 +125,13 @@ def test_workers_write_the_report_this_process_would(paper_tables, tmp_path):
 def test_a_script_without_a_main_guard_still_gets_its_report(quick_extended_report, tmp_path):
     """Spawned workers import the script that starts them; one that builds a report at
     import (no ``if __name__ == "__main__"``) breaks their start. The jobs then run in
-    the script's own process, and the report is the same. (The script runs a second
-    thread, so that its workers spawn, not fork, on Linux too.)"""
+    the script's own process, and the report is the same."""
     import subprocess
     import sys
 
     stores = [quick_extended_report / "store" / f"{n}-quick" for n in PAPER_STUDIES[2:]]
     script = tmp_path / "unguarded.py"
     script.write_text(
-        "import threading\n"
-        "threading.Thread(target=threading.Event().wait, daemon=True).start()\n"
         "from kinetrack.report import analyze_stores\n"
         f"analyze_stores({[str(s) for s in stores]!r}, {str(tmp_path / 'report')!r})\n"
     )

@@ -98,7 +98,6 @@ def worker_init() -> None:
     from kinetrack.studies.executors import skip_teardown
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker's parent may have its own
     skip_teardown()
     load_sections()
 

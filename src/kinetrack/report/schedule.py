@@ -6,10 +6,9 @@ is complete, so the analyses and figures of one study are made while the next on
 simulates; :meth:`ReportJobs.finish` waits for the rest and puts the report together in
 the plan's order. A thread of this process hands the jobs out, one per idle worker, the
 earliest in the plan first among those that have what they need (so a job that waited
-for another's value does not queue behind later ones). The workers are started (forked
-or spawned, as a study's: :func:`~kinetrack.studies.executors.start_method`; by pipes
-alone, no socket file outside the report) by :class:`ReportJobs` itself, on entry, before
-that thread, never at import; with one core, or ``workers = 0``,
+for another's value does not queue behind later ones). The workers are spawned (clean
+processes, started by pipes alone: no socket file outside the report) by
+:class:`ReportJobs` itself, on entry, never at import; with one core, or ``workers = 0``,
 the jobs run here, in the plan's order, at :meth:`~ReportJobs.finish`.
 """
 
@@ -35,7 +34,7 @@ from kinetrack.report.jobs import (
     run_job,
     worker_init,
 )
-from kinetrack.studies.executors import start_method, terminate_pool
+from kinetrack.studies.executors import terminate_pool
 
 
 class ReportJobs:
@@ -94,7 +93,7 @@ class ReportJobs:
         if self.workers and self._shared is not None:
             self._pool = self._shared
         elif self.workers:
-            context = multiprocessing.get_context(start_method(self.workers))
+            context = multiprocessing.get_context("spawn")
             self._pool = ProcessPoolExecutor(
                 self.workers, mp_context=context, initializer=worker_init
             )

@@ -14,7 +14,6 @@ import multiprocessing
 import os
 import shutil
 import signal
-import sys
 import tempfile
 import threading
 import time
@@ -36,30 +35,10 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def start_method(workers: int) -> str:
-    """How ``workers`` local worker processes start: ``"fork"`` on Linux when this
-    process runs no other thread of Python's and they are no more than its cores, else
-    ``"spawn"``.
-
-    A forked worker skips the interpreter's start and the imports its parent already
-    has (numpy, pydantic, the configuration: about 0.4 s of CPU time each). A thread's
-    locks would be copied mid-use, so a process with threads (a notebook, a progress
-    display, a pool's own) spawns; so does any platform where fork is not the safe
-    default. A forked pool starts every worker with its first task, so more workers
-    than cores spawn, one per task, as before. Both kinds start by pipes alone (a fork
-    server would listen on a socket file outside the output folder); what a forked
-    worker inherits and must not keep is dropped in :func:`worker_init` and
-    :mod:`kinetrack.studies.store`. The results are the same either way.
-    """
-    if sys.platform == "linux" and threading.active_count() == 1:
-        if workers <= default_workers():
-            return "fork"
-    return "spawn"
-
-
 class LocalExecutor:
-    """Local worker processes (forked or spawned: :func:`start_method`; docs/develop.md,
-    "The life of a report").
+    """Local worker processes (``spawn``ed, so safe with numba and threads, and started
+    by pipes alone: a fork server would listen on a socket file outside the output
+    folder; docs/develop.md, "The life of a report").
 
     With ``keep_alive``, the worker processes outlive one :meth:`map_unordered` and serve
     the next (a pipeline running many studies starts them once; starting a pool costs
@@ -188,7 +167,7 @@ class LocalExecutor:
         """The kept pool, or a new one."""
         if self._live is not None:
             return self._live
-        context = multiprocessing.get_context(start_method(self.workers))
+        context = multiprocessing.get_context("spawn")
         self._live = ProcessPoolExecutor(
             self.workers,
             mp_context=context,
@@ -204,9 +183,6 @@ def worker_init(parent_pid: int, prepare: str | None = None) -> None:
     and without the interpreter's teardown when the pool stops (:func:`skip_teardown`);
     then it runs ``prepare`` (``"module:function"``), if given."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    # a forked worker inherits its parent's handler (a study's, which raises StudyStopped,
-    # or SIG_IGN while runs are saved): the pool's SIGTERM must end the worker
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     skip_teardown()
 
     def watch() -> None:

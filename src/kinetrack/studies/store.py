@@ -55,22 +55,6 @@ CONTACTS_FILE = "contacts.parquet"
 CONTACT_KEY = "_contacts"  # a record's contact log on its way from a worker to the store
 SORT_KEYS = ["condition", "protocol", "replicate"]
 
-_HELD_LOCKS: set = set()
-"""The open ``.lock`` files of the stores this process owns."""
-
-
-def _drop_inherited_locks() -> None:
-    """In a forked child (a local worker: :func:`~kinetrack.studies.executors.start_method`),
-    close the lock descriptors copied from the parent. A copy shares the parent's
-    ``flock``: a worker busy in a long run after its parent was killed would keep the
-    store locked. Closing a copy leaves the parent's lock held."""
-    for handle in _HELD_LOCKS:
-        handle.close()
-    _HELD_LOCKS.clear()
-
-
-os.register_at_fork(after_in_child=_drop_inherited_locks)
-
 
 def _atomic_write_bytes(path: Path, data: bytes, journal: Path | None = None) -> None:
     with atomic_file(path, "wb", journal) as handle:
@@ -203,12 +187,10 @@ class ResultStore:
         handle.write(f"process {os.getpid()}")
         handle.flush()
         self._lock_handle = handle
-        _HELD_LOCKS.add(handle)
 
     def close(self) -> None:
         """Release the directory lock."""
         if self._lock_handle is not None:
-            _HELD_LOCKS.discard(self._lock_handle)
             self._lock_handle.close()  # closing the descriptor releases the flock
             self._lock_handle = None
 
