@@ -185,6 +185,18 @@ def test_analyze_reports_unreadable_parts_and_incomplete_stores(
     assert table["partial_data"].str.contains("runs").all()
 
 
+def test_a_store_whose_every_file_is_damaged_says_so(small_study, tmp_path, cli):
+    out = tmp_path / "store"
+    run_study(small_study, out, workers=1, progress=False, batch_size=10)
+    for path in [out / RESULTS_FILE, *(out / "parts").glob("part-*.parquet")]:
+        _damage(path)
+    code, _, err = cli("analyze", out, "--out", tmp_path / "report")
+    assert code == 2 and err.count("\n") == 1, err
+    assert "holds no finished runs it can read" in err and "results.parquet" in err
+    assert "cannot be read" in err and "yet" not in err
+    assert not (tmp_path / "report").exists()
+
+
 def test_two_stores_of_one_study_are_refused(small_study, tmp_path, cli):
     for name in ("a", "b"):
         run_study(small_study, tmp_path / name, workers=1, progress=False)

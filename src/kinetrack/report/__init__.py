@@ -149,8 +149,16 @@ def analyze_stores(
         table = load_results(directory, unreadable)
         warnings += [f"{path} cannot be read and was skipped" for path in unreadable]
         if table.empty:
+            damaged = (
+                f" it can read: {len(unreadable)} file(s) cannot be read "
+                f"({', '.join(path.name for path in unreadable)}); `kinetrack study run` on "
+                "its study moves them aside and computes their runs again"
+                if unreadable
+                else " yet"
+            )
             raise ConfigError(
-                f"directory {str(directory)!r} holds no finished runs yet", param="directory"
+                f"directory {str(directory)!r} holds no finished runs{damaged}",
+                param="directory",
             )
         where[study.name] = directory
         quick |= study.description.startswith(QUICK_PREFIX)
