@@ -113,6 +113,22 @@ def test_the_out_folder_itself_as_a_link_is_refused(tmp_path, tiny_study, victim
     assert fingerprint(victim) == before
 
 
+def test_a_link_above_the_named_folder_is_followed(tmp_path, tiny_study, cli):
+    """The path the user gave may pass through a link (``/tmp`` on macOS): the store
+    lands where that path leads, and a link inside it is still refused."""
+    real = tmp_path / "real"
+    real.mkdir()
+    (tmp_path / "via").symlink_to(real)
+    out = tmp_path / "via" / "out"
+    code, _, err = cli("study", "run", tiny_study, "--out", out, "--workers", "1", "--quiet")
+    assert code == 0, err
+    assert (real / "out" / "results.parquet").is_file()
+    (real / "out" / "results.parquet").unlink()
+    (real / "out" / "results.parquet").symlink_to(tiny_study)
+    code, _, err = cli("study", "run", tiny_study, "--out", out, "--workers", "1", "--quiet")
+    one_line_refusal(code, err, "results.parquet", "symbolic link")
+
+
 def test_series_and_plot_never_write_through_a_link(tmp_path, victim, cli):
     series = tmp_path / "series.csv"
     series.symlink_to(victim / "precious.txt")
