@@ -143,3 +143,33 @@ def test_reorder_moves_every_array_like_fancy_indexing(n, k, draw):
             np.testing.assert_array_equal(after, before[:, order])
         np.testing.assert_array_equal(moved_team.slot_of[ids[order]], np.arange(n))
         team, estimates = moved_team, moved  # as a run passes them back
+
+
+LAYOUT_CHECK = """
+import kinetrack.engine.plan as engine_plan
+from kinetrack import make_scenario, simulate_run
+from kinetrack.engine import kernels
+groups = [{"name": "a", "count": 4}, {"name": "b", "count": 4, "robot_motion": "rendezvous"}]
+teams = [{"n_robots": 8}, {"n_robots": 8, "robot_motion": "rendezvous"}]
+teams += [{"n_robots": 8, "n_targets": 2}, {"groups": groups}]
+for threshold in (engine_plan.SORT_THRESHOLD, 1):  # stored by id, then kept in cell order
+    engine_plan.SORT_THRESHOLD = threshold
+    for fields in teams:
+        simulate_run(make_scenario(duration=1.0, obs_noise=1.0, **fields), 1)
+kernels_used = (kernels.run_steps, kernels.run_steps_options, kernels.run_steps_sorted)
+print([len(kernel.signatures) for kernel in kernels_used])
+"""
+
+
+def test_draws_taken_by_slot_keep_the_kernels_one_compiled_layout():
+    """A team in cell order reads its draws by slot; taken with ``[:, ids]`` they were
+    F-ordered or strided, and numba compiled each kernel again for them (15 s each in a
+    fresh install). In a fresh process, every kernel is compiled (or loaded) once."""
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-c", LAYOUT_CHECK], capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["[1,", "1,", "1]"], done.stdout

@@ -362,10 +362,12 @@ class Run:
         if sc.obs_noise > 0.0:
             observation = standard_normal(self.streams.observation, (rows, n, k, 2))
         if plan.sorting:  # draws belong to robot ids; the kernel reads them by slot
+            # np.take, not [:, ids]: that gives F-ordered (2-d) or strided (4-d) arrays,
+            # and numba compiles its kernel again for each layout (15 s in a fresh install)
             if plan.turning and not plan.turns_by_id:
-                turns = turns[:, self.team.robot_id]
+                turns = np.take(turns, self.team.robot_id, axis=1)
             if sc.obs_noise > 0.0:  # else a placeholder of zeros, never read
-                observation = observation[:, self.team.robot_id]
+                observation = np.take(observation, self.team.robot_id, axis=1)
         if replay.shape[0] > 1:  # logged motion: the block's rows
             replay = replay[first : last + 1]
         status = plan.kernel.function(
