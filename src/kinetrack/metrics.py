@@ -40,6 +40,10 @@ ACC_WORKING_STEPS = 18  # window steps with at least one working robot
 ACC_WORKING = 19  # window robot-steps of working robots
 ACC_WORKING_PAIRS = 20  # sum over window steps of the pairs of working robots
 ACC_SIZE = 21
+PRIOR_SUMS = (ACC_ERROR, ACC_ERROR_INFORMED, ACC_HOLDING, ACC_AGE_HOLDING)
+"""The window sums that differ between priors (docs/model.md section 3, ``prior``): a run
+measured under other priors alongside (:func:`measure_priors`) keeps these, in this order,
+per prior in ``Accumulators.by_prior``; every other sum is the same under each prior."""
 BY_ERROR, BY_AGE, BY_INFORMED, BY_WORKING = 0, 1, 2, 3  # columns of the per-target and
 # per-group sums (BY_WORKING: robot-target-steps of working robots, per group only; with
 # failures, a target's columns hold its per-step means, as ACC_MEAN_*)
@@ -59,6 +63,10 @@ class Accumulators(NamedTuple):
     series : (steps, 3) or (0, 3) float64, team AoI [s], error [d_max], informed fraction
     positions : (steps + 1, N, 2) or (0, 0, 2) float64, every robot's position at each
         step by robot id [m], when recorded (to replay the motion under another protocol)
+    prior_values : (P, K, N, 4) or (0, 0, 0, 4) float64, what each robot would hold at
+        t = 0 under each of P other priors (x, y [m], vx, vy [m/s]), for a run of
+        uninformed robots measured under those priors alongside (:func:`measure_priors`)
+    by_prior : (P, 4) or (0, 4) float64, the :data:`PRIOR_SUMS` under each of those priors
     """
 
     total: np.ndarray
@@ -67,6 +75,8 @@ class Accumulators(NamedTuple):
     hop_counts: np.ndarray
     series: np.ndarray
     positions: np.ndarray
+    prior_values: np.ndarray = np.zeros((0, 0, 0, 4))
+    by_prior: np.ndarray = np.zeros((0, 4))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -259,6 +269,54 @@ def measure_breakdown(
                 by_group[g, BY_AGE] += age
                 by_group[g, BY_INFORMED] += informed
                 by_group[g, BY_WORKING] += 1
+
+
+@njit(cache=True, error_model="numpy")
+def measure_priors(step, value, stamp, prior_values, targets_pos, estimator, side, d_max, dt,
+                   by_prior):  # fmt: skip
+    """Add a window step's :data:`PRIOR_SUMS` under each other prior to ``by_prior`` (P, 4).
+
+    The run's robots are uninformed (stamp -1 until they sense or are told); under a
+    prior stamped 0 they would instead hold ``prior_values`` (P, K, N, 4) until then.
+    Every sensed stamp is above both, and a tie keeps a robot's own estimate, so the
+    stamps, hops and sensed estimates evolve alike under every prior: only what an
+    unsensed robot holds differs. The sums are made in :func:`measure_step`'s order, so
+    that they equal a run under that prior bit for bit (one working team of robots by
+    id, one target, no groups: :func:`~kinetrack.engine.plan.priors_alongside`).
+    """
+    k, n = stamp.shape
+    inv_d_max = 1.0 / d_max
+    for p in range(prior_values.shape[0]):
+        prior = prior_values[p]
+        err_sum = 0.0
+        err_holding = 0.0
+        age_holding = 0
+        for t in range(k):
+            target_x = targets_pos[t, step, 0]
+            target_y = targets_pos[t, step, 1]
+            target_err = 0.0
+            for i in range(n):
+                s = stamp[t, i]
+                age = step - (s if s > 0 else 0)
+                held = value if s >= 0 else prior
+                e = robot_error(held, t, i, age, target_x, target_y, estimator, side, dt, inv_d_max)
+                target_err += e
+                err_holding += e
+                age_holding += age
+            err_sum += target_err
+        by_prior[p, 0] += err_sum
+        by_prior[p, 1] += err_holding
+        by_prior[p, 2] += k * n
+        by_prior[p, 3] += age_holding
+
+
+def prior_metrics(acc: Accumulators, p: int, *facts) -> dict[str, float]:
+    """The run's metrics under the ``p``-th prior measured alongside (:func:`measure_priors`):
+    :func:`summarize` (``facts`` its arguments after ``acc``) of the window sums with that
+    prior's :data:`PRIOR_SUMS`."""
+    total = acc.total.copy()
+    total[list(PRIOR_SUMS)] = acc.by_prior[p]
+    return summarize(acc._replace(total=total), *facts)
 
 
 def fresh_steps(tau_fresh: float, dt: float) -> int:

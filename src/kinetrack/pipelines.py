@@ -20,6 +20,7 @@ from kinetrack.studies.catalog import (
     READING_NAMES,
     READING_STUDIES,
     get_study,
+    prior_families,
     quick_variant,
     reading_variant,
 )
@@ -74,7 +75,7 @@ def _reproduce(out, pool, quick, extended, progress, options, start, workers) ->
     from kinetrack.analysis.options import check_connected_threshold
     from kinetrack.report import claim_report_dir, write_report
     from kinetrack.report.schedule import ReportJobs
-    from kinetrack.studies.runner import check_study_memory, run_study
+    from kinetrack.studies.runner import check_study_memory, run_studies
     from kinetrack.studies.store import load_contacts
 
     studies = [get_study(name) for name in PAPER_STUDIES]
@@ -111,13 +112,14 @@ def _reproduce(out, pool, quick, extended, progress, options, start, workers) ->
         out, names, contacts=logged, options=options, mark=mark, workers=report_workers,
         pool=shared,
     ) as jobs:  # fmt: skip
-        for study in studies:
-            store = out / "store" / (f"{study.name}-quick" if quick else study.name)
-            tables[study.name] = run_study(study, store, pool, progress=progress)
-            jobs.add(
-                study.name, tables[study.name], load_contacts(store) if study.contacts else None
-            )
+        for family in prior_families(studies):  # a reading of the prior shares its runs
+            stores = [out / "store" / (f"{s.name}-quick" if quick else s.name) for s in family]
+            ran = run_studies(family, stores, pool, progress=progress)
+            for study, store, table in zip(family, stores, ran, strict=True):
+                tables[study.name] = table
+                jobs.add(study.name, table, load_contacts(store) if study.contacts else None)
         fragments = jobs.finish()
+    tables = {name: tables[name] for name in names}
     notes = [
         f"Studies run into {out / 'store'}: "
         + ", ".join(f"{n} ({len(t)} runs)" for n, t in tables.items())

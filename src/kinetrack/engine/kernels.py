@@ -50,6 +50,7 @@ from kinetrack.metrics import (
     ACC_PAIRS,
     Accumulators,
     measure_breakdown,
+    measure_priors,
     measure_step,
 )
 from kinetrack.models.exchange import (
@@ -264,6 +265,8 @@ def _advance(
     hop_counts = acc.hop_counts
     series = acc.series
     positions = acc.positions
+    prior_values = acc.prior_values
+    by_prior = acc.by_prior
     cell_start = work.cell_start
     cell_robots = work.cell_robots
     sorted_pos = work.sorted_pos
@@ -295,6 +298,7 @@ def _advance(
     cells_per_side = settings.cells_per_side
     logging = contacts.start.shape[0] > 0
     breakdown = by_group.shape[0] + hop_counts.shape[0] > 0
+    other_priors = by_prior.shape[0] > 0
     stamp_0, source_0, best_0 = stamp[0], source[0], best[0]  # target 0's rows, for the lean loop
     status = STATUS_OK
     limited = settings.bandwidth > 0 and settings.bandwidth < stamp.shape[0]
@@ -456,5 +460,10 @@ def _advance(
                     k, value, stamp, hops, targets_pos, group, settings.estimator,
                     settings.side, settings.d_max, settings.uninformed_error, settings.dt,
                     by_group, hop_counts, failing, fail_step,
+                )  # fmt: skip
+            if in_window and other_priors:
+                measure_priors(
+                    k, value, stamp, prior_values, targets_pos, settings.estimator,
+                    settings.side, settings.d_max, settings.dt, by_prior,
                 )  # fmt: skip
     return STATUS_OK

@@ -236,6 +236,33 @@ def motion_replayable(scenario: Scenario) -> bool:
     )
 
 
+PRIORS = ("uninformed", "briefed", "uniform")
+"""The priors a run may be measured under alongside (docs/model.md section 3, ``prior``)."""
+
+
+def priors_alongside(scenario: Scenario) -> str | None:
+    """Why a run of ``scenario`` cannot also be measured under the other priors
+    (:func:`~kinetrack.metrics.measure_priors`), or None where it can.
+
+    It can when its robots start uninformed, when their paths do not depend on what they
+    know (no rendezvous: a prior stamped 0 would count as fresh), and when its
+    measurement is the team's pooled sums alone, in robot order: one target, no groups,
+    no robot that fails, robots stored by id (fewer than ``SORT_THRESHOLD``)."""
+    if scenario.prior != "uninformed":
+        return f"its robots start {scenario.prior}, not uninformed"
+    if any(group.robot_motion == "rendezvous" for group in scenario.team_groups):
+        return "rendezvous robots move by what they know"
+    if scenario.n_targets != 1:
+        return "it has several targets"
+    if scenario.groups is not None:
+        return "it has robot groups"
+    if scenario.may_fail:
+        return "its robots may fail"
+    if scenario.n_robots >= SORT_THRESHOLD:
+        return "its robots are kept in cell order"
+    return None
+
+
 def geometric_exchange(scenario: Scenario, logging: bool, failures: bool) -> bool:
     """Whether a run of the options' kernel exchanges exactly over the pairs within one
     r_c, so that its choices may be made by freshness: one radius, every link working, no

@@ -22,6 +22,7 @@ from kinetrack.engine.state import (
     Settings,
     Targets,
     Team,
+    hold_prior,
     initial_estimates,
     initial_team,
     workspace,
@@ -34,8 +35,10 @@ from kinetrack.metrics import (
     ACC_ONSETS,
     ACC_PAIRS,
     ACC_SIZE,
+    PRIOR_SUMS,
     Accumulators,
     fresh_steps,
+    prior_metrics,
     summarize,
 )
 from kinetrack.random import RunStreams
@@ -230,8 +233,10 @@ class Run:
         hop_counts: bool = False,
         start: RunStart | None = None,
         record_motion: bool = False,
+        priors: tuple[str, ...] = (),
     ) -> None:
         sc = self.scenario = scenario
+        self.priors = priors  # measured alongside (priors_alongside says when it may be)
         self.streams = RunStreams.for_run(seed, condition, replicate)
         self._turns = None
         if start is not None:  # drawn from these streams already (draw_start)
@@ -275,7 +280,11 @@ class Run:
             hop_counts=_zeros(sc.n_steps + 1 if hop_counts else 0),
             series=_zeros(sc.n_steps if series else 0, len(SERIES_NAMES)),
             positions=_zeros(sc.n_steps + 1, n, 2) if record_motion else _zeros(0, 0, 2),
+            prior_values=_zeros(len(priors), k, n, 4),
+            by_prior=_zeros(len(priors), len(PRIOR_SUMS)),
         )
+        for p, prior in enumerate(priors):  # uniform alone draws: the untouched prior stream
+            hold_prior(prior, sc, self.streams, self.targets, self.acc.prior_values[p])
         if record_motion:
             self.acc.positions[0] = self.team.pos  # by robot id: not yet sorted
         if start is not None and start.pair_counts is not None:
@@ -411,6 +420,14 @@ class Run:
         sc, k, failures = self.scenario, self.targets.pos.shape[0], self.plan.failures
         facts = _RUN_FACTS.get(sc, ("summary", k), lambda: _summary_facts(sc, k))
         return summarize(self.acc, *facts, failures=failures)
+
+    def prior_metrics(self) -> dict[str, dict[str, float]]:
+        """The run's metrics under each prior measured alongside, by prior: each equal to
+        the metrics of the same run under that prior
+        (:func:`~kinetrack.metrics.measure_priors`)."""
+        sc, k = self.scenario, self.targets.pos.shape[0]
+        facts = _RUN_FACTS.get(sc, ("summary", k), lambda: _summary_facts(sc, k))
+        return {prior: prior_metrics(self.acc, p, *facts) for p, prior in enumerate(self.priors)}
 
     def contact_table(self) -> pd.DataFrame:
         """The contact log: robots ``i < j``, ``start`` and ``end`` [s] (``end`` NaN when

@@ -22,10 +22,12 @@ from kinetrack.config import (
     require_count,
 )
 from kinetrack.engine.plan import (  # noqa: F401  (grid_shape: public here too)
+    PRIORS,
     check_simulation,
     grid_shape,
     motion_replayable,
     plan_run,
+    priors_alongside,
     run_bytes,
 )
 from kinetrack.engine.run import (  # noqa: F401  (EngineError: public here too)
@@ -53,7 +55,9 @@ class RunResult:
     ``metrics`` maps docs/model.md section 6 names to values; ``series`` is (steps, 3): team
     AoI [s], team error [d_max] and informed fraction after each step, or ``None``;
     ``contacts`` the contact log (:meth:`Run.contact_table`) or ``None``; ``hop_counts``
-    (steps + 1,) the informed robot-target-steps of the window by hop count, or ``None``.
+    (steps + 1,) the informed robot-target-steps of the window by hop count, or ``None``;
+    ``priors`` the metrics under each prior measured alongside, by prior
+    (:func:`simulate_protocols`), or ``None``.
 
     Examples
     --------
@@ -69,6 +73,7 @@ class RunResult:
     series: np.ndarray | None
     contacts: pd.DataFrame | None = None
     hop_counts: np.ndarray | None = None
+    priors: dict[str, dict[str, float]] | None = None
 
 
 def replay_run(
@@ -139,9 +144,12 @@ def simulate_protocols(
     condition: int = 0,
     replicate: int = 0,
     contacts: bool = False,
+    priors: Sequence[str] = (),
 ) -> list[RunResult]:
     """:func:`simulate_run` of run ``(condition, replicate)`` for each of ``scenarios``,
-    which differ only in ``protocol``, drawing what the runs share once.
+    which differ only in ``protocol``, drawing what the runs share once; with ``priors``
+    (``briefed``, ``uniform``), each run of uninformed robots is also measured under
+    those priors (``RunResult.priors``).
 
     The protocol draws nothing (docs/model.md section 8), so these runs have the same
     targets, the same team at t = 0 and the same heading noise: they are drawn once
@@ -159,6 +167,14 @@ def simulate_protocols(
     >>> results = simulate_protocols([none, pairwise], seed=1)
     >>> results[1].metrics == simulate_run(pairwise, seed=1).metrics
     True
+
+    A prior changes what an unsensed robot holds, and nothing else: one run measures
+    the same draws under each prior, exactly as a run under it would.
+
+    >>> measured = simulate_protocols([pairwise], seed=1, priors=["briefed"])[0]
+    >>> briefed = simulate_run(pairwise.replace(prior="briefed"), seed=1)
+    >>> measured.priors["briefed"] == briefed.metrics
+    True
     """
     _check_run(seed, condition, replicate, contacts=contacts)
     if isinstance(scenarios, (Scenario, str, bytes)) or not isinstance(scenarios, Sequence):
@@ -169,6 +185,7 @@ def simulate_protocols(
                 f"scenarios[{index}] must be a Scenario (make_scenario; got "
                 f"{type(scenario).__name__})"
             )
+    priors = _check_priors(scenarios, priors)
     if not scenarios:
         return []
     first = scenarios[0]
@@ -177,7 +194,11 @@ def simulate_protocols(
         if scenario is not first and scenario.model_dump(exclude={"protocol"}) != shared:
             raise ConfigError(f"scenarios[{index}] must differ from scenarios[0] only in protocol")
     if len(scenarios) == 1:
-        return [_simulate(first, seed, condition, replicate, False, contacts, False, None)[0]]
+        return [
+            _simulate(
+                first, seed, condition, replicate, False, contacts, False, None, priors=priors
+            )[0]
+        ]
     require_memory(
         "runs sharing their draws", run_bytes(first, shared=True), "use fewer robots or steps"
     )
@@ -187,7 +208,7 @@ def simulate_protocols(
     for index, scenario in enumerate(scenarios):
         leading = replaying and index == 0
         result, run = _simulate(
-            scenario, seed, condition, replicate, False, contacts, False, start, leading
+            scenario, seed, condition, replicate, False, contacts, False, start, leading, priors
         )
         if leading:  # the others replay its motion and take its pair counts
             total = run.acc.total
@@ -195,6 +216,24 @@ def simulate_protocols(
             start = start._replace(motion=run.acc.positions, pair_counts=counts)
         results.append(result)
     return results
+
+
+def _check_priors(scenarios: Sequence[Scenario], priors: Sequence[str]) -> tuple[str, ...]:
+    """``priors`` as a tuple, once each is a known prior other than ``uninformed`` and
+    every scenario's runs may be measured under them (:func:`priors_alongside`)."""
+    if isinstance(priors, str) or not isinstance(priors, Sequence):
+        raise ConfigError(f"priors must be a list of priors (got {priors!r})")
+    others = PRIORS[1:]
+    for prior in priors:
+        if prior not in others:
+            raise ConfigError(f"priors must hold only {', '.join(others)} (got {prior!r})")
+    if len(set(priors)) < len(priors):
+        raise ConfigError(f"priors must not repeat a prior (got {list(priors)})")
+    for index, scenario in enumerate(scenarios if priors else ()):
+        reason = priors_alongside(scenario)
+        if reason is not None:
+            raise ConfigError(f"priors cannot be measured alongside scenarios[{index}]: {reason}")
+    return tuple(priors)
 
 
 def _check_run(seed: int, condition: int, replicate: int, **flags: Any) -> None:
@@ -221,8 +260,10 @@ def _simulate(
     hop_counts: bool,
     start: RunStart | None,
     record_motion: bool = False,
+    priors: tuple[str, ...] = (),
 ) -> tuple[RunResult, Run]:
-    """One whole run, and the run itself (its accumulators: the recorded motion)."""
+    """One whole run, and the run itself (its accumulators: the recorded motion), also
+    measured under ``priors``."""
     capacity = contact_capacity(scenario) if contacts else 0
     require_memory("one run", run_bytes(scenario, series, capacity), "use fewer robots or steps")
     while True:
@@ -230,7 +271,7 @@ def _simulate(
         try:
             run = Run(
                 scenario, seed, condition, replicate, series, None, capacity, hop_counts,
-                start, record_motion,
+                start, record_motion, priors,
             )  # fmt: skip
             steps = scenario.n_steps
             while run.step < steps:
@@ -246,6 +287,7 @@ def _simulate(
             run.series if series else None,
             run.contact_table() if contacts else None,
             run.acc.hop_counts.copy() if hop_counts else None,
+            run.prior_metrics() if priors else None,
         )
         return result, run
 

@@ -316,16 +316,25 @@ def initial_estimates(scenario: Scenario, streams: RunStreams, targets: Targets)
         n * k,
         lambda: {field.name: field.allocate(n, k) for field in ESTIMATE_FIELDS},
     )
-    value, stamp = held["value"], held["stamp"]
-    if scenario.prior == "briefed":
+    if scenario.prior != "uninformed":
+        hold_prior(scenario.prior, scenario, streams, targets, held["value"])
+        held["stamp"][:] = 0
+    return Estimates(**held)
+
+
+def hold_prior(
+    prior: str, scenario: Scenario, streams: RunStreams, targets: Targets, value: np.ndarray
+) -> None:
+    """Write what every robot holds at t = 0 under ``prior`` (``briefed``: each target's
+    true initial position and velocity; ``uniform``: a guess from the prior stream) into
+    ``value`` (K, N, 4): x, y [m], vx, vy [m/s]."""
+    n, k = scenario.n_robots, targets.pos.shape[0]
+    if prior == "briefed":
         value[:, :, 0:2] = targets.pos[:, 0][:, None]
         value[:, :, 2:4] = targets.vel[:, 0][:, None]
-        stamp[:] = 0
-    elif scenario.prior == "uniform":
+    elif prior == "uniform":
         guesses = streams.prior.uniform(0.0, scenario.arena_side, (n, k, 2))
         value[:, :, 0:2] = guesses.transpose(1, 0, 2)
-        stamp[:] = 0
-    return Estimates(**held)
 
 
 def failure_steps(scenario: Scenario, streams: RunStreams) -> np.ndarray:

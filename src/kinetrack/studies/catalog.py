@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 from importlib import resources
 from pathlib import Path
@@ -138,3 +139,32 @@ def reading_variant(study: Study, reading: str) -> Study:
     data["protocols"] = change.get("protocols", data["protocols"])
     data["description"] = f"({reading} reading) " + data["description"]
     return make_study(data, where=f"{reading} reading of {study.name}: ")
+
+
+def _design_but_prior(study: Study) -> str:
+    """``study``'s definition without its name, description and base prior."""
+    data = study.canonical()
+    for key in ("name", "description"):
+        data.pop(key)
+    data["base"] = {k: v for k, v in data["base"].items() if k != "prior"}
+    return json.dumps(data, sort_keys=True)
+
+
+def prior_families(studies: list[Study]) -> list[list[Study]]:
+    """``studies`` in groups that may share their simulations: each study joins the
+    first before it whose definition differs from its own only in the robots' prior
+    (its name and description aside), such as the factorial and its ``briefed`` and
+    ``uniform`` readings (:func:`~kinetrack.studies.runner.run_studies`). The groups
+    come in the order of their first study.
+
+    >>> from kinetrack.studies import get_study, reading_variant
+    >>> factorial = get_study("factorial")
+    >>> studies = [factorial, get_study("geometry")] + [
+    ...     reading_variant(factorial, reading) for reading in ("briefed", "flood")]
+    >>> [[study.name for study in family] for family in prior_families(studies)]
+    [['factorial', 'factorial-briefed'], ['geometry'], ['factorial-flood']]
+    """
+    families: dict[str, list[Study]] = {}
+    for study in studies:
+        families.setdefault(_design_but_prior(study), []).append(study)
+    return list(families.values())

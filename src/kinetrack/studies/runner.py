@@ -8,20 +8,23 @@ workers, any order and any interruption.
 
 from __future__ import annotations
 
+import contextlib
+import itertools
 import math
+import os
 import signal
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from kinetrack.config import require_count
-from kinetrack.engine.plan import NS_PER_ROBOT_STEP, run_bytes
+from kinetrack.config import ConfigError, require_count
+from kinetrack.engine.plan import NS_PER_ROBOT_STEP, priors_alongside, run_bytes
 from kinetrack.errors import StudyStopped
 from kinetrack.memory import check_study
 from kinetrack.studies.catalog import get_study
@@ -63,11 +66,86 @@ def plan_tasks(study: Study, done: set[str]) -> Iterator[Task]:
     that no worker idles at the end; a larger study is planned lazily, in condition order.
     The order never changes any number."""
     tasks = (t for cond in study.iter_conditions() for t in _condition_tasks(study, cond, done))
-    if study.n_conditions > SORT_LIMIT:
+    return _costliest_first(tasks, study.n_conditions)
+
+
+def _costliest_first(tasks: Iterator[Task], n_conditions: int) -> Iterator[Task]:
+    if n_conditions > SORT_LIMIT:
         return tasks
     return iter(
         sorted(tasks, key=lambda t: -t.scenario.n_robots * t.scenario.n_steps * len(t.runs))
     )
+
+
+def plan_shared_tasks(studies: Sequence[Study], dones: Sequence[set[str]]) -> Iterator[Task]:
+    """Tasks for every run of ``studies`` not in its ``dones``: :func:`plan_tasks`, except
+    that runs of studies that differ only in their robots' prior (the same seed, runs and
+    conditions otherwise, as :func:`~kinetrack.studies.catalog.reading_variant` makes
+    them) come from one simulation, measured under each of those priors
+    (:func:`~kinetrack.metrics.measure_priors`). Each record is exactly the one its own
+    study's task would give."""
+    if len(studies) == 1 or not _same_runs(studies):
+        return itertools.chain(*(plan_tasks(s, d) for s, d in zip(studies, dones, strict=True)))
+    first = studies[0]
+    tasks = (
+        task
+        for conds in zip(*(s.iter_conditions() for s in studies), strict=True)
+        for task in _shared_condition_tasks(studies, conds, dones)
+    )
+    return _costliest_first(tasks, first.n_conditions)
+
+
+def _same_runs(studies: Sequence[Study]) -> bool:
+    """Whether ``studies`` have the same seed, runs and conditions, and no contact logs."""
+    first = studies[0]
+    keys = ("seed", "replicates", "protocols", "common_seeds", "n_conditions")
+    return all(
+        not study.contacts and all(getattr(study, k) == getattr(first, k) for k in keys)
+        for study in studies
+    )
+
+
+def _shared_condition_tasks(studies, conds, dones) -> Iterator[Task]:
+    """One condition's tasks (``conds``: that condition of each study): shared where its
+    scenarios differ only in the prior and a run may be measured under each
+    (:func:`~kinetrack.engine.plan.priors_alongside`), else each study's own."""
+    host = conds[0].scenario.replace(prior="uninformed")
+    priors = [cond.scenario.prior for cond in conds]
+    shareable = (
+        priors_alongside(host) is None
+        and len(set(priors)) == len(priors)
+        and all(
+            cond.scenario == host.replace(prior=cond.scenario.prior)
+            and (cond.group, cond.seed_condition) == (conds[0].group, conds[0].seed_condition)
+            for cond in conds
+        )
+    )
+    if not shareable:
+        for study, cond, done in zip(studies, conds, dones, strict=True):
+            yield from _condition_tasks(study, cond, done)
+        return
+    first, cond = studies[0], conds[0]
+    wanting: dict[tuple[int, ...], list[tuple[str, int]]] = {}  # studies -> their runs
+    for r in range(first.replicates):
+        for p in first.protocols:
+            key = run_id(cond.index, p, r)
+            who = tuple(j for j, done in enumerate(dones) if key not in done)
+            if who:
+                wanting.setdefault(who, []).append((p, r))
+    for who, pending in wanting.items():
+        readings = tuple((studies[j].name, priors[j]) for j in who)
+        for start in range(0, len(pending), RUNS_PER_TASK):
+            yield Task(
+                first.name,
+                first.seed,
+                cond.index,
+                cond.group,
+                host,
+                tuple(pending[start : start + RUNS_PER_TASK]),
+                False,
+                cond.seed_condition if first.common_seeds else None,
+                readings,
+            )
 
 
 def estimate_seconds(study: Study, workers: int = 1) -> float:
@@ -220,11 +298,73 @@ def run_study(
     study = resolve_study(study, replicates)
     if isinstance(executor, str):
         executor = make_executor(executor, workers, scheduler, scratch=out)
-    check_study_memory(study, getattr(executor, "workers", None) or 1)
-    store = ResultStore(out)
-    with stop_signals():
-        done = store.open(study)
-        try:
+    return _run_stores([study], [Path(out)], executor, progress, batch_size, flush_seconds)[0]
+
+
+def run_studies(
+    studies: Sequence[Study | str | Path],
+    outs: Sequence[str | Path],
+    executor: str | LocalExecutor | DaskExecutor = "local",
+    *,
+    workers: int | None = None,
+    progress: bool = True,
+    batch_size: int = 500,
+    flush_seconds: float = 10.0,
+) -> list[pd.DataFrame]:
+    """:func:`run_study` of each of ``studies`` into its store in ``outs``, at once: one
+    queue of tasks, and runs of studies that differ only in their robots' prior (such as
+    the paper's factorial and its ``briefed`` and ``uniform`` readings) taken from one
+    simulation each (:func:`plan_shared_tasks`). Every table is the one :func:`run_study`
+    gives; an interrupted call resumes each store.
+
+    Examples
+    --------
+    >>> from kinetrack.studies import make_study, run_studies, run_study
+    >>> spec = {"name": "tiny", "seed": 1, "replicates": 2, "base": {"duration": 20.0},
+    ...         "grid": {"n_robots": [10, 40]}}
+    >>> briefed = {**spec, "name": "tiny-briefed", "base": {**spec["base"], "prior": "briefed"}}
+    >>> tables = run_studies([make_study(spec), make_study(briefed)],
+    ...                      ["runs/both/tiny", "runs/both/tiny-briefed"], workers=1,
+    ...                      progress=False)
+    >>> alone = run_study(make_study(briefed), "runs/alone", workers=1, progress=False)
+    >>> tables[1].drop(columns="kinetrack_version").equals(alone.drop(columns="kinetrack_version"))
+    True
+    """
+    studies = [resolve_study(study) for study in studies]
+    outs = [Path(out) for out in outs]
+    if len(outs) != len(studies):
+        raise ConfigError(
+            f"outs must name one store per study (got {len(outs)} for {len(studies)})"
+        )
+    names = [study.name for study in studies]
+    if len(set(names)) < len(names) or len(set(outs)) < len(outs):
+        raise ConfigError("studies must have different names and stores (got repeats)")
+    if isinstance(executor, str):
+        executor = make_executor(executor, workers, scratch=outs[0])
+    return _run_stores(studies, outs, executor, progress, batch_size, flush_seconds)
+
+
+def _run_stores(
+    studies: list[Study],
+    outs: list[Path],
+    executor: LocalExecutor | DaskExecutor,
+    progress: bool,
+    batch_size: int,
+    flush_seconds: float,
+) -> list[pd.DataFrame]:
+    """Run every pending run of ``studies`` into the stores ``outs`` and return their
+    tables (:func:`run_study`, :func:`run_studies`)."""
+    for study in studies:
+        check_study_memory(study, getattr(executor, "workers", None) or 1)
+    stores = [ResultStore(out) for out in outs]
+    where = {study.name: index for index, study in enumerate(studies)}
+    total = sum(study.n_runs for study in studies)
+    label = " + ".join(where)
+    with stop_signals(), contextlib.ExitStack() as opened:
+        dones = []
+        for study, store in zip(studies, stores, strict=True):
+            dones.append(store.open(study))
+            opened.callback(store.close)
             if store.quarantined:
                 names = ", ".join(p.name for p in store.quarantined)
                 print(
@@ -233,43 +373,50 @@ def run_study(
                     file=sys.stderr,
                     flush=True,
                 )
-            tasks = plan_tasks(study, done)
-            reporter = ProgressReporter(study.n_runs, len(done), study.name, progress)
-            buffer: list[dict[str, Any]] = []
-            last_flush = time.monotonic()
+        tasks = plan_shared_tasks(studies, dones)
+        reporter = ProgressReporter(total, sum(map(len, dones)), label, progress)
+        buffers: list[list[dict[str, Any]]] = [[] for _ in studies]
+        last_flush = time.monotonic()
 
-            def take(records: list[dict[str, Any]]) -> None:
-                fresh = [r for r in records if r["run_id"] not in done]
-                done.update(r["run_id"] for r in fresh)
-                buffer.extend(fresh)
-                reporter.advance(len(fresh))
+        def take(records: list[dict[str, Any]]) -> None:
+            fresh = 0
+            for record in records:
+                index = where[record["study"]]
+                if record["run_id"] not in dones[index]:
+                    dones[index].add(record["run_id"])
+                    buffers[index].append(record)
+                    fresh += 1
+            reporter.advance(fresh)
 
-            results = executor.map_unordered(run_task, tasks)
-            try:
-                for records in results:
+        def flush() -> None:
+            for store, buffer in zip(stores, buffers, strict=True):
+                store.write_batch(buffer)
+                buffer.clear()
+
+        results = executor.map_unordered(run_task, tasks)
+        try:
+            for records in results:
+                take(records)
+                waiting = sum(map(len, buffers))
+                if waiting >= batch_size or time.monotonic() - last_flush >= flush_seconds:
+                    flush()
+                    last_flush = time.monotonic()
+        except StudyStopped as stop:
+            with ignored_signals():
+                results.close()  # stops the workers, keeps runs that had finished
+                for records in getattr(executor, "leftovers", []):
                     take(records)
-                    if len(buffer) >= batch_size or time.monotonic() - last_flush >= flush_seconds:
-                        store.write_batch(buffer)
-                        buffer.clear()
-                        last_flush = time.monotonic()
-            except StudyStopped as stop:
-                with ignored_signals():
-                    results.close()  # stops the workers, keeps runs that had finished
-                    for records in getattr(executor, "leftovers", []):
-                        take(records)
-                    store.write_batch(buffer)
-                    buffer.clear()
-                    reporter.close()
-                stop.saved, stop.total, stop.directory = len(done), study.n_runs, Path(out)
-                raise
-            finally:
-                with ignored_signals():
-                    results.close()
-                    store.write_batch(buffer)  # keep what finished, even on an error
-                    reporter.close()
-            return store.finalize()
+                flush()
+                reporter.close()
+            stop.saved, stop.total = sum(map(len, dones)), total
+            stop.directory = outs[0] if len(outs) == 1 else Path(os.path.commonpath(outs))
+            raise
         finally:
-            store.close()
+            with ignored_signals():
+                results.close()
+                flush()  # keep what finished, even on an error
+                reporter.close()
+        return [store.finalize() for store in stores]
 
 
 @contextmanager
@@ -310,7 +457,9 @@ __all__ = [
     "StudyStopped",
     "estimate_seconds",
     "load_results",
+    "plan_shared_tasks",
     "plan_tasks",
+    "run_studies",
     "run_study",
     "run_task",
 ]
