@@ -19,7 +19,8 @@ from kinetrack.config import ConfigError, make_scenario
 from kinetrack.engine.plan import priors_alongside
 from kinetrack.engine.simulate import simulate_protocols, simulate_run
 from kinetrack.metrics import ACC_SIZE, PRIOR_SUMS, measure_priors, measure_step
-from kinetrack.studies import make_study, reading_variant, run_studies, run_study
+from kinetrack.studies import get_study, make_study, reading_variant, run_studies, run_study
+from kinetrack.studies.catalog import READING_NAMES, prior_families, quick_variant
 from kinetrack.studies.runner import plan_shared_tasks
 
 PRIORS = ["briefed", "uniform"]
@@ -215,3 +216,25 @@ def pd_equal(table, reference) -> None:
     import pandas as pd
 
     pd.testing.assert_frame_equal(table.reset_index(drop=True), reference.reset_index(drop=True))
+
+
+def test_readings_of_the_prior_run_with_the_study_they_read():
+    """reproduce --extended groups the factorial and its lawnmower twin with their
+    briefed and uniform readings (not flood, another protocol), quick or not."""
+    factorial, lawnmower = get_study("factorial"), get_study("factorial-lawnmower")
+    studies = [factorial, lawnmower, get_study("geometry")] + [
+        reading_variant(study, reading)
+        for study in (factorial, lawnmower)
+        for reading in READING_NAMES
+    ]
+    expected = [
+        ["factorial", "factorial-briefed", "factorial-uniform"],
+        ["factorial-lawnmower", "factorial-lawnmower-briefed", "factorial-lawnmower-uniform"],
+        ["geometry"],
+        ["factorial-flood"],
+        ["factorial-lawnmower-flood"],
+    ]
+    for group in (studies, [quick_variant(study) for study in studies]):
+        assert [[s.name for s in family] for family in prior_families(group)] == expected
+    other = make_study({**SPEC, "name": "other", "seed": 6, "base": {"prior": "briefed"}})
+    assert len(prior_families([make_study(SPEC), other])) == 2  # another seed
