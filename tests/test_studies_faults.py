@@ -16,8 +16,9 @@ import psutil
 import pytest
 
 from kinetrack.config import ConfigError
+from kinetrack.studies.catalog import reading_variant
 from kinetrack.studies.executors import probe_scheduler
-from kinetrack.studies.runner import run_study
+from kinetrack.studies.runner import run_studies, run_study
 from kinetrack.studies.spec import load_study
 from kinetrack.studies.store import CORRUPT_DIR, RESULTS_FILE, ResultStore, load_results
 
@@ -50,9 +51,11 @@ def long_reference(long_study, tmp_path_factory):
 class StudyProcess:
     """``kinetrack study run`` in a child process, its stderr collected line by line."""
 
-    def __init__(self, study, out, workers: int = 2) -> None:
-        code = "from kinetrack.cli import main; main()"
-        args = ["study", "run", str(study), "--out", str(out), "--workers", str(workers)]
+    def __init__(self, study, out, workers: int = 2, code: str | None = None) -> None:
+        args = [str(study), "--out", str(out), "--workers", str(workers)]
+        if code is None:
+            code = "from kinetrack.cli import main; main()"
+            args = ["study", "run", *args]
         self.proc = subprocess.Popen(
             [sys.executable, "-c", code, *args],
             stderr=subprocess.PIPE,
@@ -117,6 +120,39 @@ def test_a_signal_saves_finished_runs_and_the_study_resumes(
     store.close()
     resumed = run_study(long_study, out, workers=2, progress=False)
     pd.testing.assert_frame_equal(long_reference, resumed)
+
+
+TOGETHER = """
+import sys
+from kinetrack.studies import load_study, reading_variant, run_studies
+study = load_study(sys.argv[1])
+family = [study, reading_variant(study, "briefed")]
+run_studies(family, [f"{sys.argv[3]}/{s.name}" for s in family], workers=int(sys.argv[5]))
+"""
+
+
+def test_studies_run_together_save_every_finished_run_on_a_signal(
+    long_study, long_reference, tmp_path
+):
+    """A study and its briefed reading, sharing their simulations: SIGTERM saves what
+    finished in both stores, and the same call resumes each to its table alone."""
+    briefed = reading_variant(load_study(long_study), "briefed")
+    alone = run_study(briefed, tmp_path / "alone", workers=2, progress=False)
+    child = StudyProcess(long_study, tmp_path, code=TOGETHER)
+    child.wait_for_progress()
+    workers = child.workers()
+    started = time.monotonic()
+    child.proc.send_signal(signal.SIGTERM)
+    code = child.finish()
+    assert time.monotonic() - started < 15, "the stop was not prompt"
+    assert code != 0 and gone_within(workers, 5)
+    stores = [tmp_path / "long", tmp_path / briefed.name]
+    saved = [set(load_results(store)["run_id"]) for store in stores]
+    assert 0 < len(saved[0]) < len(long_reference)
+    assert saved[0] == saved[1]  # each task gave both studies their records of its runs
+    tables = run_studies([load_study(long_study), briefed], stores, workers=2, progress=False)
+    pd.testing.assert_frame_equal(long_reference, tables[0])
+    pd.testing.assert_frame_equal(alone, tables[1])
 
 
 def test_workers_exit_soon_after_their_parent_is_killed(long_study, long_reference, tmp_path):
