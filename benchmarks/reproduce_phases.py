@@ -51,6 +51,12 @@ if __name__ == "__main__":  # only here: spawned workers import this file too
         )
         if hasattr(P, "run_study"):
             P.run_study = runner.run_study
+        if hasattr(runner, "run_studies"):  # studies that share their simulations
+            runner.run_studies = timed(
+                lambda a, r: "studies " + " + ".join(s.name for s in a[0])
+                + f" ({sum(map(len, r))} runs)",
+                runner.run_studies,
+            )
         if hasattr(R, "write_report"):  # the report's jobs run beside the studies
             import kinetrack.report.schedule as S
             S.ReportJobs.finish = timed(
@@ -75,14 +81,15 @@ if __name__ == "__main__":  # only here: spawned workers import this file too
             install()
             import kinetrack.studies.runner as runner
 
-            studies = runner.run_study
+            name = "run_studies" if hasattr(runner, "run_studies") else "run_study"
+            studies = getattr(runner, name)
 
-            def run_study(*a, **k):
+            def run_first(*a, **k):
                 if not any(mark[0] == IMPORTS for mark in marks):  # the first study
                     marks.append((IMPORTS, begun, time.time() - T0))
                 return studies(*a, **k)
 
-            runner.run_study = run_study
+            setattr(runner, name, run_first)
             return inner(*args, **kwargs)
 
         P._reproduce = staged
@@ -91,8 +98,9 @@ if __name__ == "__main__":  # only here: spawned workers import this file too
     flags = {f: True for f in ("quick", "extended") if f"--{f}" in sys.argv}
     P.reproduce(sys.argv[2], progress=False, **flags)
     marks.append(("the whole process, to the end of reproduce", 0.0, time.time() - T0))
+    width = max(len(label) for label, _, _ in marks)
     for label, start, end in marks:
-        print(f"{label:46s} {start:6.2f} -> {end:6.2f}  {end - start:6.2f} s")
+        print(f"{label:{width}s} {start:6.2f} -> {end:6.2f}  {end - start:6.2f} s")
 """
 
 
