@@ -208,6 +208,7 @@ def test_a_study_resumed_beside_its_readings_keeps_its_runs(family, tmp_path):
 def test_studies_run_together_are_refused_with_one_message(family, tmp_path):
     with pytest.raises(ConfigError, match="outs must name one store per study .got 1 for 3"):
         run_studies(family, [tmp_path / "a"], workers=1, progress=False)
+    assert run_studies([], []) == []
     with pytest.raises(ConfigError, match="different names and stores"):
         run_studies([family[0], family[0]], [tmp_path / "a", tmp_path / "b"], workers=1)
 

@@ -332,6 +332,8 @@ def run_studies(
     """
     studies = [resolve_study(study) for study in studies]
     outs = [Path(out) for out in outs]
+    if not studies and not outs:
+        return []
     if len(outs) != len(studies):
         raise ConfigError(
             f"outs must name one store per study (got {len(outs)} for {len(studies)})"
