@@ -236,10 +236,6 @@ def motion_replayable(scenario: Scenario) -> bool:
     )
 
 
-PRIORS = ("uninformed", "briefed", "uniform")
-"""The priors a run may be measured under alongside (docs/model.md section 3, ``prior``)."""
-
-
 def priors_alongside(scenario: Scenario) -> str | None:
     """Why a run of ``scenario`` cannot also be measured under the other priors
     (:func:`~kinetrack.metrics.measure_priors`), or None where it can.

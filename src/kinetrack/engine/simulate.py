@@ -14,6 +14,7 @@ if TYPE_CHECKING:
 
 import numpy as np
 
+from kinetrack.codes import PRIORS
 from kinetrack.config import (
     ConfigError,
     Scenario,
@@ -22,7 +23,6 @@ from kinetrack.config import (
     require_count,
 )
 from kinetrack.engine.plan import (  # noqa: F401  (grid_shape: public here too)
-    PRIORS,
     check_simulation,
     grid_shape,
     motion_replayable,
@@ -223,7 +223,7 @@ def _check_priors(scenarios: Sequence[Scenario], priors: Sequence[str]) -> tuple
     every scenario's runs may be measured under them (:func:`priors_alongside`)."""
     if isinstance(priors, str) or not isinstance(priors, Sequence):
         raise ConfigError(f"priors must be a list of priors (got {priors!r})")
-    others = PRIORS[1:]
+    others = tuple(prior for prior in PRIORS if prior != "uninformed")
     for prior in priors:
         if prior not in others:
             raise ConfigError(f"priors must hold only {', '.join(others)} (got {prior!r})")
