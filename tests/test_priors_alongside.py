@@ -167,7 +167,7 @@ def test_shared_tasks_measure_each_study_still_missing_a_run(family):
             wanted[study.name]
             == {f"{c}/{p}/{r}" for c in range(4) for p in study.protocols for r in range(3)} - done
         )
-    first = next(t for t in shared if t.condition == 0 and ("0", 0) != t.runs[0])
+    first = next(t for t in shared if t.condition == 0)
     assert [s for s, _ in first.readings] in (names, [names[0], names[2]])
     assert all(t.scenario.prior == "uninformed" for t in shared)
 
